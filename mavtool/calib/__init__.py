@@ -1,0 +1,1 @@
+"""Calibrations: IMU noise (Allan variance), camera-mocap extrinsics, dynamics identification."""

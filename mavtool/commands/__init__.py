@@ -1,0 +1,1 @@
+"""Click commands: one module per command, each a thin layer over the library."""

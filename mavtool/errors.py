@@ -1,0 +1,32 @@
+"""Errors that map to the command-line exit codes.
+
+Exit codes of every command: 0 done, 1 a result failed a gate the user set,
+2 usage error (click's own), 3 bad input.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+EXIT_OK = 0
+EXIT_GATE = 1
+EXIT_USAGE = 2
+EXIT_BAD_INPUT = 3
+
+
+class BadInput(Exception):
+    """Bad input data: a truncated or corrupt log, a missing topic, NaN, time going backwards...
+
+    The message is one line naming the file, the topic (when there is one) and the problem.
+    """
+
+    def __init__(self, path: str | PathLike[str] | None, problem: str, topic: str | None = None) -> None:
+        self.path = None if path is None else str(path)
+        self.topic = topic
+        self.problem = problem
+        parts = [p for p in (self.path, topic) if p]
+        super().__init__(": ".join([*parts, problem]))
+
+
+class GateFailed(Exception):
+    """A computed result failed a threshold the user set (exit code 1)."""

@@ -1,0 +1,1 @@
+"""Synthetic D435i + IMU + OptiTrack logs with exact ground truth."""
