@@ -7,7 +7,6 @@ so that start-up does not pay for matplotlib, OpenCV or casadi.
 from __future__ import annotations
 
 import importlib
-import sys
 from typing import Any
 
 import click
@@ -66,4 +65,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    main()

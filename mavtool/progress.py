@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterable, Iterator
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import click
 
@@ -11,9 +12,10 @@ T = TypeVar("T")
 
 
 def progress(items: Iterable[T], length: int | None = None, label: str = "", enabled: bool = True) -> Iterator[T]:
-    """Yield ``items`` while drawing a progress bar on stderr (only on a terminal)."""
+    """Yield ``items`` while drawing a progress bar on stderr (click hides it when stderr is no terminal)."""
     if not enabled:
         yield from items
         return
-    with click.progressbar(items, length=length, label=label, file=click.get_text_stream("stderr")) as bar:
+    make: Any = click.progressbar
+    with make(items, length=length, label=label, file=sys.stderr) as bar:
         yield from bar

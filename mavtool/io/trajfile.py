@@ -1,0 +1,214 @@
+"""Trajectory files: TUM, EuRoC csv and KITTI, read and written.
+
+Formats (positions in metres, orientation of the moving frame X in the world W):
+
+- ``tum``: ``t x y z qx qy qz qw`` per line, t in seconds.
+- ``euroc``: EuRoC csv, ``t[ns], px, py, pz, qw, qx, qy, qz[, ...]``; the ground truth
+  ``state_groundtruth_estimate0/data.csv`` has 17 columns (velocity and biases follow and
+  are ignored), an estimate csv the first 8.
+- ``kitti``: 12 numbers per line, the first three rows of ``T_W_X`` row by row; stamps from
+  an optional times file (one time in seconds per line), else the pose index.
+
+Parsing is tolerant: ``#`` comment lines, blank lines, commas or any whitespace as
+separators. A bad row is an error naming the file and the line. Stamps must not go
+backwards (repeated stamps occur in real ground truth, e.g. TUM fr2/desk, and are kept).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from mavtool.errors import BadInput
+from mavtool.geometry import FloatArray
+from mavtool.io.output import atomic_write
+from mavtool.trajectory import Trajectory
+
+TrajFormat = Literal["tum", "euroc", "kitti"]
+FORMATS: tuple[str, ...] = ("tum", "euroc", "kitti")
+
+_SEP = re.compile(r"[,\s]+")
+
+
+def _numeric_rows(path: Path) -> tuple[FloatArray, list[int]]:
+    """Parse ``path`` into a float array of rows; return it and the file line number of each row."""
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(path, f"cannot read trajectory file ({exc.__class__.__name__}: {exc})") from None
+    lines = text.splitlines()
+    rows: list[str] = []
+    numbers: list[int] = []
+    for i, line in enumerate(lines, 1):
+        s = line.strip()
+        if not s or s.startswith("#") or s.startswith("%"):
+            continue
+        rows.append(s)
+        numbers.append(i)
+    if not rows:
+        raise BadInput(path, "no poses in trajectory file")
+    # Fast path: all rows with the same number of fields, all numeric.
+    fields = [_SEP.split(r.strip(", ")) for r in rows]
+    width = len(fields[0])
+    for r, n in zip(fields, numbers, strict=True):
+        if len(r) != width:
+            raise BadInput(path, f"line {n}: {len(r)} fields where the first row has {width}")
+    try:
+        data = np.array([v for r in fields for v in r], dtype=np.float64).reshape(len(rows), width)
+    except ValueError:
+        for r, n in zip(fields, numbers, strict=True):
+            try:
+                np.array(r, dtype=np.float64)
+            except ValueError:
+                raise BadInput(path, f"line {n}: not a number in {' '.join(r)[:60]!r}") from None
+        raise
+    bad = ~np.isfinite(data).all(axis=1)
+    if bad.any():
+        raise BadInput(path, f"line {numbers[int(np.argmax(bad))]}: NaN or infinite value")
+    return data, numbers
+
+
+def detect_format(path: str | os.PathLike[str]) -> TrajFormat:
+    """Guess the format from the extension, the header and the column count."""
+    p = Path(path)
+    if p.suffix.lower() == ".csv":
+        return "euroc"
+    try:
+        with p.open() as fh:
+            for line in fh:
+                s = line.strip()
+                if not s or s.startswith("#"):
+                    if "p_RS_R" in s or "[ns]" in s:
+                        return "euroc"
+                    continue
+                n = len(_SEP.split(s.strip(", ")))
+                if n == 12:
+                    return "kitti"
+                if n == 8:
+                    first = float(_SEP.split(s.strip(", "))[0])
+                    return "euroc" if first > 1e14 else "tum"
+                if n == 17:
+                    return "euroc"
+                raise BadInput(p, f"cannot tell the trajectory format from {n} columns (use --format)")
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise BadInput(p, f"cannot read trajectory file ({exc})") from None
+    raise BadInput(p, "no poses in trajectory file")
+
+
+def _check_increasing(path: Path, t: FloatArray, numbers: list[int]) -> None:
+    dt = np.diff(t)
+    if (dt < 0).any():
+        k = int(np.argmax(dt < 0)) + 1
+        raise BadInput(path, f"line {numbers[k]}: time going backwards ({float(t[k - 1])!r} then {float(t[k])!r})")
+
+
+def read_tum(path: str | os.PathLike[str], name: str | None = None) -> Trajectory:
+    p = Path(path)
+    data, numbers = _numeric_rows(p)
+    if data.shape[1] != 8:
+        raise BadInput(p, f"TUM format needs 8 columns (t x y z qx qy qz qw), found {data.shape[1]}")
+    _check_increasing(p, data[:, 0], numbers)
+    q_wxyz = data[:, [7, 4, 5, 6]]
+    _check_quaternions(p, q_wxyz, numbers)
+    return Trajectory(data[:, 0].copy(), data[:, 1:4].copy(), q_wxyz, name or p.name)
+
+
+def read_euroc(path: str | os.PathLike[str], name: str | None = None) -> Trajectory:
+    p = Path(path)
+    data, numbers = _numeric_rows(p)
+    if data.shape[1] < 8:
+        raise BadInput(p, f"EuRoC csv needs at least 8 columns (t[ns], p, q_wxyz), found {data.shape[1]}")
+    t = data[:, 0] / 1e9
+    _check_increasing(p, t, numbers)
+    q_wxyz = data[:, 4:8].copy()
+    _check_quaternions(p, q_wxyz, numbers)
+    return Trajectory(t, data[:, 1:4].copy(), q_wxyz, name or p.name)
+
+
+def read_kitti(path: str | os.PathLike[str], times: str | os.PathLike[str] | None = None, name: str | None = None) -> Trajectory:
+    p = Path(path)
+    data, _ = _numeric_rows(p)
+    if data.shape[1] != 12:
+        raise BadInput(p, f"KITTI format needs 12 columns (3x4 pose rows), found {data.shape[1]}")
+    T = np.zeros((len(data), 4, 4))
+    T[:, :3, :] = data.reshape(-1, 3, 4)
+    T[:, 3, 3] = 1.0
+    stamped = times is not None
+    if times is not None:
+        tp = Path(times)
+        tdata, tnumbers = _numeric_rows(tp)
+        if tdata.shape[1] != 1 or len(tdata) != len(data):
+            raise BadInput(tp, f"times file needs one column and {len(data)} rows, has {tdata.shape[1]} x {len(tdata)}")
+        t = tdata[:, 0].copy()
+        _check_increasing(tp, t, tnumbers)
+    else:
+        t = np.arange(len(data), dtype=np.float64)
+    return Trajectory.from_matrices(t, T, name or p.name, stamped=stamped)
+
+
+def _check_quaternions(p: Path, q: FloatArray, numbers: list[int]) -> None:
+    norm = np.linalg.norm(q, axis=1)
+    bad = norm < 1e-6
+    if bad.any():
+        raise BadInput(p, f"line {numbers[int(np.argmax(bad))]}: zero quaternion")
+
+
+def read_trajectory(
+    path: str | os.PathLike[str],
+    fmt: TrajFormat | None = None,
+    times: str | os.PathLike[str] | None = None,
+    name: str | None = None,
+) -> Trajectory:
+    """Read a trajectory file; ``fmt`` None detects the format."""
+    p = Path(path)
+    if not p.is_file():
+        raise BadInput(p, "no such trajectory file")
+    fmt = fmt or detect_format(p)
+    if fmt == "tum":
+        return read_tum(p, name)
+    if fmt == "euroc":
+        return read_euroc(p, name)
+    if fmt == "kitti":
+        return read_kitti(p, times, name)
+    raise ValueError(f"unknown trajectory format {fmt!r}")
+
+
+def write_tum(path: str | os.PathLike[str], traj: Trajectory) -> None:
+    q = traj.q_W_X
+    data = np.column_stack([traj.t, traj.p_W, q[:, 1:4], q[:, 0]])
+    with atomic_write(path) as fh:
+        fh.write("# timestamp tx ty tz qx qy qz qw\n")
+        np.savetxt(fh, data, fmt="%.9f " + " ".join(["%.17g"] * 7))
+
+
+def write_euroc(path: str | os.PathLike[str], traj: Trajectory) -> None:
+    t_ns = np.rint(traj.t * 1e9).astype(np.int64)
+    with atomic_write(path) as fh:
+        fh.write("#timestamp [ns], p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z []\n")
+        for ti, row in zip(t_ns, np.column_stack([traj.p_W, traj.q_W_X]), strict=True):
+            fh.write(f"{ti}," + ",".join(f"{v:.17g}" for v in row) + "\n")
+
+
+def write_kitti(path: str | os.PathLike[str], traj: Trajectory, times: str | os.PathLike[str] | None = None) -> None:
+    T = traj.T_W_X[:, :3, :].reshape(-1, 12)
+    with atomic_write(path) as fh:
+        np.savetxt(fh, T, fmt="%.12e")
+    if times is not None:
+        with atomic_write(times) as fh:
+            np.savetxt(fh, traj.t, fmt="%.9f")
+
+
+def write_trajectory(path: str | os.PathLike[str], traj: Trajectory, fmt: TrajFormat) -> None:
+    """Write ``traj`` in ``fmt`` (atomically)."""
+    if fmt == "tum":
+        write_tum(path, traj)
+    elif fmt == "euroc":
+        write_euroc(path, traj)
+    elif fmt == "kitti":
+        write_kitti(path, traj)
+    else:
+        raise ValueError(f"unknown trajectory format {fmt!r}")

@@ -1,0 +1,28 @@
+"""One way to name a trajectory on the command line: a file or ``LOG:TOPIC``.
+
+``flight.bag:/vrpn_client_node/bebop/pose`` reads a pose topic from a log (see
+:mod:`mavtool.io.poses`), ``run.mcap:/tf:world.base_link`` a TF chain; anything else is a
+trajectory file (TUM, EuRoC csv, KITTI; see :mod:`mavtool.io.trajfile`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mavtool.io.trajfile import TrajFormat, read_trajectory
+from mavtool.trajectory import Trajectory
+
+
+def load_trajectory(
+    spec: str, fmt: TrajFormat | None = None, times: str | os.PathLike[str] | None = None, name: str | None = None
+) -> Trajectory:
+    """Read the trajectory named by ``spec`` (a file, or ``LOG:TOPIC``)."""
+    if ":" in spec and not Path(spec).is_file():  # the log readers are imported only when needed
+        from mavtool.io.poses import parse_log_spec, read_pose_topic
+
+        parsed = parse_log_spec(spec)
+        if parsed is not None:
+            log_path, topic = parsed
+            return read_pose_topic(log_path, topic, name=name or topic)
+    return read_trajectory(Path(spec), fmt, times, name)

@@ -1,0 +1,100 @@
+"""``mavtool vio-eval`` end to end on files it writes itself: tables, JSON schema, plots, exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from mavtool.cli import cli
+from mavtool.io.trajfile import write_trajectory
+from mavtool.trajectory import Trajectory
+from tests.test_metrics import wavy
+
+REPO = Path(__file__).resolve().parents[1]
+STATS = {"rmse", "mean", "median", "std", "min", "max", "n"}
+
+
+@pytest.fixture
+def files(tmp_path: Path) -> tuple[Path, Path, Path]:
+    gt = wavy(n=600, rate=30.0)
+    drift = np.array([0.01, 0.0, 0.0])
+    est = Trajectory(gt.t, gt.p_W + (gt.t - gt.t[0])[:, None] * drift, gt.q_W_X)
+    offset = Trajectory(gt.t, gt.p_W + [0.0, 0.2, 0.0], gt.q_W_X)
+    write_trajectory(tmp_path / "gt.txt", gt, "tum")
+    write_trajectory(tmp_path / "drift.txt", est, "tum")
+    write_trajectory(tmp_path / "offset.csv", offset, "euroc")
+    return tmp_path / "gt.txt", tmp_path / "drift.txt", tmp_path / "offset.csv"
+
+
+def test_json_schema_and_values(files: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    gt, drift, offset = files
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt), str(drift), str(offset), "--align", "none", "--json", str(out), "--plot", str(tmp_path / "plots")])
+    assert res.exit_code == 0, res.output
+    assert "ATE" in res.output and "RPE over 0.5 s" in res.output and "Scale error" in res.output
+    doc = json.loads(out.read_text())
+    a, b = doc["estimates"]
+    assert set(a) == {"label", "source", "matched", "alignment", "ate", "rpe", "scale_error"}
+    assert set(a["alignment"]) == {"method", "n", "rotation", "translation", "scale"}
+    assert set(a["ate"]["trans"]) == STATS and set(a["rpe"]["rot_deg"]) == STATS
+    assert set(a["rpe"]) == {"delta", "unit", "all_pairs", "trans", "rot_deg"}
+    assert set(a["scale_error"]) == {"k", "mean", "variance", "ratios"}
+    assert a["matched"] == 600 and b["matched"] == 600
+    assert a["rpe"]["trans"]["mean"] == pytest.approx(0.01 * 0.5, rel=1e-3)  # 1 cm/s drift over 0.5 s
+    assert b["ate"]["trans"]["max"] == pytest.approx(0.2, rel=1e-9)  # the EuRoC file is 20 cm off
+    for name in ("trajectories.png", "ate_over_time.png", "rpe_box.png"):
+        assert (tmp_path / "plots" / name).stat().st_size > 10_000
+
+
+def test_alignment_defaults_to_se3_first_100(files: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    gt, _, offset = files
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt), str(offset), "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    est = json.loads(out.read_text())["estimates"][0]
+    assert est["alignment"]["method"] == "se3" and est["alignment"]["n"] == 100
+    assert est["ate"]["trans"]["max"] < 1e-9  # a pure offset is removed by the alignment
+
+
+def test_gate_exit_code(files: tuple[Path, Path, Path]) -> None:
+    gt, drift, _ = files
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt), str(drift), "--align", "none", "--fail-ate", "0.001"])
+    assert res.exit_code == 1
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt), str(drift), "--align", "none", "--fail-ate", "10"])
+    assert res.exit_code == 0
+
+
+def test_usage_and_bad_input_exit_codes(files: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    gt, drift, _ = files
+    assert CliRunner().invoke(cli, ["vio-eval", str(gt)]).exit_code == 2
+    assert CliRunner().invoke(cli, ["vio-eval", str(gt), str(drift), "--n-align", "x"]).exit_code == 2
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 0 0 0 0 0 0 1\n0 0 0 0 0 0 0 1\n")
+    proc = subprocess.run([sys.executable, "-m", "mavtool.cli", "vio-eval", str(gt), str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 3
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "time going backwards" in lines[0] and str(bad) in lines[0]
+    far = tmp_path / "far.txt"
+    far.write_text("5 0 0 0 0 0 0 1\n6 0 0 0 0 0 0 1\n")
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt), str(far)])
+    assert res.exit_code == 3 and "matched" in res.output
+
+
+def test_cli_import_is_light() -> None:
+    code = "import sys, mavtool.cli; bad = [m for m in ('matplotlib', 'cv2', 'casadi', 'scipy', 'rosbags') if m in sys.modules]; print(bad)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]"
+
+
+def test_readme_sample_runs(tmp_path: Path) -> None:
+    d = REPO / "data" / "tum_fr1_xyz"
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(cli, ["vio-eval", str(d / "groundtruth.txt"), str(d / "rgbdslam.txt"), "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    assert json.loads(out.read_text())["estimates"][0]["matched"] > 700
