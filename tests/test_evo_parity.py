@@ -91,3 +91,36 @@ def test_rpe_equals_evo(case: str, align: str, trajectories: dict) -> None:
         assert res.rpe.trans.size == evo["trans"]["n"], f"{case} delta {delta}"
         assert_stats(summarize(res.rpe.trans).to_dict(), evo["trans"]["stats"], f"{case} delta {delta} trans")
         assert_stats(summarize(res.rpe.rot_deg).to_dict(), evo["rot_deg"]["stats"], f"{case} delta {delta} rot")
+
+
+@pytest.mark.parametrize(
+    ("case", "gt_arg", "est_arg"),
+    [
+        ("fr2_desk_orb", "fr2_desk_groundtruth.txt", "fr2_desk_ORB.txt"),
+        ("ros_example_orb", "ROS_example.bag:groundtruth", "ROS_example.bag:ORB-SLAM"),
+        ("kitti00_sptam", "KITTI_00_gt.txt", "KITTI_00_SPTAM.txt"),
+    ],
+)
+def test_cli_json_equals_evo(case: str, gt_arg: str, est_arg: str, shared_data: Path, tmp_path: Path) -> None:
+    """The command line gives evo's numbers too (options reach the library unchanged)."""
+    from click.testing import CliRunner
+
+    from mavtool.cli import cli
+
+    root = shared_data / "trajectories"
+    c = CASES[case]
+    delta = c["rpe_half_second_delta"]
+    for align in ("se3", "sim3"):
+        out = tmp_path / f"{align}.json"
+        args = ["vio-eval", str(root / gt_arg), str(root / est_arg), "--align", align, "--n-align", "all"]
+        res = CliRunner().invoke(cli, [*args, "--rpe-unit", "f", "--rpe-delta", str(delta), "--json", str(out)])
+        assert res.exit_code == 0, res.output
+        est = json.loads(out.read_text())["estimates"][0]
+        assert est["matched"] == c["ape"][align]["trans"]["n"]
+        assert_stats(est["ate"]["trans"], c["ape"][align]["trans"]["stats"], f"cli ate {align}")
+        assert_stats(est["ate"]["rot_deg"], c["ape"][align]["rot_deg"]["stats"], f"cli ate rot {align}")
+    # SE(3) alignment leaves the RPE as evo computes it without alignment (the last run was Sim(3))
+    out = tmp_path / "se3.json"
+    est = json.loads(out.read_text())["estimates"][0]
+    assert_stats(est["rpe"]["trans"], c["rpe"][str(delta)]["trans"]["stats"], "cli rpe")
+    assert_stats(est["rpe"]["rot_deg"], c["rpe"][str(delta)]["rot_deg"]["stats"], "cli rpe rot")

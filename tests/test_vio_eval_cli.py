@@ -98,3 +98,18 @@ def test_readme_sample_runs(tmp_path: Path) -> None:
     res = CliRunner().invoke(cli, ["vio-eval", str(d / "groundtruth.txt"), str(d / "rgbdslam.txt"), "--json", str(out)])
     assert res.exit_code == 0, res.output
     assert json.loads(out.read_text())["estimates"][0]["matched"] > 700
+
+
+def test_n_align_all_and_config_file(files: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    gt, drift, _ = files
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt), str(drift), "--n-align", "all", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    assert json.loads(out.read_text())["estimates"][0]["alignment"]["n"] == 600
+    cfg = tmp_path / "p.yaml"
+    cfg.write_text("align: sim3\nn_align: 50\nrpe_delta: 1.0\n")
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt), str(drift), "--config", str(cfg), "--rpe-delta", "2", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    est = json.loads(out.read_text())["estimates"][0]
+    assert est["alignment"]["method"] == "sim3" and est["alignment"]["n"] == 50
+    assert est["rpe"]["delta"] == 2.0  # the command line overrides the file

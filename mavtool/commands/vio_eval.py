@@ -61,12 +61,14 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     if labels and len(labels) != len(estimates):
         raise click.UsageError(f"--label given {len(labels)} times for {len(estimates)} estimates")
     params = EvalParams.from_yaml(config) if config else EvalParams()
-    overrides: dict[str, Any] = {
-        "max_diff": max_diff, "t_offset": t_offset, "sync": sync, "align": align,
-        "n_align": _n_align(n_align) if n_align is not None else "keep", "rpe_delta": rpe_delta,
+    given: dict[str, Any] = {
+        "max_diff": max_diff, "t_offset": t_offset, "sync": sync, "align": align, "rpe_delta": rpe_delta,
         "rpe_unit": rpe_unit, "all_pairs": all_pairs, "scale_k": scale_k,
     }
-    params = dataclasses.replace(params, **{k: v for k, v in overrides.items() if v is not None and v != "keep"})
+    overrides = {k: v for k, v in given.items() if v is not None}
+    if n_align is not None:
+        overrides["n_align"] = _n_align(n_align)  # None means all poses
+    params = dataclasses.replace(params, **overrides)
     if params.rpe_unit == "f" and params.rpe_delta != int(params.rpe_delta):
         raise click.UsageError("--rpe-unit f needs a whole number --rpe-delta")
     file_fmt = None if fmt == "auto" else fmt
