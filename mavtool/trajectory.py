@@ -77,6 +77,12 @@ class Trajectory:
         p_new = s * self.p_W @ R.T + t
         return Trajectory(self.t, p_new, matrix_to_quat_wxyz(R_new), self.name, self.stamped, R_new)
 
+    def right_multiplied(self, T_X_Y: FloatArray) -> Trajectory:
+        """Poses of a frame Y rigidly attached to X: T_W_Y = T_W_X T_X_Y (e.g. marker -> camera)."""
+        R_W_Y = np.einsum("nij,jk->nik", self.R_W_X, T_X_Y[:3, :3])
+        p_W = self.p_W + np.einsum("nij,j->ni", self.R_W_X, T_X_Y[:3, 3])
+        return Trajectory(self.t, p_W, matrix_to_quat_wxyz(R_W_Y), self.name, self.stamped, R_W_Y)
+
     def path_length(self) -> float:
         """Total travelled distance, metres."""
         return float(np.linalg.norm(np.diff(self.p_W, axis=0), axis=1).sum()) if len(self) > 1 else 0.0

@@ -113,3 +113,55 @@ def test_n_align_all_and_config_file(files: tuple[Path, Path, Path], tmp_path: P
     est = json.loads(out.read_text())["estimates"][0]
     assert est["alignment"]["method"] == "sim3" and est["alignment"]["n"] == 50
     assert est["rpe"]["delta"] == 2.0  # the command line overrides the file
+
+
+def test_sample_log_mocap_ground_truth_matches_truth(tmp_path: Path) -> None:
+    """README's first command: mocap marker poses moved to the camera with T_M_C reproduce the
+    true camera poses to the declared mocap noise (interpolated half-way between two 150 Hz
+    samples: per-axis sigma / sqrt(2), so an rms norm of sigma sqrt(3/2))."""
+    log = REPO / "data" / "sample" / "vio_lab.mcap"
+    truth = json.loads((REPO / "data" / "sample" / "vio_lab.mcap.truth.json").read_text())
+    out = tmp_path / "r.json"
+    args = [
+        "vio-eval", f"{log}:/vrpn_client_node/mav/pose", f"{log}:/truth/camera_pose",
+        "--gt-extrinsic", f"{log}.truth.json", "--t-offset", str(truth["timeshift_cam_imu_s"]), "--sync", "interpolate",
+        "--plot", str(tmp_path / "plots"), "--json", str(out),
+    ]
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    est = json.loads(out.read_text())["estimates"][0]
+    expected = truth["mocap"]["position_noise_m"] * np.sqrt(1.5)
+    assert 0.6 * expected < est["ate"]["trans"]["rmse"] < 1.4 * expected
+    # without the extrinsic the marker frame (8 cm from the camera) leaves millimetres after alignment
+    res = CliRunner().invoke(cli, args[:3] + args[5:])
+    assert res.exit_code == 0, res.output
+    assert json.loads(out.read_text())["estimates"][0]["ate"]["trans"]["rmse"] > 5 * expected
+
+
+def test_extrinsic_file_layouts(tmp_path: Path) -> None:
+    from mavtool.errors import BadInput
+    from mavtool.io.extrinsics import read_transform
+
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.2, 0.3]
+    (tmp_path / "a.json").write_text(json.dumps(T.tolist()))
+    (tmp_path / "b.yaml").write_text("T_M_C:\n  matrix: " + json.dumps(T.tolist()) + "\n  frames_used: 3\n")
+    for name in ("a.json", "b.yaml"):
+        np.testing.assert_array_equal(read_transform(tmp_path / name), T)
+    bad = T.copy()
+    bad[0, 0] = 2.0
+    (tmp_path / "c.json").write_text(json.dumps({"T_M_C": bad.tolist()}))
+    with pytest.raises(BadInput, match="not a rigid transform"):
+        read_transform(tmp_path / "c.json")
+    (tmp_path / "d.json").write_text("{}")
+    with pytest.raises(BadInput, match="no 4x4 matrix"):
+        read_transform(tmp_path / "d.json")
+
+
+def test_right_multiplied_moves_the_frame() -> None:
+    gt = wavy(n=50)
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 1.0]
+    moved = gt.right_multiplied(T)
+    np.testing.assert_allclose(moved.p_W, gt.p_W + gt.R_W_X[:, :, 2], atol=1e-12)
+    np.testing.assert_allclose(moved.R_W_X, gt.R_W_X)

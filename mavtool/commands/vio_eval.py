@@ -28,6 +28,8 @@ def _n_align(value: str) -> int | None:
 @click.argument("estimates", nargs=-1, required=True)
 @click.option("--format", "fmt", type=click.Choice(["auto", "tum", "euroc", "kitti"]), default="auto", show_default=True, help="Format of trajectory files (auto: detect).")
 @click.option("--gt-times", type=click.Path(exists=True, dir_okay=False), help="Times file of a KITTI ground truth (seconds, one per line).")
+@click.option("--gt-extrinsic", type=click.Path(exists=True, dir_okay=False), help="Right-multiply ground-truth poses by this fixed transform (JSON/YAML: a 4x4, or T_M_C as calib-mocap and synthetic truth files give it), e.g. mocap marker -> camera.")
+@click.option("--est-extrinsic", type=click.Path(exists=True, dir_okay=False), help="Right-multiply every estimate's poses by this fixed transform (same file layouts).")
 @click.option("--label", "labels", multiple=True, help="Label of each estimate, in order (default: file name or topic).")
 @click.option("--config", type=click.Path(exists=True, dir_okay=False), help="YAML with evaluation parameters (the options below override it).")
 @click.option("--max-diff", type=float, help="Association tolerance [s].  [default: 0.01]")
@@ -43,7 +45,8 @@ def _n_align(value: str) -> int | None:
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False), help="Write PNG plots into this folder.")
 @click.option("--fail-ate", type=float, help="Gate: exit 1 if any estimate's ATE RMSE exceeds this [m].")
 @click.option("--fail-rpe", type=float, help="Gate: exit 1 if any estimate's mean translational RPE exceeds this [m].")
-def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None, labels: tuple[str, ...], config: str | None,
+def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None, gt_extrinsic: str | None,
+             est_extrinsic: str | None, labels: tuple[str, ...], config: str | None,
              max_diff: float | None, t_offset: float | None, sync: str | None, align: str | None, n_align: str | None,
              rpe_delta: float | None, rpe_unit: str | None, all_pairs: bool | None, scale_k: int | None,
              json_path: str | None, plot_dir: str | None, fail_ate: float | None, fail_rpe: float | None) -> None:
@@ -73,10 +76,17 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
         raise click.UsageError("--rpe-unit f needs a whole number --rpe-delta")
     file_fmt = None if fmt == "auto" else fmt
 
+    from mavtool.io.extrinsics import read_transform
+
     gt_traj = load_trajectory(gt, file_fmt, gt_times)  # type: ignore[arg-type]
+    if gt_extrinsic:
+        gt_traj = gt_traj.right_multiplied(read_transform(gt_extrinsic))
+    T_est = read_transform(est_extrinsic) if est_extrinsic else None
     results = []
     for k, spec in enumerate(estimates):
         est = load_trajectory(spec, file_fmt)  # type: ignore[arg-type]
+        if T_est is not None:
+            est = est.right_multiplied(T_est)
         if not est.stamped and gt_traj.stamped and len(est) == len(gt_traj):
             est = dataclasses.replace(est, t=gt_traj.t, stamped=True)  # KITTI: poses pair by index
         if params.rpe_unit == "s" and not (est.stamped and gt_traj.stamped):

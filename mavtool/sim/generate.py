@@ -1,0 +1,434 @@
+"""Write one synthetic D435i + IMU + OptiTrack log of a :class:`~mavtool.sim.scene.Scene`.
+
+Streams (topics and types as realsense-ros and vrpn_client_ros publish them):
+
+- ``/camera/infra1/image_rect_raw``, ``/camera/infra2/image_rect_raw`` sensor_msgs/Image
+  mono8 424x240 at 15 Hz, rectified (zero distortion in camera_info; see
+  :mod:`mavtool.sim.camera`), rendered by :mod:`mavtool.sim.render` with exposure noise;
+  ``/camera/depth/image_rect_raw`` 16UC1 mm (0 = no data) at 60 Hz, registered to infra1
+  (:mod:`mavtool.sim.depth_sensor`); a ``camera_info`` for each image. Depth and infra1
+  frames at the same instant share one render (the D435 computes depth from those imagers).
+- ``/camera/accel/sample`` (~250 Hz) and ``/camera/gyro/sample`` (~400 Hz) sensor_msgs/Imu
+  (:mod:`mavtool.sim.imu`), or ``--imu united``: ``/camera/imu`` at the gyro stamps with the
+  accelerometer linearly interpolated (realsense-ros ``unite_imu_method: linear_interpolation``).
+  Frame ``camera_imu_frame`` = I (FLU, Table A-2's IMU frame). Accel-only and gyro-only
+  messages carry zeros in the other vector; orientation is unknown (covariance[0] = -1).
+- ``/vrpn_client_node/<body>/pose`` geometry_msgs/PoseStamped at 150 Hz, frame ``world``:
+  ``mav`` (marker frame M) and each obstacle (:mod:`mavtool.sim.mocap`).
+- ``/tf_static`` tf2_msgs/TFMessage once: mav_marker -> camera_imu_frame (T_M_I),
+  camera_imu_frame -> camera_infra1_optical_frame (T_I_C), infra1 -> infra2 (baseline),
+  infra1 -> camera_depth_optical_frame (identity).
+- Truth topics and static truth: :mod:`mavtool.sim.truth`.
+
+Time: IMU and mocap stamps are true time. A camera image exposed at true time t is
+stamped ``t - shift`` (Kalibr's ``t_imu = t_cam + timeshift_cam_imu``, shift = 6.81776 ms,
+Table A-2). Stamps are offset by :data:`EPOCH_NS` (2023-11-14T22:13:20Z); log time equals
+the header stamp. Same seed and options: byte-identical message payloads.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool import __version__
+from mavtool.io.output import write_json
+from mavtool.io.writer import Format, LogWriter
+from mavtool.progress import progress
+from mavtool.sim import imu as imu_model
+from mavtool.sim import mocap as mocap_model
+from mavtool.sim import truth as tr
+from mavtool.sim.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
+from mavtool.sim.depth_sensor import DepthNoise, depth_from_render
+from mavtool.sim.render import render, render_infrared, shade_infrared
+from mavtool.sim.scene import Scene
+
+FloatArray = NDArray[np.float64]
+EPOCH_NS = 1_700_000_000 * 1_000_000_000
+CAMERA_PHASE_S = 0.010
+"""True time of the first camera exposure (s), after the shift so that stamps stay >= 0."""
+
+T_ = tr.T
+
+
+@dataclass(frozen=True)
+class SynthOptions:
+    """Options of one generation run (None: the scene's default)."""
+
+    fmt: Format = "mcap"
+    duration_s: float | None = None
+    seed: int = 0
+    imu_mode: Literal["separate", "united"] | None = None
+    depth_rate_hz: float | None = None
+    compression: Literal["zstd", "lz4", "none"] | None = None
+    depth_noise: DepthNoise = field(default_factory=DepthNoise)
+    show_progress: bool = True
+
+
+@dataclass(frozen=True)
+class SynthSummary:
+    """What was written: path, topics with type and count, durations and speed."""
+
+    path: str
+    truth_path: str
+    scenario: str
+    fmt: str
+    seed: int
+    duration_s: float
+    wall_s: float
+    topics: dict[str, tuple[str, int]]
+    size_bytes: int
+
+    @property
+    def realtime_factor(self) -> float:
+        """Log seconds generated per wall-clock second."""
+        return self.duration_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "path": self.path,
+            "truth_path": self.truth_path,
+            "scenario": self.scenario,
+            "format": self.fmt,
+            "seed": self.seed,
+            "duration_s": self.duration_s,
+            "wall_s": self.wall_s,
+            "realtime_factor": self.realtime_factor,
+            "size_bytes": self.size_bytes,
+            "topics": {k: {"type": v[0], "count": v[1]} for k, v in self.topics.items()},
+        }
+
+
+def _ns(t_s: FloatArray | float) -> NDArray[np.int64]:
+    return EPOCH_NS + np.rint(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64)
+
+
+def _frame_times(rate_hz: float | None, duration_s: float) -> FloatArray:
+    """True exposure times (s) of a camera stream at ``rate_hz`` within the log."""
+    if not rate_hz:
+        return np.zeros(0)
+    n = int(np.floor((duration_s - CAMERA_PHASE_S) * rate_hz - 1e-9)) + 1
+    k = np.arange(max(n, 0))
+    # integer-ns grid so that 15 Hz and 60 Hz frames coincide exactly
+    t_ns = np.rint(CAMERA_PHASE_S * 1e9 + k * (1e9 / rate_hz))
+    t = t_ns * 1e-9
+    return t[t < duration_s]
+
+
+def static_truth(scene: Scene, opts: SynthOptions, duration_s: float, b0: tuple[FloatArray, FloatArray]) -> dict[str, Any]:
+    """The static truth document (JSON-ready)."""
+    rig = scene.rig
+    cam1 = PinholeCamera.d435i_infra1()
+    cam2 = PinholeCamera.d435i_infra2()
+    T_M_C = rig.mocap.T_M_C() if rig.mocap is not None else mocap_model.MocapParams().T_M_C()
+    return {
+        "mavtool_version": __version__,
+        "generator": "mavtool synth",
+        "scenario": scene.name,
+        "seed": opts.seed,
+        "duration_s": duration_s,
+        "epoch_ns": EPOCH_NS,
+        "conventions": {
+            "T_A_B": "pose of frame B in frame A (4x4, maps points from B to A)",
+            "frames": {
+                "W": "world (mocap), z up",
+                "I": f"IMU = body frame, FLU ({tr.IMU_FRAME})",
+                "C": f"left infrared camera, optical x right y down z forward ({tr.INFRA1_FRAME})",
+                "C2": f"right infrared camera ({tr.INFRA2_FRAME})",
+                "M": f"mocap marker frame of the MAV ({tr.MARKER_FRAME}, vrpn body 'mav')",
+            },
+            "time": "IMU and mocap stamps = true time; image stamp = exposure time - timeshift_cam_imu_s",
+            "truth_topics": {
+                "/truth/camera_pose": "PoseStamped T_W_C at every image stamp",
+                "/truth/imu_state": "Odometry: pose T_W_I, twist.linear v in W, twist.angular omega in I",
+                "/truth/imu_bias": "AccelStamped: accel.linear accel bias (m/s^2), accel.angular gyro bias (rad/s)",
+                "/truth/obstacles": "MarkerArray of CUBE markers (id, centre, yaw, size) at every depth stamp",
+            },
+        },
+        "cameras": {
+            "infra1": cam1.to_dict(),
+            "infra2": cam2.to_dict(),
+            "depth": cam1.to_dict(),
+            "rectified": True,
+            "baseline_m": D435I_BASELINE_M,
+            "T_C1_C2": tr.matrix_list(T_C1_C2),
+            "infrared_rate_hz": rig.ir_rate_hz,
+            "depth_rate_hz": opts.depth_rate_hz or rig.depth_rate_hz,
+            "exposure_noise_std_dn": rig.exposure_noise_std,
+            "depth_noise": vars(opts.depth_noise),
+        },
+        "T_I_C": tr.matrix_list(rig.T_I_C),
+        "T_C_I": tr.matrix_list(rig.T_C_I),
+        "T_M_C": tr.matrix_list(T_M_C),
+        "timeshift_cam_imu_s": rig.imu.time_shift_cam_imu_s,
+        "imu": rig.imu.to_dict(),
+        "imu_initial_bias": {"accel": b0[0], "gyro": b0[1]},
+        "mocap": None
+        if rig.mocap is None
+        else {
+            "rate_hz": rig.mocap.rate_hz,
+            "position_noise_m": rig.mocap.position_noise_m,
+            "rotation_noise_rad": rig.mocap.rotation_noise_rad,
+        },
+        "scene": scene.to_dict(),
+    }
+
+
+class _Topics:
+    """Topic names and types of one run."""
+
+    INFRA1 = "/camera/infra1/image_rect_raw"
+    INFRA2 = "/camera/infra2/image_rect_raw"
+    DEPTH = "/camera/depth/image_rect_raw"
+    INFO1 = "/camera/infra1/camera_info"
+    INFO2 = "/camera/infra2/camera_info"
+    INFOD = "/camera/depth/camera_info"
+    ACCEL = "/camera/accel/sample"
+    GYRO = "/camera/gyro/sample"
+    IMU = "/camera/imu"
+    TF_STATIC = "/tf_static"
+    CAM_POSE = "/truth/camera_pose"
+    IMU_STATE = "/truth/imu_state"
+    IMU_BIAS = "/truth/imu_bias"
+    OBSTACLES = "/truth/obstacles"
+
+    @staticmethod
+    def vrpn(body: str) -> str:
+        return f"/vrpn_client_node/{body}/pose"
+
+
+def _image(stamp_ns: int, frame: str, img: NDArray[Any], encoding: str) -> Any:
+    h, w = img.shape
+    return T_["sensor_msgs/msg/Image"](
+        header=tr.header(stamp_ns, frame),
+        height=h,
+        width=w,
+        encoding=encoding,
+        is_bigendian=0,
+        step=w * img.dtype.itemsize,
+        data=np.ascontiguousarray(img).view(np.uint8).reshape(-1),
+    )
+
+
+def _camera_info(stamp_ns: int, frame: str, cam: PinholeCamera, baseline_m: float = 0.0) -> Any:
+    f = cam.camera_info_fields(baseline_m)
+    return T_["sensor_msgs/msg/CameraInfo"](
+        header=tr.header(stamp_ns, frame),
+        height=f["height"],
+        width=f["width"],
+        distortion_model=f["distortion_model"],
+        d=np.asarray(f["d"], dtype=np.float64),
+        k=np.asarray(f["k"], dtype=np.float64),
+        r=np.asarray(f["r"], dtype=np.float64),
+        p=np.asarray(f["p"], dtype=np.float64),
+        binning_x=0,
+        binning_y=0,
+        roi=T_["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
+    )
+
+
+def _imu_values(n: int, gyro: FloatArray | None, accel: FloatArray | None, var_g: float, var_a: float) -> FloatArray:
+    """(n, 37) sensor_msgs/Imu float fields: orientation (unknown), covariances, rates, accelerations."""
+    v = np.zeros((n, 37))
+    v[:, 4] = -1.0  # orientation_covariance[0] = -1: no orientation estimate
+    if gyro is not None:
+        v[:, 13:16] = gyro
+        v[:, [16, 20, 24]] = var_g
+    if accel is not None:
+        v[:, 25:28] = accel
+        v[:, [28, 32, 36]] = var_a
+    return v
+
+
+def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions()) -> SynthSummary:
+    """Generate ``scene`` into the log ``out`` (format ``opts.fmt``) and its ``out.truth.json``."""
+    wall0 = time.perf_counter()
+    out = Path(out)
+    rig = scene.rig
+    if opts.imu_mode is not None:
+        rig = replace(rig, imu_mode=opts.imu_mode)
+    depth_rate = opts.depth_rate_hz if opts.depth_rate_hz is not None else rig.depth_rate_hz
+    if rig.depth_rate_hz is None:
+        depth_rate = None
+    duration = float(opts.duration_s if opts.duration_s is not None else scene.duration_s)
+    if not duration > 0:
+        raise ValueError("duration must be > 0")
+    imu = rig.imu
+    shift = imu.time_shift_cam_imu_s
+    ss_imu, ss_mocap, ss_ir, ss_depth = np.random.SeedSequence(opts.seed).spawn(4)
+    r_mocap, r_ir, r_depth = (np.random.default_rng(s) for s in (ss_mocap, ss_ir, ss_depth))
+    imu_sim = imu_model.ImuSimulator(scene.mav, imu, duration, ss_imu)
+    b0 = imu_sim.b0
+    t_ir = _frame_times(rig.ir_rate_hz, duration + shift)
+    t_depth = _frame_times(depth_rate, duration + shift)
+    # keep frames whose stamp (t - shift) lies in [0, duration)
+    t_ir = t_ir[(t_ir - shift >= 0) & (t_ir - shift < duration)]
+    t_depth = t_depth[(t_depth - shift >= 0) & (t_depth - shift < duration)]
+    ir_ns = set(np.rint(t_ir * 1e9).astype(np.int64).tolist())
+    depth_ns = set(np.rint(t_depth * 1e9).astype(np.int64).tolist())
+    frames_ns = np.array(sorted(ir_ns | depth_ns), dtype=np.int64)
+
+    cam1 = PinholeCamera.d435i_infra1()
+    cam2 = PinholeCamera.d435i_infra2()
+    T_I_C = rig.T_I_C
+    T_C_M = rig.mocap.T_C_M() if rig.mocap is not None else None
+    truth = static_truth(scene, replace(opts, depth_rate_hz=depth_rate), duration, b0)
+    truth_json = json.dumps(truth_json_ready(truth), sort_keys=True)
+
+    window = 1.0 if frames_ns.size else 30.0
+    n_windows = max(math.ceil(duration / window), 1)
+    tp = _Topics
+    writer = LogWriter(out, opts.fmt, opts.compression)
+    try:
+        # ---- topics
+        writer.add_topic(tp.TF_STATIC, "tf2_msgs/msg/TFMessage")
+        if ir_ns:
+            for name in (tp.INFRA1, tp.INFRA2):
+                writer.add_topic(name, "sensor_msgs/msg/Image")
+            for name in (tp.INFO1, tp.INFO2):
+                writer.add_topic(name, "sensor_msgs/msg/CameraInfo")
+        if depth_ns:
+            writer.add_topic(tp.DEPTH, "sensor_msgs/msg/Image")
+            writer.add_topic(tp.INFOD, "sensor_msgs/msg/CameraInfo")
+            if scene.obstacles:
+                writer.add_topic(tp.OBSTACLES, "visualization_msgs/msg/MarkerArray")
+        if frames_ns.size:
+            writer.add_topic(tp.CAM_POSE, "geometry_msgs/msg/PoseStamped")
+        if rig.imu_mode == "separate":
+            writer.add_topic(tp.ACCEL, "sensor_msgs/msg/Imu")
+            writer.add_topic(tp.GYRO, "sensor_msgs/msg/Imu")
+        else:
+            writer.add_topic(tp.IMU, "sensor_msgs/msg/Imu")
+        writer.add_topic(tp.IMU_STATE, "nav_msgs/msg/Odometry")
+        writer.add_topic(tp.IMU_BIAS, "geometry_msgs/msg/AccelStamped")
+        bodies: list[str] = []
+        if rig.mocap is not None:
+            bodies = ["mav", *[ob.name for ob in scene.obstacles]]
+            for b in bodies:
+                writer.add_topic(tp.vrpn(b), "geometry_msgs/msg/PoseStamped")
+        writer.add_metadata("mavtool.truth", {"json": truth_json})
+
+        # ---- static transforms
+        T_M_I = np.linalg.inv(T_C_M) @ np.linalg.inv(T_I_C) if T_C_M is not None else None
+        tfs = [tr.transform_stamped(EPOCH_NS, tr.IMU_FRAME, tr.INFRA1_FRAME, T_I_C)]
+        tfs.append(tr.transform_stamped(EPOCH_NS, tr.INFRA1_FRAME, tr.INFRA2_FRAME, T_C1_C2))
+        tfs.append(tr.transform_stamped(EPOCH_NS, tr.INFRA1_FRAME, tr.DEPTH_FRAME, np.eye(4)))
+        if T_M_I is not None:
+            tfs.insert(0, tr.transform_stamped(EPOCH_NS, tr.MARKER_FRAME, tr.IMU_FRAME, T_M_I))
+        writer.write(tp.TF_STATIC, EPOCH_NS, T_["tf2_msgs/msg/TFMessage"](transforms=tfs))
+
+        var_a = imu.noise.accel_white**2 * imu.accel_clock.rate_hz
+        var_g = imu.noise.gyro_white**2 * imu.gyro_clock.rate_hz
+        truth_counter = 0
+        last_accel: tuple[float, FloatArray] | None = None
+        obstacle_ids = [ob.obstacle_id for ob in scene.obstacles]
+        obstacle_sizes = np.array([ob.size for ob in scene.obstacles], dtype=np.float64).reshape(-1, 3)
+
+        for w in progress(range(n_windows), n_windows, f"synth {scene.name}", enabled=opts.show_progress):
+            w0, w1 = w * window, min((w + 1) * window, duration)
+            # ---- IMU
+            iw = imu_sim.window(w0, w1)
+            ta, tg, acc, gyr, bias = iw.t_accel, iw.t_gyro, iw.accel, iw.gyro, iw.bias
+            if ta.size or tg.size:
+                if rig.imu_mode == "separate":
+                    writer.write_fixed_batch(tp.ACCEL, _ns(ta), _ns(ta), tr.IMU_FRAME, _imu_values(len(ta), None, acc, var_g, var_a))
+                    writer.write_fixed_batch(tp.GYRO, _ns(tg), _ns(tg), tr.IMU_FRAME, _imu_values(len(tg), gyr, None, var_g, var_a))
+                else:
+                    tx, ax = ta, acc
+                    if last_accel is not None:
+                        tx = np.concatenate([[last_accel[0]], ta])
+                        ax = np.concatenate([last_accel[1][None, :], acc])
+                    if tx.size:
+                        acc_g = np.stack([np.interp(tg, tx, ax[:, i]) for i in range(3)], axis=-1)
+                        writer.write_fixed_batch(tp.IMU, _ns(tg), _ns(tg), tr.IMU_FRAME, _imu_values(len(tg), gyr, acc_g, var_g, var_a))
+                    if ta.size:
+                        last_accel = (float(ta[-1]), acc[-1])
+                # truth on the merged grid, decimated
+                dec = scene.truth_imu_decimation
+                idx = np.arange(truth_counter, truth_counter + len(bias.t))
+                keep = idx % dec == 0
+                truth_counter += len(bias.t)
+                tt = bias.t[keep]
+                st = scene.mav.state(tt)
+                tns = _ns(tt)
+                writer.write_fixed_batch(
+                    tp.IMU_STATE, tns, tns, tr.WORLD, tr.odometry_values(st.T_W_X, st.v_W, st.omega_X), tr.IMU_FRAME
+                )
+                writer.write_fixed_batch(
+                    tp.IMU_BIAS, tns, tns, tr.IMU_FRAME, np.concatenate([bias.b_a[keep], bias.b_g[keep]], axis=1)
+                )
+            # ---- mocap
+            if rig.mocap is not None and T_C_M is not None:
+                tm = mocap_model.stamps(rig.mocap.rate_hz, w0, w1)
+                if tm.size:
+                    tns = _ns(tm)
+                    T_W_M = scene.mav.state(tm).T_W_X @ T_I_C @ T_C_M
+                    meas = mocap_model.noisy_poses(T_W_M, rig.mocap, r_mocap)
+                    writer.write_fixed_batch(tp.vrpn("mav"), tns, tns, tr.WORLD, tr.pose_values(meas))
+                    for ob in scene.obstacles:
+                        c, _, yaw = ob.motion.centre_yaw(tm)
+                        T_W_O = np.zeros((len(tm), 4, 4))
+                        cy, sy = np.cos(yaw), np.sin(yaw)
+                        T_W_O[:, 0, 0], T_W_O[:, 0, 1], T_W_O[:, 1, 0], T_W_O[:, 1, 1] = cy, -sy, sy, cy
+                        T_W_O[:, 2, 2] = T_W_O[:, 3, 3] = 1.0
+                        T_W_O[:, :3, 3] = c
+                        meas = mocap_model.noisy_poses(T_W_O, rig.mocap, r_mocap)
+                        writer.write_fixed_batch(tp.vrpn(ob.name), tns, tns, tr.WORLD, tr.pose_values(meas))
+            # ---- camera frames whose stamp lies in the window
+            lo = np.rint((w0 + shift) * 1e9)
+            hi = np.rint((w1 + shift) * 1e9)
+            sel = frames_ns[(frames_ns >= lo) & (frames_ns < hi)]
+            if sel.size:
+                t_sel = sel * 1e-9
+                T_W_C_all = scene.mav.state(t_sel).T_W_X @ T_I_C
+                cam_stamps = _ns(t_sel - shift)
+                writer.write_fixed_batch(tp.CAM_POSE, cam_stamps, cam_stamps, tr.WORLD, tr.pose_values(T_W_C_all))
+                for k, t_key in enumerate(sel.tolist()):
+                    t_true = float(t_sel[k])
+                    stamp = int(cam_stamps[k])
+                    T_W_C = T_W_C_all[k]
+                    prims = scene.primitives_at(t_true)
+                    rr = render(prims, T_W_C, cam1)
+                    if t_key in depth_ns:
+                        depth = depth_from_render(rr, prims, T_W_C, cam1, r_depth, opts.depth_noise)
+                        writer.write(tp.DEPTH, stamp, _image(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
+                        writer.write(tp.INFOD, stamp, _camera_info(stamp, tr.DEPTH_FRAME, cam1))
+                        if scene.obstacles:
+                            states = scene.obstacle_states(t_true)
+                            centres = np.array([s[1] for s in states])
+                            yaws = np.array([s[2] for s in states])
+                            writer.write(
+                                tp.OBSTACLES, stamp, tr.obstacle_markers(stamp, obstacle_ids, centres, yaws, obstacle_sizes)
+                            )
+                    if t_key in ir_ns:
+                        ir1 = shade_infrared(rr, prims, T_W_C, cam1, r_ir, exposure_noise_std=rig.exposure_noise_std)
+                        ir2 = render_infrared(prims, T_W_C @ T_C1_C2, cam2, r_ir, exposure_noise_std=rig.exposure_noise_std)
+                        writer.write(tp.INFRA1, stamp, _image(stamp, tr.INFRA1_FRAME, ir1, "mono8"))
+                        writer.write(tp.INFRA2, stamp, _image(stamp, tr.INFRA2_FRAME, ir2, "mono8"))
+                        writer.write(tp.INFO1, stamp, _camera_info(stamp, tr.INFRA1_FRAME, cam1))
+                        writer.write(tp.INFO2, stamp, _camera_info(stamp, tr.INFRA2_FRAME, cam2, D435I_BASELINE_M))
+            writer.flush()
+        topics = {k: (writer.topics[k], writer.counts[k]) for k in writer.topics}
+        writer.close()
+    except BaseException:
+        writer.abort()
+        raise
+    truth_path = Path(str(out) + ".truth.json")
+    write_json(truth_path, truth)
+    size = sum(p.stat().st_size for p in out.rglob("*")) if out.is_dir() else out.stat().st_size
+    wall = time.perf_counter() - wall0
+    return SynthSummary(str(out), str(truth_path), scene.name, opts.fmt, opts.seed, duration, wall, topics, size)
+
+
+def truth_json_ready(obj: Any) -> Any:
+    """The static truth with numpy values turned into JSON types (as written to the sidecar)."""
+    from mavtool.io.output import to_jsonable
+
+    return to_jsonable(obj)

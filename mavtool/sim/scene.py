@@ -1,0 +1,224 @@
+"""Scene descriptions: room, obstacles with motion, the MAV trajectory and the sensor rig.
+
+A :class:`Scene` is plain data (frozen dataclasses); :meth:`Scene.primitives_at` turns it
+into the renderer's world-frame primitives (:mod:`mavtool.sim.shapes`) at one instant, so
+the log generator and a closed-loop simulator share one description.
+
+Sensor rig (:class:`SensorRig`), frames: W world (z up), I = B the IMU / body frame (FLU),
+C the left infrared camera (optical), C2 the right one, M the mocap marker frame.
+T_C_I is Table A-2's left-camera extrinsic (the rounded rotation printed there,
+re-orthonormalised; translation in mm converted to m): p_C = R_C_I p_I + t_C.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.sim.imu import ImuParams
+from mavtool.sim.mocap import MocapParams
+from mavtool.sim.motion import MavMotion, ObstacleMotion
+from mavtool.sim.shapes import Box, Cylinder, Ellipsoid, Primitive, Room
+
+FloatArray = NDArray[np.float64]
+
+_R_C_I_TABLE = np.array([[-0.0029, -0.9999, 0.0064], [-0.0033, -0.0064, -0.9999], [0.9999, -0.0029, -0.0033]])
+_T_C_I_MM = np.array([-3.52426, -4.67344, -6.04857])
+
+
+def _orthonormalise(R: FloatArray) -> FloatArray:
+    U, _, Vt = np.linalg.svd(R)
+    out: FloatArray = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return out
+
+
+def table_a2_T_C_I() -> FloatArray:
+    """T_C_I (4x4): pose of the IMU in the left infrared camera frame (Table A-2, Kalibr T_cam_imu)."""
+    T = np.eye(4)
+    T[:3, :3] = _orthonormalise(_R_C_I_TABLE)
+    T[:3, 3] = _T_C_I_MM * 1e-3
+    return T
+
+
+@dataclass(frozen=True)
+class SensorRig:
+    """Rates and models of the D435i + mocap rig. Rates in Hz; ``None`` switches a stream off."""
+
+    ir_rate_hz: float | None = 15.0
+    depth_rate_hz: float | None = 60.0
+    imu: ImuParams = field(default_factory=ImuParams)
+    mocap: MocapParams | None = field(default_factory=MocapParams)
+    imu_mode: Literal["separate", "united"] = "separate"
+    exposure_noise_std: float = 2.0
+    """Infrared exposure noise std (grey levels)."""
+
+    @property
+    def T_C_I(self) -> FloatArray:
+        return table_a2_T_C_I()
+
+    @property
+    def T_I_C(self) -> FloatArray:
+        T = self.T_C_I
+        out = np.eye(4)
+        out[:3, :3] = T[:3, :3].T
+        out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+        return out
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A moving or static obstacle: its rigid-body name, shape and motion of its centre.
+
+    ``shape``: 'box' (size = (l, w, h) m), 'cylinder' (size = (2r, 2r, h)) or 'ellipsoid'
+    (size = full axes (2a, 2b, 2c)). The truth marker is always the bounding box of that size.
+    """
+
+    obstacle_id: int
+    name: str
+    size: tuple[float, float, float]
+    motion: ObstacleMotion
+    shape: Literal["box", "cylinder", "ellipsoid"] = "box"
+
+    def primitive(self, center: FloatArray, yaw: float) -> Primitive:
+        c = (float(center[0]), float(center[1]), float(center[2]))
+        sx, sy, sz = self.size
+        if self.shape == "box":
+            return Box(c, self.size, float(yaw), self.obstacle_id)
+        if self.shape == "cylinder":
+            return Cylinder(c, 0.5 * sx, sz, self.obstacle_id)
+        return Ellipsoid(c, (0.5 * sx, 0.5 * sy, 0.5 * sz), float(yaw), self.obstacle_id)
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "id": self.obstacle_id,
+            "name": self.name,
+            "shape": self.shape,
+            "size_m": self.size,
+            "motion": self.motion.to_dict(),
+        }
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A scenario: world geometry, obstacles, the MAV motion, the rig and the default duration (s)."""
+
+    name: str
+    duration_s: float
+    mav: MavMotion
+    room: Room | None = None
+    static: tuple[Primitive, ...] = ()
+    obstacles: tuple[Obstacle, ...] = ()
+    rig: SensorRig = field(default_factory=SensorRig)
+    description: str = ""
+    truth_imu_decimation: int = 1
+    """Write /truth/imu_state and /truth/imu_bias every n-th IMU stamp (1 = every stamp)."""
+
+    def with_(self, **changes: object) -> Scene:
+        return replace(self, **changes)  # type: ignore[arg-type]
+
+    def obstacle_states(self, t: float) -> list[tuple[Obstacle, FloatArray, float]]:
+        """(obstacle, centre (3,) m in W, yaw rad) at true time t (s)."""
+        out = []
+        for ob in self.obstacles:
+            c, _, yaw = ob.motion.centre_yaw(np.array([t]))
+            out.append((ob, c[0], float(yaw[0])))
+        return out
+
+    def primitives_at(self, t: float) -> list[Primitive]:
+        """World-frame primitives at true time t (s): room, static geometry, obstacles."""
+        prims: list[Primitive] = []
+        if self.room is not None:
+            prims.append(self.room)
+        prims.extend(self.static)
+        prims.extend(ob.primitive(c, yaw) for ob, c, yaw in self.obstacle_states(t))
+        return prims
+
+    def to_dict(self) -> dict[str, object]:
+        def prim(p: Primitive) -> dict[str, object]:
+            d: dict[str, object] = {"type": type(p).__name__}
+            d.update(vars(p))
+            return d
+
+        return {
+            "name": self.name,
+            "description": self.description,
+            "duration_s": self.duration_s,
+            "room": None if self.room is None else prim(self.room),
+            "static": [prim(p) for p in self.static],
+            "obstacles": [ob.to_dict() for ob in self.obstacles],
+            "mav_motion": self.mav.to_dict(),
+            "rates_hz": {
+                "infrared": self.rig.ir_rate_hz,
+                "depth": self.rig.depth_rate_hz,
+                "mocap": None if self.rig.mocap is None else self.rig.mocap.rate_hz,
+            },
+            "imu_mode": self.rig.imu_mode,
+            "truth_imu_decimation": self.truth_imu_decimation,
+        }
+
+
+def box(center: tuple[float, float, float], size: tuple[float, float, float], yaw: float = 0.0) -> Box:
+    """A static box (no obstacle id)."""
+    return Box(center, size, yaw, None)
+
+
+__all__ = [
+    "Box",
+    "Cylinder",
+    "Ellipsoid",
+    "Obstacle",
+    "Room",
+    "Scene",
+    "SensorRig",
+    "box",
+    "rig_with_overrides",
+    "table_a2_T_C_I",
+]
+
+
+def _replace_fields(obj: Any, m: dict[str, Any], where: str) -> Any:
+    names = {f.name for f in fields(obj)}
+    unknown = set(m) - names
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {sorted(unknown)} (known: {sorted(names)})")
+    return replace(obj, **{k: type(getattr(obj, k))(v) if isinstance(getattr(obj, k), float) else v for k, v in m.items()})
+
+
+def rig_with_overrides(rig: SensorRig, m: dict[str, Any]) -> SensorRig:
+    """A rig with parameters replaced from a mapping (a YAML document), e.g.::
+
+        imu: {accel_white: 1.317e-3, gyro_walk: 3.013e-6, time_shift_cam_imu_s: 0.0068}
+        accel_clock: {rate_hz: 250, jitter_s: 2.0e-5}
+        gyro_clock: {rate_hz: 400}
+        mocap: {rate_hz: 150, position_noise_m: 3.0e-4}
+        camera: {ir_rate_hz: 15, depth_rate_hz: 60, exposure_noise_std: 2.0}
+
+    ``imu`` takes the :class:`ImuNoise` fields and ``time_shift_cam_imu_s``. Unknown sections or
+    keys raise ValueError. (Depth noise: :meth:`mavtool.sim.depth_sensor.DepthNoise.from_mapping`.)
+    """
+    known = {"imu", "accel_clock", "gyro_clock", "mocap", "camera", "depth_noise"}
+    unknown = set(m) - known
+    if unknown:
+        raise ValueError(f"unknown sections {sorted(unknown)} (known: {sorted(known)})")
+    imu = rig.imu
+    if "imu" in m:
+        sec = dict(m["imu"])
+        shift = sec.pop("time_shift_cam_imu_s", imu.time_shift_cam_imu_s)
+        imu = replace(imu, noise=_replace_fields(imu.noise, sec, "imu"), time_shift_cam_imu_s=float(shift))
+    if "accel_clock" in m:
+        imu = replace(imu, accel_clock=_replace_fields(imu.accel_clock, dict(m["accel_clock"]), "accel_clock"))
+    if "gyro_clock" in m:
+        imu = replace(imu, gyro_clock=_replace_fields(imu.gyro_clock, dict(m["gyro_clock"]), "gyro_clock"))
+    out = replace(rig, imu=imu)
+    if "mocap" in m and out.mocap is not None:
+        out = replace(out, mocap=_replace_fields(out.mocap, dict(m["mocap"]), "mocap"))
+    if "camera" in m:
+        cam = dict(m["camera"])
+        allowed = {"ir_rate_hz", "depth_rate_hz", "exposure_noise_std"}
+        if set(cam) - allowed:
+            raise ValueError(f"camera: unknown keys {sorted(set(cam) - allowed)} (known: {sorted(allowed)})")
+        out = replace(out, **cam)
+    return out
