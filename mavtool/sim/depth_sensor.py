@@ -1,0 +1,186 @@
+"""D435i depth measurement model: stereo geometry, noise, invalidation, 16UC1 millimetres.
+
+The depth image is registered to the left infrared imager (frame C, same intrinsics), as
+realsense-ros publishes ``/camera/depth/image_rect_raw``. From the exact render of the
+left view (:func:`mavtool.sim.render.render`):
+
+1. Range: pixels with true depth z outside ``[min_range_m, max_range_m]`` are invalid.
+   ``max_range_m`` = 10 m (the D435's stated ideal range; the thesis's detector then only
+   uses <= 5 m), ``min_range_m`` = 0.2 m (the D435 minimum depth at 424 x 240 is ~0.17 m).
+2. Grazing angle: invalid where the angle between the viewing ray and the surface normal
+   exceeds ``grazing_deg`` (80 deg): block matching fails on extremely foreshortened
+   surfaces.
+3. Stereo occlusion band: a pixel is invalid when its surface point is not visible from
+   the right imager (centre at ``T_W_C @ (b, 0, 0)``, b = 50 mm): either it projects
+   outside the right image (the invalid band on the left edge of D435 depth images) or
+   the segment from the right centre to the point crosses a solid primitive (the band of
+   background beside the left side of a foreground object). This is exact shadow-ray
+   geometry, not a heuristic width.
+4. Noise: ``z_meas = z + sigma_z * N(0, 1)`` i.i.d. per pixel
+   (:func:`mavtool.sim.render.standard_normal16`) with
+   ``sigma_z = z^2 sigma_d / (f_x b)`` (first-order propagation of a disparity error
+   ``sigma_d``, SPEC section 1 / issue). ``sigma_d`` = 0.08 px, the typical subpixel RMS
+   that Intel's D400 depth-RMS formula ``RMS = z^2 subpixel / (f b)`` uses (white paper
+   "Tuning depth cameras for best performance"); at 2 m that is 30 mm.
+5. Quantisation: ``round(1000 z_meas)`` mm as uint16 (clipped to 1..65535); 0 = no data.
+
+One standard-normal draw per pixel is taken from ``rng`` every frame, valid or not, so
+the random stream does not depend on the scene.
+
+Not modelled: spatially correlated noise of the block matcher, flying pixels at depth
+edges, holes on textureless or dark surfaces, emitter-pattern effects.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.sim.camera import D435I_BASELINE_M, PinholeCamera
+from mavtool.sim.render import RenderResult, intersect, rect_pixels, render, screen_rect, standard_normal16
+from mavtool.sim.shapes import Primitive, Room, aabb_corners_W, params_from_mapping, params_from_yaml
+
+FloatArray = NDArray[np.floating[Any]]
+
+
+@dataclass(frozen=True)
+class DepthNoise:
+    """Depth model parameters: disparity noise sigma_d (px), range limits (m), grazing limit (deg),
+    stereo baseline (m) and whether to apply the occlusion band."""
+
+    sigma_d: float = 0.08
+    max_range_m: float = 10.0
+    min_range_m: float = 0.2
+    grazing_deg: float = 80.0
+    baseline_m: float = D435I_BASELINE_M
+    occlusion: bool = True
+
+    @classmethod
+    def from_mapping(cls, m: dict[str, Any] | None) -> DepthNoise:
+        """Build from a mapping (e.g. a YAML section); unknown keys raise ValueError."""
+        return params_from_mapping(cls, m)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, section: str | None = None) -> DepthNoise:
+        return params_from_yaml(cls, path, section)
+
+    def sigma_z(self, z: FloatArray, fx: float) -> FloatArray:
+        """Depth noise standard deviation (m) at depth z (m): z^2 sigma_d / (fx b)."""
+        return np.asarray(z) ** 2 * self.sigma_d / (fx * self.baseline_m)
+
+
+def stereo_visible(
+    rr: RenderResult,
+    prims: Sequence[Primitive],
+    T_W_C: FloatArray,
+    cam: PinholeCamera,
+    candidates: NDArray[np.bool_],
+    baseline_m: float = D435I_BASELINE_M,
+) -> NDArray[np.bool_]:
+    """(H, W) True where the left view's hit point is also seen by the right imager of the
+    rectified pair (centre ``T_W_C @ (b, 0, 0)``): inside the right image and with no solid
+    primitive on the segment from the right centre to the point. Pixels outside
+    ``candidates`` are False.
+
+    In a rectified pair the right image of a left pixel (u, v) with depth z is at
+    (u - fx b / z, v), so each solid is tested only on the left pixels whose right image can
+    fall in the solid's screen rectangle in the right view.
+    """
+    W = rr.z.shape[1]
+    z = rr.z.astype(np.float32)
+    fb = float(cam.fx * baseline_m)
+    with np.errstate(divide="ignore"):
+        u_R = np.arange(W, dtype=np.float32)[None, :] - fb / z  # right-image column of each point
+    vis = candidates & (u_R >= -0.5)
+    T_C_C2 = np.eye(4)
+    T_C_C2[0, 3] = baseline_m
+    T_W_C2 = T_W_C @ T_C_C2
+    T_C2_W = np.linalg.inv(T_W_C2)
+    o2 = [float(v) for v in T_W_C2[:3, 3]]
+    z_min = float(z.min())
+    max_disp = fb / z_min if z_min > 0 else float(W)
+    P = [rr.p_W[..., a] for a in range(3)]
+    vis_flat = vis.reshape(-1)
+    for i, prim in enumerate(prims):
+        if isinstance(prim, Room):
+            continue  # convex room, camera inside: never blocks
+        rect = screen_rect(prim, T_C2_W, cam)
+        if rect is None:
+            continue
+        r0, r1, c0, c1 = rect
+        corners_C2 = aabb_corners_W(prim) @ T_C2_W[:3, :3].T + T_C2_W[:3, 3]
+        z_near = max(float(corners_C2[:, 2].min()), 0.0)
+        cw = min(W, c1 + int(np.ceil(max_disp)) + 1)
+        sub = (slice(r0, r1), slice(c0, cw))
+        uR = u_R[sub]
+        cand = vis[sub] & (uR >= c0 - 0.5) & (uR < c1 - 0.5) & (z[sub] > z_near)
+        # a convex solid cannot hide its own points that face the right centre; a point
+        # seen from the left with |n . (o1 - p)| = cos_inc * range > b faces o2 as well
+        with np.errstate(invalid="ignore"):  # 0 * inf where nothing was hit
+            cand &= ~((rr.hit_id[sub] == i) & (rr.cos_inc[sub] * z[sub] > fb / cam.fx))
+        flat = rect_pixels(z.shape, (r0, r1, c0, cw), cand)
+        if flat.size == 0:
+            continue
+        D = [P[a].reshape(-1)[flat] - o2[a] for a in range(3)]
+        t = intersect(prim, np.asarray(o2), D[0], D[1], D[2])
+        # blocked: an occluder more than 0.01 % of the range before the point (float32 margin)
+        vis_flat[flat[t < 1.0 - 1e-4]] = False
+    return vis
+
+
+def valid_mask(
+    rr: RenderResult,
+    prims: Sequence[Primitive],
+    T_W_C: FloatArray,
+    cam: PinholeCamera,
+    noise: DepthNoise = DepthNoise(),
+) -> NDArray[np.bool_]:
+    """(H, W) True where the sensor returns a depth (range, grazing angle, stereo visibility)."""
+    if cam.is_distorted:
+        raise ValueError("depth is computed on the rectified pair: use an undistorted camera")
+    T_W_C = np.asarray(T_W_C, dtype=np.float64)
+    z = rr.z
+    ok = (z >= noise.min_range_m) & (z <= noise.max_range_m)
+    ok &= rr.cos_inc >= float(np.cos(np.deg2rad(noise.grazing_deg)))
+    if noise.occlusion:
+        ok = stereo_visible(rr, prims, T_W_C, cam, ok, noise.baseline_m)
+    return ok
+
+
+def depth_from_render(
+    rr: RenderResult,
+    prims: Sequence[Primitive],
+    T_W_C: FloatArray,
+    cam: PinholeCamera,
+    rng: np.random.Generator,
+    noise: DepthNoise = DepthNoise(),
+) -> NDArray[np.uint16]:
+    """16UC1 depth image (mm, 0 = no data) from an existing render of the left imager."""
+    ok = valid_mask(rr, prims, T_W_C, cam, noise)
+    eps = standard_normal16(rng, rr.z.shape)
+    bad = ~ok
+    z = rr.z.astype(np.float32)
+    np.copyto(z, np.float32(0.0), where=bad)
+    k = float(1000.0 * noise.sigma_d / (cam.fx * noise.baseline_m))  # mm of noise per m^2 of depth
+    # float32 is exact enough: ulp(10 m) ~ 1e-3 mm
+    mm = (k * z * eps + 1000.0) * z
+    np.clip(np.rint(mm, out=mm), 1, 65535, out=mm)
+    out = mm.astype(np.uint16)
+    np.copyto(out, np.uint16(0), where=bad)
+    return out
+
+
+def measure_depth(
+    prims: Sequence[Primitive],
+    T_W_C: FloatArray,
+    cam: PinholeCamera,
+    rng: np.random.Generator,
+    noise: DepthNoise = DepthNoise(),
+) -> NDArray[np.uint16]:
+    """Render ``prims`` from the left imager at ``T_W_C`` and return the D435i depth image (uint16 mm)."""
+    return depth_from_render(render(prims, T_W_C, cam), prims, T_W_C, cam, rng, noise)

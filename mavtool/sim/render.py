@@ -1,0 +1,428 @@
+"""Vectorised ray casting of rooms, boxes, cylinders and ellipsoids into a pinhole camera.
+
+NOTES FOR THE GENERATOR (engineer G) -- interface changes are listed here:
+- API as agreed: ``render(prims, T_W_C, cam) -> RenderResult``,
+  ``render_infrared(prims, T_W_C, cam, rng, *, exposure_noise_std=2.0) -> uint8 (H, W)``,
+  ``depth_sensor.measure_depth(prims, T_W_C, cam, rng, noise=DepthNoise()) -> uint16 mm``.
+- Additions (optional, for speed): ``shade_infrared(rr, prims, T_W_C, cam, rng, ...)`` turns an
+  existing ``RenderResult`` into the infrared image, and
+  ``depth_sensor.depth_from_render(rr, prims, T_W_C, cam, rng, noise)`` turns it into the
+  depth image. At a stamp where depth (60 Hz) and infra1 (15 Hz) coincide, render once
+  and call both: ``render_infrared`` == ``shade_infrared(render(...))`` exactly.
+- ``RenderResult`` has one extra field, ``cos_inc`` (|cos| of the incidence angle);
+  ``z`` is float64 as agreed, ``p_W`` / ``normal_W`` / ``cos_inc`` are float32.
+- Depth needs the rectified (undistorted) camera: ``measure_depth`` raises ValueError for
+  a distorted one. ``render`` / ``render_infrared`` take either.
+- The right image: ``render_infrared(prims, T_W_C @ T_C1_C2, PinholeCamera.d435i_infra2(), ...)``
+  (infra2 rectified == infra1 intrinsics; camera_info P[0,3] = -fx b via
+  ``camera_info_fields(D435I_BASELINE_M)``).
+- Noise draws use ``rng.integers`` (``standard_normal16``): one uint16 per pixel per image.
+- Speed on one core (bench/bench_render.py, CPU time on the loaded shared machine):
+  ~5-6 ms per depth frame, ~9-10 ms per infrared frame with its own render, ~6.5 ms to
+  shade an existing render: rendering alone runs at ~1.6-1.9x real time for 60 Hz depth +
+  15 Hz stereo with infra1 sharing the depth render.
+- Optional emitter dots (off by default): pass ``emitter_T_W_E=emitter_pose(T_W_C1)`` (the
+  *left* imager's pose, for both images) to ``shade_infrared`` / ``render_infrared``.
+- Intersections and normals now live in :mod:`mavtool.sim.shapes` (``intersect``,
+  ``room_exit``, ``solid_normal_W``, ``surface_normal_W``, ``T_MIN``): import them from there.
+- ``Room`` occupies ``[origin, origin + size]`` (not centred); the camera must be inside it.
+- Texture on a primitive is fixed to the primitive's own frame (centre + yaw), keyed by
+  ``obstacle_id`` (or, when None, by the primitive's index in the list): keep the list
+  order stable over a log for primitives without an id.
+
+Model
+-----
+Rays: for every pixel centre the ray ``d_C = (x, y, 1)`` (unit z, undistorted normalised
+coordinates, so radtan distortion, when the camera has it, is applied exactly by the ray
+grid); in world ``d_W = R_W_C d_C`` from the camera centre ``o_W``. A hit at ray
+parameter t is at depth ``z = t`` along the optical axis. Closed-form intersections
+(:func:`mavtool.sim.shapes.intersect`): room, box, cylinder, ellipsoid. The nearest hit
+with t > 1e-9 wins; ``hit_id`` is its index in ``prims``.
+
+Speed: each primitive except a room is tested only on the pixels inside the screen
+rectangle of its bounding box (the box clipped to the half-space z_C > 1e-9, then
+projected; widened by the distortion's maximum pixel displacement plus one pixel for a
+distorted camera), so small obstacles cost little. Normals of solids are computed on
+their own pixels only. float32 except for the quadratic solids (float64). Everything is
+numpy on pixel arrays; there is no per-pixel Python.
+
+Infrared image (``shade_infrared``): albedo from the world-fixed procedural texture
+(:mod:`mavtool.sim.texture`, mip-mapped by the pixel footprint against aliasing), lit by
+a Lambertian model with a light direction fixed in W (view-independent, so the same
+surface point has the same noise-free value from every pose at the same footprint):
+``DN = dark + gain * albedo * (ambient + (1 - ambient) * max(n . l_W, 0))``, then additive
+Gaussian exposure (read) noise of ``exposure_noise_std`` DN (:func:`standard_normal16`),
+rounded and clipped to uint8.
+No emitter dots by default; with a projector pose (``emitter_T_W_E``, see
+:func:`emitter_pose`) the D435's dot pattern is added (:class:`~mavtool.sim.texture.EmitterParams`).
+Pixels without a hit read ``dark``.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.sim.camera import PinholeCamera
+from mavtool.sim.shapes import (
+    T_MIN,
+    Primitive,
+    Room,
+    aabb_corners_W,
+    intersect,
+    params_from_mapping,
+    params_from_yaml,
+    room_exit,
+    solid_normal_W,
+)
+from mavtool.sim.texture import (
+    DEFAULT_EMITTER,
+    DEFAULT_TEXTURE,
+    EmitterParams,
+    TextureParams,
+    emitter_dots,
+    texture_albedo,
+)
+
+FloatArray = NDArray[np.floating[Any]]
+"""float32 or float64 arrays (the renderer works in float32 where precision allows)."""
+F32 = NDArray[np.float32]
+IntArray = NDArray[np.int32]
+
+
+
+@functools.lru_cache(maxsize=8)
+def _index_grid(H: int, W: int) -> NDArray[np.intp]:
+    g = np.arange(H * W, dtype=np.intp).reshape(H, W)
+    g.setflags(write=False)
+    return g
+
+
+def rect_pixels(shape: tuple[int, ...], rect: tuple[int, int, int, int], mask: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """Flat (row-major) indices into an image of ``shape`` of the True pixels of ``mask``, the
+    (row0:row1, col0:col1) window ``rect`` of that image."""
+    r0, r1, c0, c1 = rect
+    return _index_grid(int(shape[0]), int(shape[1]))[r0:r1, c0:c1][mask]
+
+
+@functools.lru_cache(maxsize=1)
+def _normal_quantiles() -> NDArray[np.float32]:
+    from scipy.special import ndtri
+
+    q = ndtri((np.arange(65536) + 0.5) / 65536.0).astype(np.float32)
+    q.setflags(write=False)
+    return q
+
+
+def standard_normal16(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.float32]:
+    """Standard-normal float32 noise by inverse-CDF sampling of 16-bit uniforms.
+
+    Each sample is ``Phi^-1((k + 1/2) / 65536)`` for a uniform integer k in [0, 65536): a
+    65536-level quantisation of N(0, 1), truncated at +-4.32 (std 0.99999, mass beyond the
+    truncation 1.5e-5). About 3x faster than ``rng.standard_normal`` and more than exact
+    enough for image noise (exposure noise of a few DN, depth noise before mm rounding).
+    Deterministic for the generator's state.
+    """
+    k = rng.integers(0, 65536, size=shape, dtype=np.uint16)
+    return np.take(_normal_quantiles(), k)
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """Per-pixel geometry of one view (all arrays (H, W) or (H, W, 3)).
+
+    z: depth along the optical axis of the camera (m), inf where no hit.
+    normal_W: unit outward surface normal in W (inward for a room, i.e. facing the camera);
+      0 where no hit.
+    hit_id: index in ``prims`` of the primitive hit, -1 where no hit.
+    p_W: hit points in W (m), NaN where no hit.
+    cos_inc: |cos| of the angle between the viewing ray and the surface normal, 0 where no hit.
+
+    ``z`` is float64; ``p_W``, ``normal_W`` and ``cos_inc`` are float32 (the renderer works
+    in float32 except for quadratic solids; ~1e-7 relative). ``p_W`` and ``normal_W`` are
+    (H, W, 3) views of (3, H, W) arrays (``p_W[..., 0]`` is contiguous).
+    """
+
+    z: NDArray[np.float64]
+    normal_W: F32
+    hit_id: IntArray
+    p_W: F32
+    cos_inc: F32
+
+
+@dataclass(frozen=True)
+class InfraredParams:
+    """Infrared shading: DN levels, ambient fraction, light direction in W, exposure noise (DN)."""
+
+    dark_dn: float = 12.0
+    gain_dn: float = 230.0
+    ambient: float = 0.55
+    light_dir_W: tuple[float, float, float] = (0.35, 0.25, 0.90)
+    exposure_noise_std: float = 2.0
+
+    @classmethod
+    def from_mapping(cls, m: dict[str, Any] | None) -> InfraredParams:
+        """Build from a mapping (e.g. a YAML section); unknown keys raise ValueError."""
+        return params_from_mapping(cls, m)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, section: str | None = None) -> InfraredParams:
+        return params_from_yaml(cls, path, section)
+
+
+# ---------------------------------------------------------------------------------------
+# screen-space culling
+# ---------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=16)
+def _distortion_margin_px(cam: PinholeCamera) -> int:
+    if not cam.is_distorted:
+        return 0
+    x, y = cam.normalized_grid()
+    xd, yd = cam.distort(x, y)
+    disp = np.hypot(cam.fx * (xd - x), cam.fy * (yd - y))
+    return int(np.ceil(disp.max())) + 1
+
+
+_BOX_EDGES = np.array([(i, i | bit) for bit in (1, 2, 4) for i in range(8) if not i & bit])
+"""The 12 edges of the box returned by :func:`aabb_corners_W` (corner index 4 ix + 2 iy + iz)."""
+
+
+def screen_rect(
+    prim: Primitive, T_C_W: FloatArray, cam: PinholeCamera
+) -> tuple[int, int, int, int] | None:
+    """Pixel rectangle (row0, row1, col0, col1), half-open, that contains the primitive's image;
+    None when it is certainly outside the view; the whole image for a room.
+
+    The primitive's bounding box is clipped against the plane z_C = T_MIN (rays only hit at
+    z > T_MIN), so a box beside or partly behind the camera keeps a tight rectangle.
+    """
+    full = (0, cam.height, 0, cam.width)
+    if isinstance(prim, Room):
+        return full
+    P = aabb_corners_W(prim) @ T_C_W[:3, :3].T + T_C_W[:3, 3]
+    z = P[:, 2]
+    front = z > T_MIN
+    if not front.any():
+        return None
+    if not front.all():
+        a, b = P[_BOX_EDGES[:, 0]], P[_BOX_EDGES[:, 1]]
+        cross = (a[:, 2] > T_MIN) != (b[:, 2] > T_MIN)
+        a, b = a[cross], b[cross]
+        s = (T_MIN - a[:, 2]) / (b[:, 2] - a[:, 2])
+        clip = a + s[:, None] * (b - a)
+        clip[:, 2] = T_MIN
+        P = np.concatenate([P[front], clip])
+        z = P[:, 2]
+    u = cam.fx * P[:, 0] / z + cam.cx
+    v = cam.fy * P[:, 1] / z + cam.cy
+    m = _distortion_margin_px(cam) + 1
+    c0 = int(max(np.floor(u.min()) - m, 0))
+    c1 = int(min(np.ceil(u.max()) + m + 1, cam.width))
+    r0 = int(max(np.floor(v.min()) - m, 0))
+    r1 = int(min(np.ceil(v.max()) + m + 1, cam.height))
+    if c0 >= c1 or r0 >= r1:
+        return None
+    return r0, r1, c0, c1
+
+
+# ---------------------------------------------------------------------------------------
+# rendering
+# ---------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=16)
+def _separable_grid(cam: PinholeCamera) -> tuple[F32, F32] | None:
+    """(1, W) x and (H, 1) y normalised coordinates when the grid is separable (no distortion)."""
+    if cam.is_distorted:
+        return None
+    x = ((np.arange(cam.width) - cam.cx) / cam.fx)[None, :].astype(np.float32)
+    y = ((np.arange(cam.height) - cam.cy) / cam.fy)[:, None].astype(np.float32)
+    return x, y
+
+
+@functools.lru_cache(maxsize=16)
+def _grid32(cam: PinholeCamera) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    x, y = cam.normalized_grid()
+    return x.astype(np.float32), y.astype(np.float32)
+
+
+@functools.lru_cache(maxsize=16)
+def ray_inv_norm(cam: PinholeCamera) -> NDArray[np.float32]:
+    """(H, W) float32 1 / |d_C| of the unit-z rays (rotation invariant: the same in every frame)."""
+    x, y = cam.normalized_grid()
+    r = (1.0 / np.sqrt(x * x + y * y + 1.0)).astype(np.float32)
+    r.setflags(write=False)
+    return r
+
+
+def world_rays(T_W_C: FloatArray, cam: PinholeCamera) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(H, W) float32 x, y, z components in W of the unit-z pixel rays of ``cam`` at pose ``T_W_C``."""
+    R = [[float(v) for v in row] for row in np.asarray(T_W_C, dtype=np.float64)[:3, :3]]
+    sep = _separable_grid(cam)
+    x, y = sep if sep is not None else _grid32(cam)
+    if sep is not None:
+        return tuple((R[i][0] * x + R[i][2]) + R[i][1] * y for i in range(3))  # type: ignore[return-value]
+    return tuple(R[i][0] * x + R[i][1] * y + R[i][2] for i in range(3))  # type: ignore[return-value]
+
+
+def render(prims: Sequence[Primitive], T_W_C: FloatArray, cam: PinholeCamera) -> RenderResult:
+    """Ray-cast ``prims`` (frame W) into ``cam`` at pose ``T_W_C`` (4x4, camera C in W)."""
+    T_W_C = np.asarray(T_W_C, dtype=np.float64)
+    o = T_W_C[:3, 3].copy()
+    T_C_W = np.linalg.inv(T_W_C)
+    dx, dy, dz = world_rays(T_W_C, cam)
+    H, W = cam.height, cam.width
+    z = np.full((H, W), np.inf, dtype=np.float32)
+    hit = np.full((H, W), -1, dtype=np.int32)
+    rects: list[tuple[int, tuple[int, int, int, int]]] = []
+    room_axes: dict[int, NDArray[np.int8]] = {}
+    full = (0, H, 0, W)
+    n_rooms = sum(isinstance(p, Room) for p in prims)
+    empty = True  # z is still all inf
+    for i, prim in enumerate(prims):
+        rect = screen_rect(prim, T_C_W, cam)
+        if rect is None:
+            continue
+        rects.append((i, rect))
+        r0, r1, c0, c1 = rect
+        sub = (slice(r0, r1), slice(c0, c1))
+        if isinstance(prim, Room):
+            t, room_axes[i] = room_exit(prim, o, dx, dy, dz)
+        else:
+            t = intersect(prim, o, dx[sub], dy[sub], dz[sub])
+        if empty and rect == full:
+            z[...] = t
+            np.copyto(hit, np.int32(i), where=t < np.inf)
+        else:
+            zs = z[sub]
+            closer = t < zs
+            np.copyto(zs, t, where=closer)
+            np.copyto(hit[sub], np.int32(i), where=closer)
+        empty = False
+    P = np.empty((3, H, W), dtype=np.float32)
+    N = np.zeros((3, H, W), dtype=np.float32)
+    miss = hit < 0
+    any_miss = bool(miss.any())
+    d = (dx, dy, dz)
+    for a in range(3):
+        np.multiply(z, d[a], out=P[a])
+        P[a] += float(o[a])
+        if any_miss:
+            P[a][miss] = np.nan
+    for i, (r0, r1, c0, c1) in rects:
+        prim = prims[i]
+        sub = (slice(r0, r1), slice(c0, c1))
+        if isinstance(prim, Room):
+            ax = room_axes[i]
+            if n_rooms == 1:
+                # dense: the solids below overwrite their own pixels, misses are cleared
+                for a in range(3):
+                    # -sign(d_a) on the exit axis, in int8 arithmetic (faster than copysign)
+                    sgn = 1 - 2 * (d[a] > 0).view(np.int8)
+                    np.multiply((ax == a).view(np.int8), sgn, out=N[a], casting="unsafe")
+            else:
+                mine = hit == i
+                for a in range(3):
+                    np.copyto(N[a], -np.sign(d[a]), where=mine & (ax == a))
+        else:
+            # gather the solid's own pixels (usually a small part of its rectangle)
+            flat = rect_pixels((H, W), (r0, r1, c0, c1), hit[sub] == i)
+            if flat.size == 0:
+                continue
+            n = solid_normal_W(prim, *(P[a].reshape(-1)[flat] for a in range(3)))
+            for a in range(3):
+                N[a].reshape(-1)[flat] = n[a]
+    if any_miss and n_rooms == 1:
+        N[:, miss] = 0.0
+    cos_inc = np.abs(N[0] * dx + N[1] * dy + N[2] * dz)
+    cos_inc *= ray_inv_norm(cam)
+    return RenderResult(
+        z=z.astype(np.float64), normal_W=N.transpose(1, 2, 0), hit_id=hit, p_W=P.transpose(1, 2, 0), cos_inc=cos_inc
+    )
+
+
+def pixel_footprint_m(rr: RenderResult, cam: PinholeCamera) -> FloatArray:
+    """(H, W) size (m) of one pixel on the hit surface: range / (f cos(incidence)) with the
+    angular pixel size at the pixel's off-axis angle, i.e. ``z / (f |d_C| max(cos_inc, 0.2))``
+    (capped at 5x at grazing angles); inf where no hit. float32."""
+    f = 0.5 * (cam.fx + cam.fy)
+    z32 = rr.z.astype(np.float32)
+    return z32 * ray_inv_norm(cam) / (f * np.maximum(rr.cos_inc, np.float32(0.2)))
+
+
+def shade_infrared(
+    rr: RenderResult,
+    prims: Sequence[Primitive],
+    T_W_C: FloatArray,
+    cam: PinholeCamera,
+    rng: np.random.Generator,
+    *,
+    params: InfraredParams = InfraredParams(),
+    texture: TextureParams = DEFAULT_TEXTURE,
+    exposure_noise_std: float | None = None,
+    emitter_T_W_E: FloatArray | None = None,
+    emitter: EmitterParams = DEFAULT_EMITTER,
+) -> NDArray[np.uint8]:
+    """Infrared image (uint8, H x W) from a render: texture albedo, Lambertian light, exposure noise.
+
+    ``exposure_noise_std`` (DN) overrides ``params.exposure_noise_std``; 0 gives the noise-free
+    image (no random numbers drawn). ``emitter_T_W_E``: pose of the active projector
+    (:func:`emitter_pose` of the *left* imager, for both images of the pair) to add its dot
+    pattern (:class:`~mavtool.sim.texture.EmitterParams`); None (default) = emitter off.
+    """
+    sigma = params.exposure_noise_std if exposure_noise_std is None else exposure_noise_std
+    T_C_W = np.linalg.inv(np.asarray(T_W_C, dtype=np.float64))
+    rects = [(i, r) for i, p in enumerate(prims) if (r := screen_rect(p, T_C_W, cam)) is not None]
+    foot = pixel_footprint_m(rr, cam)
+    albedo = texture_albedo(prims, rr.hit_id, rr.p_W, rr.normal_W, foot, texture, rects)
+    l_W = np.asarray(params.light_dir_W, dtype=np.float64)
+    l_W = l_W / np.linalg.norm(l_W)
+    n = rr.normal_W
+    lam = np.maximum(n[..., 0] * l_W[0] + n[..., 1] * l_W[1] + n[..., 2] * l_W[2], 0.0)
+    dn = params.dark_dn + params.gain_dn * albedo * (params.ambient + (1.0 - params.ambient) * lam)
+    if emitter_T_W_E is not None:
+        dn += (emitter.gain_dn * albedo) * emitter_dots(rr.p_W, rr.normal_W, emitter_T_W_E, emitter)
+    dn = np.where(rr.hit_id >= 0, dn, params.dark_dn)
+    if sigma > 0:
+        dn += sigma * standard_normal16(rng, dn.shape)
+    return np.clip(np.rint(dn, out=dn), 0, 255, out=dn).astype(np.uint8)
+
+
+def render_infrared(
+    prims: Sequence[Primitive],
+    T_W_C: FloatArray,
+    cam: PinholeCamera,
+    rng: np.random.Generator,
+    *,
+    exposure_noise_std: float = InfraredParams.exposure_noise_std,
+    params: InfraredParams = InfraredParams(),
+    texture: TextureParams = DEFAULT_TEXTURE,
+    emitter_T_W_E: FloatArray | None = None,
+    emitter: EmitterParams = DEFAULT_EMITTER,
+) -> NDArray[np.uint8]:
+    """Render and shade one infrared image (uint8 H x W) of ``prims`` seen by ``cam`` at ``T_W_C``
+    (see :func:`shade_infrared`)."""
+    rr = render(prims, T_W_C, cam)
+    return shade_infrared(
+        rr,
+        prims,
+        T_W_C,
+        cam,
+        rng,
+        params=params,
+        texture=texture,
+        exposure_noise_std=exposure_noise_std,
+        emitter_T_W_E=emitter_T_W_E,
+        emitter=emitter,
+    )
+
+
+def emitter_pose(T_W_C1: FloatArray, emitter: EmitterParams = DEFAULT_EMITTER) -> FloatArray:
+    """T_W_E of the active projector: ``emitter.offset_m`` along x_C of the left imager C1."""
+    T_C1_E = np.eye(4)
+    T_C1_E[0, 3] = emitter.offset_m
+    return np.asarray(T_W_C1, dtype=np.float64) @ T_C1_E
