@@ -1,0 +1,278 @@
+"""IMU noise identification by Allan variance: from IMU series to per-axis and combined values.
+
+Pipeline per sensor (accelerometer, gyroscope; each at its own native rate):
+NaN check -> removal of exact duplicate messages and of held samples (realsense-ros united
+``copy`` topics) -> stamp checks (order, gaps, dropped samples, jitter; gaps refused or
+split into gap-free segments whose terms are pooled) -> overlapping ADEV per axis at
+``taus_per_decade`` log-spaced taus up to ``max_tau_fraction`` of the longest segment ->
+confidence intervals -> reading N, K, B (:mod:`mavtool.calib.allan_fit`) -> combined values.
+
+Units: accelerometer samples m/s^2 (N in m/s^2/sqrt(Hz), K in m/s^3/sqrt(Hz), B in m/s^2);
+gyroscope samples rad/s (N rad/s/sqrt(Hz), K rad/s^2/sqrt(Hz), B rad/s). Continuous-time
+densities as in thesis Table A-1 and Kalibr; the discrete-time sigmas at rate f are
+``N sqrt(f)`` (white, per sample) and ``K / sqrt(f)`` (bias step per sample).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.calib.allan import default_taus, overlapping_adev_segments
+from mavtool.calib.allan_ci import AdevInterval, adev_interval
+from mavtool.calib.allan_fit import AxisReading, FitParams, local_slopes, read_axis
+from mavtool.calib.imu_stream import (
+    ImuSeries,
+    ImuStreams,
+    StampReport,
+    check_finite,
+    check_stamps,
+    remove_duplicates,
+)
+from mavtool.errors import BadInput
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+AXES = ("x", "y", "z")
+UNITS: dict[str, dict[str, str]] = {
+    "accel": {
+        "sample": "m/s^2",
+        "white_noise_density": "m/s^2/sqrt(Hz)",
+        "random_walk": "m/s^3/sqrt(Hz)",
+        "bias_instability": "m/s^2",
+        "white_noise_sigma_discrete": "m/s^2",
+        "random_walk_sigma_discrete": "m/s^2",
+    },
+    "gyro": {
+        "sample": "rad/s",
+        "white_noise_density": "rad/s/sqrt(Hz)",
+        "random_walk": "rad/s^2/sqrt(Hz)",
+        "bias_instability": "rad/s",
+        "white_noise_sigma_discrete": "rad/s",
+        "random_walk_sigma_discrete": "rad/s",
+    },
+}
+
+
+@dataclass(frozen=True)
+class AllanParams:
+    """Analysis parameters (defaults: thesis App. A-1 / IEEE Std 952 reading, Stable32 tau range).
+
+    taus_per_decade: log-spaced taus per decade before rounding to integer averaging factors;
+    max_tau_fraction: longest tau as a fraction of the longest gap-free segment (T/4);
+    confidence: level of the ADEV intervals; gap_factor: an interval longer than this times the
+    median is a gap; gaps: 'split' (pool gap-free segments) or 'refuse'; combine: 'max' or
+    'mean' over the axes for the Kalibr values; held_fraction: share of exact row repeats above
+    which a sensor of a united topic (or a table) is taken to be held (realsense-ros ``copy``
+    repeats 1/3 to 2/3 of the rows; quantised real samples repeat far less often).
+    """
+
+    taus_per_decade: int = 16
+    max_tau_fraction: float = 0.25
+    confidence: float = 0.683
+    gap_factor: float = 1.5
+    gaps: str = "split"
+    combine: str = "max"
+    held_fraction: float = 0.2
+    fit: FitParams = field(default_factory=FitParams)
+
+    def __post_init__(self) -> None:
+        if self.gaps not in ("split", "refuse"):
+            raise ValueError(f"gaps must be 'split' or 'refuse', got {self.gaps!r}")
+        if self.combine not in ("max", "mean"):
+            raise ValueError(f"combine must be 'max' or 'mean', got {self.combine!r}")
+        if not 0 < self.max_tau_fraction <= 0.5:
+            raise ValueError("max_tau_fraction must be in (0, 0.5]")
+        if self.taus_per_decade < 1:
+            raise ValueError("taus_per_decade must be >= 1")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> AllanParams:
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"unknown allan parameters: {sorted(unknown)}")
+        kw = dict(d)
+        if "fit" in kw:
+            kw["fit"] = FitParams.from_dict(dict(kw["fit"] or {}))
+        return cls(**kw)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> AllanParams:
+        import yaml
+
+        with open(path) as fh:
+            data = yaml.safe_load(fh) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: parameters must be a mapping")
+        return cls.from_dict(data.get("allan", data))
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A value with its ~1-sigma uncertainty (same unit)."""
+
+    value: float
+    uncertainty: float
+
+
+@dataclass(frozen=True)
+class Combined:
+    """Values combined over the axes ('max' or 'mean'); random_walk None when no axis has one."""
+
+    method: str
+    white_noise_density: Estimate | None
+    random_walk: Estimate | None
+    bias_instability: Estimate
+    random_walk_axes: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class SensorResult:
+    """Everything computed for one sensor (accelerometer or gyroscope)."""
+
+    sensor: str
+    topic: str | None
+    stamps: StampReport
+    held_removed: int
+    exact_duplicates_removed: int
+    taus: FloatArray
+    counts: IntArray
+    adev: FloatArray
+    ci: AdevInterval
+    axes: tuple[AxisReading, ...]
+    combined: Combined
+
+    @property
+    def rate_hz(self) -> float:
+        return self.stamps.rate_hz
+
+    @property
+    def units(self) -> dict[str, str]:
+        return UNITS[self.sensor]
+
+
+@dataclass(frozen=True)
+class AllanResult:
+    """Both sensors of one input plus what the Kalibr yaml needs."""
+
+    source: str
+    united_topic: str | None
+    update_rate_hz: float
+    accel: SensorResult
+    gyro: SensorResult
+    params: AllanParams
+
+    def sensors(self) -> tuple[SensorResult, SensorResult]:
+        return self.accel, self.gyro
+
+
+def _combine(values: list[Estimate], method: str) -> Estimate | None:
+    if not values:
+        return None
+    v = np.array([e.value for e in values])
+    u = np.array([e.uncertainty for e in values])
+    if method == "max":
+        i = int(np.argmax(v))
+        return Estimate(float(v[i]), float(u[i]))
+    return Estimate(float(v.mean()), float(np.sqrt(np.sum(u**2)) / v.size))
+
+
+def combine_axes(readings: tuple[AxisReading, ...], method: str) -> Combined:
+    """Combine the axes' N, K, B by 'max' (largest axis) or 'mean' (uncertainty of the mean)."""
+    white = [Estimate(r.white.value, r.white.uncertainty) for r in readings if r.white is not None]
+    rw_axes = tuple(a for a, r in zip(AXES, readings, strict=False) if r.random_walk is not None)
+    rw = [Estimate(r.random_walk.value, r.random_walk.uncertainty) for r in readings if r.random_walk is not None]
+    bias = [Estimate(r.bias_instability.value, r.bias_instability.uncertainty) for r in readings]
+    b = _combine(bias, method)
+    assert b is not None
+    return Combined(method, _combine(white, method), _combine(rw, method), b, rw_axes)
+
+
+def analyse_sensor(series: ImuSeries, source: str, params: AllanParams, detect_held: bool = True) -> SensorResult:
+    """Stamp checks, ADEV and the reading of one sensor's (n, 3) samples.
+
+    ``detect_held``: look for held (copied) samples; only for united topics and tables, never for
+    a sensor's own topic, whose exact repeats are real quantised samples.
+    """
+    check_finite(series, source)
+    clean = remove_duplicates(series, source, params.held_fraction if detect_held else np.inf)
+    stamps = check_stamps(clean.t_ns, source, clean.topic, params.gap_factor, params.gaps)
+    longest = max(b - a for a, b in stamps.segments)
+    taus = default_taus(longest, stamps.rate_hz, params.taus_per_decade, params.max_tau_fraction)
+    if taus.size < 2:
+        raise BadInput(
+            source,
+            f"{clean.sensor}: longest gap-free piece has {longest} samples ({longest / stamps.rate_hz:.3g} s): "
+            "too short for an Allan deviation",
+            clean.topic,
+        )
+    pieces = [clean.values[a:b] for a, b in stamps.segments if b - a >= 2]
+    taus, adev, counts = overlapping_adev_segments(pieces, stamps.rate_hz, taus)
+    m = np.round(taus * stamps.rate_hz)
+    n_phase = counts + 2 * m  # one record with the same number of terms
+    slopes0 = np.stack([local_slopes(taus, adev[:, k], counts.astype(np.float64), params.fit.slope_window_decades)
+                        for k in range(adev.shape[1])], axis=1)
+    ci = adev_interval(adev, m[:, None], n_phase[:, None], slopes0, params.confidence)
+    readings = tuple(
+        read_axis(
+            taus,
+            adev[:, k],
+            AdevInterval(ci.edf[:, k], ci.lower[:, k], ci.upper[:, k], ci.confidence),
+            params.fit,
+            params.max_tau_fraction,
+        )
+        for k in range(adev.shape[1])
+    )
+    return SensorResult(
+        sensor=clean.sensor,
+        topic=clean.topic,
+        stamps=stamps,
+        held_removed=clean.held_removed,
+        exact_duplicates_removed=clean.exact_duplicates_removed,
+        taus=taus,
+        counts=counts,
+        adev=adev,
+        ci=ci,
+        axes=readings,
+        combined=combine_axes(readings, params.combine),
+    )
+
+
+def analyse_streams(streams: ImuStreams, params: AllanParams | None = None) -> AllanResult:
+    """Analyse both sensors of ``streams``; the Kalibr update rate is the united topic's message
+    rate when there is one (or a table's row rate), else the faster sensor's rate."""
+    p = params or AllanParams()
+    held = streams.united_topic is not None or streams.accel.topic is None
+    accel = analyse_sensor(streams.accel, streams.source, p, held)
+    gyro = analyse_sensor(streams.gyro, streams.source, p, held)
+    if streams.united_topic is not None or streams.accel.topic is None:
+        t = streams.accel.t_ns
+        span = (t[-1] - t[0]) * 1e-9
+        rate = float((t.size - 1) / span) if span > 0 else max(accel.rate_hz, gyro.rate_hz)
+    else:
+        rate = max(accel.rate_hz, gyro.rate_hz)
+    return AllanResult(streams.source, streams.united_topic, rate, accel, gyro, p)
+
+
+def allan_from_path(
+    path: str | Path,
+    accel_topic: str | None = None,
+    gyro_topic: str | None = None,
+    imu_topic: str | None = None,
+    params: AllanParams | None = None,
+    show_progress: bool = False,
+) -> AllanResult:
+    """Read IMU samples from a log / csv / npz and analyse them (see :func:`analyse_streams`)."""
+    from mavtool.calib.imu_stream import read_imu
+
+    streams = read_imu(path, accel_topic, gyro_topic, imu_topic, show_progress)
+    return analyse_streams(streams, params)
