@@ -1,0 +1,510 @@
+"""Camera-mocap calibration (App. A-3, SPEC §8): T_M_C, the camera C in the MAV's marker frame M.
+
+Pipeline (:func:`calibrate_mocap`): the calibration pattern is found in every image of the
+camera (:mod:`mavtool.calib.mocap_pattern`), PnP gives T_C_P; mocap gives the marker frame
+T_W_M and the landmark frame T_W_L (three markers, :mod:`mavtool.calib.mocap_landmark`, or a
+landmark rigid body), interpolated to each image stamp (linear position, slerp rotation).
+With the known pattern placement T_L_P each accepted frame gives
+``T_M_C = (T_W_M)^-1 T_W_L T_L_P (T_C_P)^-1``; frames with a high reprojection error or a
+blurred pattern are rejected. Results (:mod:`mavtool.calib.mocap_estimate`): the online
+estimate of Eq. A-5 on SE(3) with learning factor alpha and the robust batch mean with its
+covariance (the calibration written to YAML / JSON). Where a depth topic is present, the
+floor check of Fig. A-5 (:mod:`mavtool.calib.mocap_floor`).
+
+Times: image header stamps and mocap header stamps, both in seconds; the images are taken
+as stamped at their exposure (hardware-synchronised stamps or a known offset removed).
+Reading the log is kept in :func:`read_calib_inputs`; the computation in :func:`estimate`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.calib.mocap_estimate import (
+    BatchResult,
+    OnlineResult,
+    batch_estimate,
+    interpolate_poses,
+    online_estimate,
+    per_frame_T_M_C,
+    stats,
+)
+from mavtool.calib.mocap_floor import FloorCheck, depth_points_C, floor_check
+from mavtool.calib.mocap_landmark import DegenerateLandmark, landmark_frame
+from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
+from mavtool.errors import BadInput
+from mavtool.geometry import FloatArray, se3
+
+CALIB_META = "mavtool.calib_target"
+"""MCAP metadata record (key ``json``) a calibration log may carry: pattern, T_L_P, topics."""
+
+
+@dataclass(frozen=True)
+class CalibMocapParams:
+    """Parameters (thesis default alpha = 0.01; thresholds chosen here).
+
+    alpha: learning factor of the online estimate (Eq. A-5).
+    max_reprojection_px: reject frames whose PnP reprojection RMS exceeds this (px).
+    max_edge_width_px: reject frames whose chessboard edge width (cv2.estimateChessboardSharpness)
+        exceeds this (px): motion blur.
+    huber_k: Huber threshold of the batch mean (in robust standard deviations).
+    max_mocap_gap_s: a frame needs mocap samples on both sides within this gap (s).
+    min_landmark_angle_deg: reject landmark markers closer to collinear than this (deg).
+    floor_band_m: points within this of z = 0 after calibration count as floor (m).
+    floor_max_frames: depth frames used for the floor check (evenly spaced).
+    floor_stride: pixel stride of the floor check.
+    floor_max_range_m: depth beyond this is ignored (m).
+    """
+
+    alpha: float = 0.01
+    max_reprojection_px: float = 1.0
+    max_edge_width_px: float = 5.0
+    huber_k: float = 1.345
+    max_mocap_gap_s: float = 0.05
+    min_landmark_angle_deg: float = 20.0
+    floor_band_m: float = 0.15
+    floor_max_frames: int = 40
+    floor_stride: int = 4
+    floor_max_range_m: float = 5.0
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> CalibMocapParams:
+        import yaml
+
+        try:
+            data = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise BadInput(path, f"cannot read parameters: {exc}".splitlines()[0]) from None
+        names = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(data, dict) or set(data) - names:
+            raise BadInput(path, f"unknown calib-mocap parameter(s): {sorted(set(data) - names) if isinstance(data, dict) else data}")
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class CalibTopics:
+    """What to read. ``landmark_markers`` = (centre, right, top) position topics, or
+    ``landmark_body`` a rigid body whose frame is L. ``depth`` None: no floor check."""
+
+    image: str
+    camera_info: str
+    camera_body: str
+    landmark_markers: tuple[str, str, str] | None = None
+    landmark_body: str | None = None
+    depth: str | None = None
+    depth_info: str | None = None
+
+
+@dataclass(frozen=True)
+class FrameData:
+    """Per-image measurements read from the log (n images)."""
+
+    t: FloatArray
+    """(n,) image stamps (s)."""
+    found: NDArray[np.bool_]
+    """(n,) bool: pattern detected and PnP solved."""
+    T_C_P: FloatArray
+    """(n, 4, 4) pattern in camera (identity where not found)."""
+    reproj_rms_px: FloatArray
+    edge_width_px: FloatArray
+    errors_px: list[FloatArray]
+
+
+@dataclass(frozen=True)
+class CalibInputs:
+    """Everything the estimate needs, read from one log."""
+
+    path: Path
+    topics: CalibTopics
+    pattern: PatternSpec
+    T_L_P: FloatArray
+    K: FloatArray
+    dist: FloatArray
+    frames: FrameData
+    t_mocap: FloatArray
+    T_W_M: FloatArray
+    t_landmark: FloatArray
+    T_W_L: FloatArray
+    """Landmark frame at the landmark stamps (from markers or body)."""
+    depth_t: FloatArray = field(default_factory=lambda: np.zeros(0))
+    depth_points_C: list[FloatArray] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class CalibMocapResult:
+    """The calibration and its diagnostics."""
+
+    batch: BatchResult
+    online: OnlineResult
+    frames_total: int
+    frames_used: int
+    rejected: dict[str, int]
+    used_index: np.ndarray
+    """(frames_used,) indices of the accepted frames in the image sequence."""
+    reprojection_px: FloatArray
+    """(frames_used,) reprojection RMS of the accepted frames."""
+    T_M_C_frames: FloatArray
+    """(frames_used, 4, 4) per-frame measurements."""
+    T_W_M_frames: FloatArray
+    T_W_C_pattern: FloatArray
+    """(frames_used, 4, 4) camera poses from the pattern: T_W_L T_L_P (T_C_P)^-1."""
+    floor: FloorCheck | None
+    pattern: str
+    params: CalibMocapParams
+
+    def to_dict(self) -> dict[str, Any]:
+        online_final = self.online.T[-1]
+        return {
+            "T_M_C": self.batch.estimate.to_dict(),
+            "frames_used": self.frames_used,
+            "frames_total": self.frames_total,
+            "frames_rejected": self.rejected,
+            "reprojection_px": stats(self.reprojection_px),
+            "residuals": {
+                "translation_m": stats(self.batch.residual_translation_m),
+                "rotation_deg": stats(self.batch.residual_rotation_deg),
+            },
+            "online": {"alpha": self.online.alpha, "T_M_C_final": online_final, "duration_s": float(self.online.t[-1] - self.online.t[0])},
+            "floor_check": None if self.floor is None else self.floor.to_dict(),
+            "pattern": self.pattern,
+            "params": dataclasses.asdict(self.params),
+        }
+
+
+# ------------------------------------------------------------------------------- reading
+
+
+def read_calib_meta(log: Any) -> dict[str, Any]:
+    """The log's calibration-target metadata record (``{}`` when absent)."""
+    rec = log.metadata().get(CALIB_META)
+    if not rec or "json" not in rec:
+        return {}
+    try:
+        data = json.loads(rec["json"])
+    except json.JSONDecodeError:
+        raise BadInput(log.path, f"metadata record {CALIB_META} is not valid JSON") from None
+    return data if isinstance(data, dict) else {}
+
+
+def read_transform_file(path: str | Path, key: str = "T_L_P") -> FloatArray:
+    """A 4x4 transform from a YAML / JSON file: a matrix, or a mapping with ``key`` (a matrix,
+    or a mapping with 'matrix')."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise BadInput(path, f"cannot read transform: {exc}".splitlines()[0]) from None
+    if isinstance(data, dict):
+        data = data.get(key, data.get("matrix"))
+        if isinstance(data, dict):
+            data = data.get("matrix")
+    return check_transform(data, str(path))
+
+
+def check_transform(data: Any, source: str) -> FloatArray:
+    """A finite rigid 4x4 matrix from nested lists, else BadInput."""
+    try:
+        T = np.asarray(data, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BadInput(source, "transform is not a 4x4 matrix of numbers") from None
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise BadInput(source, f"transform must be a finite 4x4 matrix, got shape {T.shape}")
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise BadInput(source, "transform's rotation part is not a rotation matrix")
+    return T
+
+
+def _camera_info(log: Any, topic: str) -> tuple[FloatArray, FloatArray]:
+    for m in log.messages([topic]):
+        msg = m.decode()
+        k = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=np.float64).reshape(3, 3)
+        d = np.asarray(getattr(msg, "d", getattr(msg, "D", [])), dtype=np.float64).ravel()
+        model = str(getattr(msg, "distortion_model", "plumb_bob") or "plumb_bob")
+        if model not in ("plumb_bob", "rational_polynomial", "radtan"):
+            raise BadInput(log.path, f"distortion model {model!r} is not supported (plumb_bob / rational_polynomial)", topic)
+        if not (np.all(np.isfinite(k)) and k[0, 0] > 0 and k[1, 1] > 0):
+            raise BadInput(log.path, "camera_info has no valid intrinsics (K)", topic)
+        return k, d if d.size else np.zeros(5)
+    raise BadInput(log.path, "camera_info topic has no messages", topic)
+
+
+def _grey(img: np.ndarray) -> np.ndarray:
+    if img.ndim == 3:
+        import cv2
+
+        code = cv2.COLOR_RGBA2GRAY if img.shape[2] == 4 else cv2.COLOR_RGB2GRAY
+        img = cv2.cvtColor(img, code)
+    if img.dtype != np.uint8:
+        a = img.astype(np.float64)
+        hi = float(np.percentile(a, 99.5)) or 1.0
+        img = np.clip(a * (255.0 / hi), 0, 255).astype(np.uint8)
+    return img
+
+
+def _detect_frames(
+    log: Any, topic: str, pattern: PatternSpec, K: FloatArray, dist: FloatArray, show_progress: bool,
+    covered: Callable[[float], bool] | None = None,
+) -> FrameData:
+    """Detect + PnP in every image; frames where ``covered(t)`` is False (no mocap) are not searched."""
+    from mavtool.io.images import decode_image
+    from mavtool.io.stamps import ns_to_s, stamp_ns
+    from mavtool.progress import progress
+
+    n_msgs = log.topics[topic].count
+    t, found, T, rms, edge, errs = [], [], [], [], [], []
+    for m in progress(log.messages([topic]), n_msgs, f"pattern {topic}", enabled=show_progress):
+        msg = m.decode()
+        img = _grey(decode_image(msg, path=log.path, topic=topic))
+        if img.size == 0:
+            raise BadInput(log.path, "empty image", topic)
+        t.append(stamp_ns(msg.header))
+        det = detect(img, pattern) if covered is None or covered(float(ns_to_s(t[-1]))) else None
+        pnp = solve_pnp(det, K, dist) if det is not None else None
+        if det is None or pnp is None:
+            found.append(False)
+            T.append(np.eye(4))
+            rms.append(np.nan)
+            edge.append(np.nan)
+            errs.append(np.zeros(0))
+            continue
+        found.append(True)
+        T.append(pnp.T_C_P)
+        rms.append(pnp.rms_px)
+        edge.append(det.sharpness_px)
+        errs.append(pnp.errors_px)
+    t_ns = np.asarray(t, dtype=np.int64)
+    if t_ns.size == 0:
+        raise BadInput(log.path, "image topic has no messages", topic)
+    if np.any(np.diff(t_ns) < 0):
+        i = int(np.argmax(np.diff(t_ns) < 0)) + 1
+        raise BadInput(log.path, f"image header stamps go backwards at message index {i}", topic)
+    return FrameData(np.asarray(ns_to_s(t_ns)), np.asarray(found), np.asarray(T), np.asarray(rms), np.asarray(edge), errs)
+
+
+def _default_info_topic(log: Any, image_topic: str) -> str:
+    cand = image_topic.rsplit("/", 1)[0] + "/camera_info"
+    if cand in log.topics:
+        return cand
+    infos = log.topics_by_role("camera_info")
+    if len(infos) == 1:
+        return str(infos[0])
+    raise BadInput(log.path, f"no camera_info beside the image topic (looked for {cand})", image_topic)
+
+
+def resolve_topics(log: Any, meta: dict[str, Any], image: str | None, camera_body: str | None,
+                   landmark: tuple[str, str, str] | None, landmark_body: str | None, depth: str | None) -> CalibTopics:
+    """Topics from the options, else from the log's calibration metadata, else by role."""
+    if image is None:
+        image = meta.get("image_topic")
+        if image is None:
+            lefts = log.topics_by_role("infra_left") or log.topics_by_role("image")
+            if not lefts:
+                raise BadInput(log.path, "no image topic in the log (give --image-topic)")
+            image = lefts[0]
+    if camera_body is None:
+        camera_body = meta.get("camera_body")
+        if camera_body is None:
+            raise BadInput(log.path, "which mocap body carries the camera? give --camera-body TOPIC")
+    if landmark is None and landmark_body is None:
+        if meta.get("landmark_markers"):
+            lm = [str(x) for x in meta["landmark_markers"]]
+            if len(lm) != 3:
+                raise BadInput(log.path, f"metadata {CALIB_META}: landmark_markers needs 3 topics")
+            landmark = (lm[0], lm[1], lm[2])
+        elif meta.get("landmark_body"):
+            landmark_body = meta["landmark_body"]
+        else:
+            raise BadInput(log.path, "no landmark: give --landmark CENTRE,RIGHT,TOP or --landmark-body TOPIC")
+    if depth is None:
+        depth = meta.get("depth_topic")
+        if depth is None:
+            depths = log.topics_by_role("depth")
+            depth = depths[0] if depths else None
+    elif depth == "none":
+        depth = None
+    for t in [image, camera_body, *(landmark or ()), landmark_body, depth]:
+        if t is not None and t not in log.topics:
+            raise BadInput(log.path, f"no such topic in the log (topics: {', '.join(log.topics)})", t)
+    info = _default_info_topic(log, str(image))
+    depth_info = None
+    if depth is not None:
+        cand = depth.rsplit("/", 1)[0] + "/camera_info"
+        depth_info = cand if cand in log.topics else info
+    return CalibTopics(str(image), info, str(camera_body), landmark, landmark_body, depth, depth_info)
+
+
+def _read_depth(log: Any, topics: CalibTopics, params: CalibMocapParams) -> tuple[FloatArray, list[FloatArray]]:
+    from mavtool.io.images import decode_image
+    from mavtool.io.stamps import ns_to_s, stamp_ns
+
+    assert topics.depth is not None and topics.depth_info is not None
+    K, _ = _camera_info(log, topics.depth_info)
+    n = log.topics[topics.depth].count
+    keep = set(np.unique(np.linspace(0, max(n - 1, 0), min(n, params.floor_max_frames)).round().astype(int)).tolist())
+    t, pts = [], []
+    for i, m in enumerate(log.messages([topics.depth])):
+        if i not in keep:
+            continue
+        msg = m.decode()
+        d = decode_image(msg, depth_scale_m=0.001, path=log.path, topic=topics.depth)
+        t.append(stamp_ns(msg.header))
+        pts.append(depth_points_C(d, K, params.floor_stride, params.floor_max_range_m))
+    return np.asarray(ns_to_s(np.asarray(t, dtype=np.int64))) if t else np.zeros(0), pts
+
+
+def read_calib_inputs(
+    path: str | Path,
+    *,
+    image_topic: str | None = None,
+    camera_body: str | None = None,
+    landmark_markers: tuple[str, str, str] | None = None,
+    landmark_body: str | None = None,
+    depth_topic: str | None = None,
+    pattern: PatternSpec | None = None,
+    T_L_P: FloatArray | None = None,
+    params: CalibMocapParams = CalibMocapParams(),
+    show_progress: bool = False,
+) -> CalibInputs:
+    """Read images (detect + PnP), camera_info, mocap and depth from a log.
+
+    ``depth_topic='none'`` switches the floor check off. Pattern and T_L_P default to the
+    log's ``mavtool.calib_target`` metadata.
+
+    Raises:
+        BadInput: missing topics / pattern / placement, bad camera_info, damaged log.
+    """
+    from mavtool.io.log import open_log
+    from mavtool.io.poses import read_pose_topic
+
+    p = Path(path)
+    with open_log(p) as log:
+        meta = read_calib_meta(log)
+        topics = resolve_topics(log, meta, image_topic, camera_body, landmark_markers, landmark_body, depth_topic)
+    if pattern is None:
+        if "pattern" not in meta:
+            raise BadInput(p, "no pattern: give --pattern chessboard:COLSxROWS:SQUARE_M")
+        pattern = PatternSpec.parse(str(meta["pattern"]))
+    if T_L_P is None:
+        if "T_L_P" not in meta:
+            raise BadInput(p, "pattern placement on the landmark unknown: give --pattern-in-landmark FILE")
+        T_L_P = check_transform(meta["T_L_P"], f"{p} metadata {CALIB_META}")
+    # mocap first: cheap, and a degenerate landmark or missing mocap fails before the image search
+    cam = read_pose_topic(p, topics.camera_body)
+    t_l, T_W_L = _landmark(p, topics, params)
+    gap = params.max_mocap_gap_s
+
+    T_W_M = cam.T_W_X
+
+    def covered(t: float) -> bool:
+        ta = np.array([t])
+        return bool(interpolate_poses(cam.t, T_W_M, ta, gap)[1][0] and interpolate_poses(t_l, T_W_L, ta, gap)[1][0])
+
+    with open_log(p) as log:
+        K, dist = _camera_info(log, topics.camera_info)
+        frames = _detect_frames(log, topics.image, pattern, K, dist, show_progress, covered)
+        depth_t: FloatArray = np.zeros(0)
+        depth_pts: list[FloatArray] = []
+        if topics.depth is not None and frames.found.any():
+            depth_t, depth_pts = _read_depth(log, topics, params)
+    return CalibInputs(p, topics, pattern, T_L_P, K, dist, frames, cam.t, T_W_M, t_l, T_W_L, depth_t, depth_pts)
+
+
+def _landmark(p: Path, topics: CalibTopics, params: CalibMocapParams) -> tuple[FloatArray, FloatArray]:
+    """Landmark stamps (s) and T_W_L (n, 4, 4), from the rigid body or the three markers."""
+    from mavtool.io.poses import read_pose_topic
+
+    if topics.landmark_body is not None:
+        lm = read_pose_topic(p, topics.landmark_body)
+        return lm.t, lm.T_W_X
+    assert topics.landmark_markers is not None
+    trajs = [read_pose_topic(p, t) for t in topics.landmark_markers]
+    t_l = trajs[0].t
+    pos = [trajs[0].p_W]
+    for tr, topic in zip(trajs[1:], topics.landmark_markers[1:], strict=True):
+        T_i, ok = interpolate_poses(tr.t, se3(np.broadcast_to(np.eye(3), (len(tr), 3, 3)), tr.p_W), t_l, params.max_mocap_gap_s)
+        if not ok.any():
+            raise BadInput(p, "landmark marker has no samples at the centre marker's stamps", topic)
+        pos.append(T_i[:, :3, 3])
+        t_l, pos = t_l[ok], [q[ok] for q in pos]
+    try:
+        return t_l, landmark_frame(pos[0], pos[1], pos[2], params.min_landmark_angle_deg)
+    except DegenerateLandmark as exc:
+        raise BadInput(p, f"degenerate landmark: {exc}", ",".join(topics.landmark_markers)) from None
+
+
+# ---------------------------------------------------------------------------- estimation
+
+
+def estimate(inp: CalibInputs, params: CalibMocapParams = CalibMocapParams()) -> CalibMocapResult:
+    """T_M_C from the per-frame measurements: rejection, per-frame Eq. A-3, online and batch.
+
+    Raises:
+        BadInput: no pattern in any image, no mocap around the image stamps, no frame left.
+    """
+    fr = inp.frames
+    n = len(fr.t)
+    img_topic = inp.topics.image
+    T_W_M, ok_m = interpolate_poses(inp.t_mocap, inp.T_W_M, fr.t, params.max_mocap_gap_s)
+    T_W_L, ok_l = interpolate_poses(inp.t_landmark, inp.T_W_L, fr.t, params.max_mocap_gap_s)
+    gap = params.max_mocap_gap_s
+    if not ok_m.any():
+        raise BadInput(inp.path, f"mocap missing around the image stamps (no frame has samples within {gap:g} s)", inp.topics.camera_body)
+    if not ok_l.any():
+        src = inp.topics.landmark_body or ",".join(inp.topics.landmark_markers or ())
+        raise BadInput(inp.path, f"landmark mocap missing around the image stamps (no frame has samples within {gap:g} s)", src)
+    no_mocap = ~(ok_m & ok_l)
+    if not fr.found.any():
+        raise BadInput(inp.path, f"no calibration pattern ({inp.pattern}) found in any of the {n} images", img_topic)
+    with_pattern = fr.found
+    blur = with_pattern & ~no_mocap & (fr.edge_width_px > params.max_edge_width_px)  # found implies mocap
+    reproj = with_pattern & ~no_mocap & ~blur & ~(fr.reproj_rms_px <= params.max_reprojection_px)
+    use = with_pattern & ~no_mocap & ~blur & ~reproj
+    if not use.any():
+        raise BadInput(inp.path, "no frame passed the reprojection and blur checks", img_topic)
+    idx = np.flatnonzero(use)
+    meas = per_frame_T_M_C(T_W_M[idx], T_W_L[idx], inp.T_L_P, fr.T_C_P[idx])
+    batch = batch_estimate(meas, params.huber_k)
+    online = online_estimate(fr.t[idx], meas, params.alpha)
+    T_W_C_pat = T_W_L[idx] @ inp.T_L_P @ np.linalg.inv(fr.T_C_P[idx])
+    floor = None
+    if inp.depth_points_C:
+        T_W_M_d, ok_d = interpolate_poses(inp.t_mocap, inp.T_W_M, inp.depth_t, params.max_mocap_gap_s)
+        pts = [p for p, ok in zip(inp.depth_points_C, ok_d, strict=True) if ok]
+        if pts:
+            floor = floor_check(pts, T_W_M_d[ok_d], batch.estimate.T, params.floor_band_m)
+    rejected = {
+        "no_pattern": int((~fr.found & ~no_mocap).sum()),
+        "no_mocap": int(no_mocap.sum()),
+        "blur": int(blur.sum()),
+        "reprojection": int(reproj.sum()),
+    }
+    return CalibMocapResult(
+        batch, online, n, len(idx), rejected, idx, fr.reproj_rms_px[idx], meas, T_W_M[idx], T_W_C_pat, floor,
+        str(inp.pattern), params,
+    )
+
+
+def calibrate_mocap(path: str | Path, params: CalibMocapParams = CalibMocapParams(), **kwargs: Any) -> CalibMocapResult:
+    """Read a calibration log and estimate T_M_C (keyword arguments as :func:`read_calib_inputs`)."""
+    return estimate(read_calib_inputs(path, params=params, **kwargs), params)
+
+
+def write_calibration_yaml(path: str | Path, result: CalibMocapResult) -> None:
+    """The calibration as YAML (same keys as the JSON), atomically."""
+    import yaml
+
+    from mavtool.io.output import atomic_write, to_jsonable
+
+    with atomic_write(path) as fh:
+        fh.write("# mavtool calib-mocap: T_M_C = pose of the camera C in the mocap marker frame M\n")
+        yaml.safe_dump(to_jsonable(result.to_dict()), fh, sort_keys=False, default_flow_style=None)

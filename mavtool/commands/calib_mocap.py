@@ -1,0 +1,94 @@
+"""``mavtool calib-mocap``: camera-in-marker calibration T_M_C from a landmark log (App. A-3)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import click
+
+
+@click.command("calib-mocap")
+@click.argument("log", type=click.Path(exists=True, path_type=Path))
+@click.option("--image-topic", help="Camera images (default: the log's calibration metadata, else the left infrared topic).")
+@click.option("--camera-body", help="Mocap pose topic of the MAV's marker frame M.")
+@click.option("--landmark", help="Mocap topics of the CENTRE,RIGHT,TOP landmark markers (comma-separated).")
+@click.option("--landmark-body", help="Mocap pose topic of a landmark rigid body (instead of --landmark).")
+@click.option("--depth-topic", help="Depth topic for the floor check, or 'none'.")
+@click.option("--pattern", help="chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT].")
+@click.option("--pattern-in-landmark", type=click.Path(exists=True, dir_okay=False), help="YAML/JSON with T_L_P (4x4).")
+@click.option("--alpha", type=click.FloatRange(0.0, 1.0, min_open=True), help="Learning factor of the online estimate.  [default: 0.01]")
+@click.option("--config", type=click.Path(exists=True, dir_okay=False), help="YAML with calibration parameters.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Folder for the PNG plots.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the results as JSON here.")
+@click.option("--yaml", "yaml_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the calibration as YAML here.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, landmark: str | None, landmark_body: str | None,
+                depth_topic: str | None, pattern: str | None, pattern_in_landmark: str | None, alpha: float | None,
+                config: str | None, out_dir: Path | None, json_path: Path | None, yaml_path: Path | None, quiet: bool) -> None:
+    """Estimate T_M_C, the camera in the mocap marker frame, from LOG.
+
+    The camera sees a pattern on a landmark measured by mocap (three markers or a rigid body);
+    per frame T_M_C = (T_W_M)^-1 T_W_L T_L_P (T_C_P)^-1. Prints the batch estimate, the
+    online estimate (Eq. A-5 on SE(3)) and the floor check (Fig. A-5).
+    """
+    from mavtool.calib.mocap import (
+        CalibMocapParams,
+        calibrate_mocap,
+        read_transform_file,
+        write_calibration_yaml,
+    )
+    from mavtool.calib.mocap_pattern import PatternSpec
+    from mavtool.io.output import write_json
+    from mavtool.table import render_table
+
+    if landmark and landmark_body:
+        raise click.UsageError("give --landmark or --landmark-body, not both")
+    markers = None
+    if landmark:
+        parts = tuple(s.strip() for s in landmark.split(","))
+        if len(parts) != 3 or not all(parts):
+            raise click.BadParameter("three comma-separated topics CENTRE,RIGHT,TOP", param_hint="--landmark")
+        markers = (parts[0], parts[1], parts[2])
+    spec = None
+    if pattern:
+        try:
+            spec = PatternSpec.parse(pattern)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint="--pattern") from None
+    params = CalibMocapParams.from_yaml(config) if config else CalibMocapParams()
+    if alpha is not None:
+        params = dataclasses.replace(params, alpha=alpha)
+    T_L_P = read_transform_file(pattern_in_landmark) if pattern_in_landmark else None
+    res = calibrate_mocap(
+        log, params, image_topic=image_topic, camera_body=camera_body, landmark_markers=markers, landmark_body=landmark_body,
+        depth_topic=depth_topic, pattern=spec, T_L_P=T_L_P, show_progress=not quiet,
+    )
+    d = res.to_dict()
+    est = res.batch.estimate
+    rows = [
+        [name, float(est.T[i, 3]) * 1e3, float(est.translation_std_m[i]) * 1e3] for i, name in enumerate(("x", "y", "z"))
+    ]
+    click.echo(render_table(["T_M_C translation", "value [mm]", "std [mm]"], rows, title=f"{log}: camera in marker frame (batch, robust mean on SE(3))"))
+    q = d["T_M_C"]["quaternion_wxyz"]
+    click.echo(render_table(["quaternion w", "x", "y", "z", "rot std x [deg]", "y", "z"],
+                            [[*map(float, q), *map(float, est.rotation_std_deg)]]))
+    rp = d["reprojection_px"]
+    on_dt = float(((res.online.T[-1][:3, 3] - est.T[:3, 3]) ** 2).sum() ** 0.5)
+    summary = [[res.frames_used, res.frames_total, res.rejected["no_pattern"], res.rejected["blur"], res.rejected["reprojection"],
+                res.rejected["no_mocap"], rp["median"], rp["max"], on_dt * 1e3]]
+    click.echo(render_table(["frames used", "total", "no pattern", "blur", "reproj", "no mocap", "reproj median [px]", "max [px]",
+                             "online-batch [mm]"], summary))
+    if res.floor is not None:
+        f = res.floor
+        click.echo(render_table(["floor check", "RMS before [m]", "RMS after [m]", "points", "frames"],
+                                [["z = 0", f.rms_before_m, f.rms_after_m, f.n_points, f.n_frames]]))
+    if json_path:
+        write_json(json_path, d)
+    if yaml_path:
+        write_calibration_yaml(yaml_path, res)
+    if out_dir:
+        from mavtool.calib.mocap_plots import plot_calibration
+
+        for p in plot_calibration(res, out_dir):
+            click.echo(f"plot: {p}", err=True)

@@ -1,0 +1,50 @@
+"""``mavtool sysid``: identify the Bebop 2 model parameters (Table A-3) from commands and mocap."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command("sysid")
+@click.argument("log", type=click.Path(exists=True, path_type=Path))
+@click.option("--cmd-topic", help="Velocity commands (geometry_msgs Twist / TwistStamped, bebop_autonomy convention).")
+@click.option("--body", help="Mocap pose topic of the MAV body.")
+@click.option("--config", type=click.Path(exists=True, dir_okay=False), help="YAML with identification settings (u_max, ...).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Folder for plots and model_params.yaml.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the results as JSON here.")
+@click.option("--params-yaml", type=click.Path(dir_okay=False, path_type=Path), help="Write the model as planner parameters (YAML, section model).")
+def sysid(log: Path, cmd_topic: str | None, body: str | None, config: str | None, out_dir: Path | None,
+          json_path: Path | None, params_yaml: Path | None) -> None:
+    """Fit K_vz, K_phi, K_theta, tau_vz, tau_phi, tau_theta, A_x, A_y of the Bebop 2 model
+    (App. A-4) from LOG, with 95 % confidence intervals and validation on the held-out end."""
+    from mavtool.calib.sysid import TABLE_NAMES, SysidParams, identify, read_sysid_inputs, write_model_yaml
+    from mavtool.io.output import write_json
+    from mavtool.plan.params import BebopParams
+    from mavtool.table import render_table
+
+    params = SysidParams.from_yaml(config) if config else SysidParams()
+    inp, cmd_t, body_t = read_sysid_inputs(log, cmd_topic, body, params)
+    res = identify(inp, params, str(log), body_t)
+    ref = BebopParams()
+    from mavtool.calib.sysid import FIELD
+
+    rows = [
+        ["Value", *[res.params[k] for k in TABLE_NAMES]],
+        ["95% CI +-", *[res.ci95[k] for k in TABLE_NAMES]],
+        ["Table A-3", *[float(getattr(ref, FIELD[k])) for k in TABLE_NAMES]],
+    ]
+    click.echo(render_table(["Parameters", *TABLE_NAMES], rows, title=f"{log}: identified Bebop 2 model ({cmd_t}, {body_t})"))
+    vrows = [[k, v["r2"], v["rmse"]] for k, v in res.validation.items()]
+    click.echo(render_table(["validation", "R^2", "RMSE"], vrows, title=f"held-out {res.n_val} samples (rad, m/s)"))
+    if json_path:
+        write_json(json_path, res.to_dict())
+    if params_yaml:
+        write_model_yaml(params_yaml, res)
+    if out_dir:
+        from mavtool.calib.sysid_plots import plot_sysid
+
+        write_model_yaml(out_dir / "model_params.yaml", res)
+        for p in plot_sysid(res, out_dir):
+            click.echo(f"plot: {p}", err=True)

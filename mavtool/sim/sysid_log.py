@@ -1,0 +1,197 @@
+"""Synthetic platform-identification log (``mavtool synth sysid``), App. A-4.
+
+The Bebop 2 model of SPEC §2 (:mod:`mavtool.plan.model`, Table A-3 parameters by default)
+is flown with excitation commands (random steps and chirps on each of roll, pitch,
+vertical speed and yaw rate) plus a weak position hold that keeps it inside a mocap
+volume, integrated by the model's RK4 step at ``sim_rate_hz``. Process noise: white
+accelerations on the horizontal and vertical velocity and white rates on roll and pitch
+(added per integration step as ``sigma sqrt(h) N(0, 1)``). Published:
+
+- ``/bebop/cmd_vel`` geometry_msgs/Twist at ``cmd_rate_hz`` (bebop_autonomy convention,
+  normalised: linear.x = theta_d / tilt_max, linear.y = -phi_d / tilt_max,
+  linear.z = vz_d / vz_max, angular.z = wz_d / wz_max; see ``inputs_to_cmd_vel``); the
+  command at log time t is applied from t on (zero latency).
+- ``/vrpn_client_node/bebop/pose`` geometry_msgs/PoseStamped at 150 Hz: T_W_B with the
+  model's attitude ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (marker frame = body frame), with
+  the mocap noise of :mod:`mavtool.sim.mocap`.
+
+Truth (metadata ``mavtool.truth``, sidecar ``<log>.truth.json``): the model parameters
+under ``params`` (Table A-3 names) and ``model`` (BebopParams field names), input limits,
+noise levels, seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.geometry import FloatArray, se3
+from mavtool.io.output import to_jsonable, write_json
+from mavtool.io.writer import TYPESTORE, LogWriter
+from mavtool.plan.model import _rhs_components, attitude_matrix, inputs_to_cmd_vel
+from mavtool.plan.params import BebopParams, MpcParams
+from mavtool.sim import mocap as mocap_model
+from mavtool.sim import truth as tr
+from mavtool.sim.generate import EPOCH_NS
+
+CMD = "/bebop/cmd_vel"
+BODY = "/vrpn_client_node/bebop/pose"
+TABLE_NAMES = {"K_vz": "k_vz", "K_phi": "k_phi", "K_theta": "k_theta", "tau_vz": "tau_vz", "tau_phi": "tau_phi",
+               "tau_theta": "tau_theta", "A_x": "a_x", "A_y": "a_y"}
+"""Table A-3 names -> :class:`~mavtool.plan.params.BebopParams` field names."""
+
+
+@dataclass(frozen=True)
+class SysidLogParams:
+    """Excitation, feedback, noise and rates (SI units, angles rad)."""
+
+    cmd_rate_hz: float = 20.0
+    sim_rate_hz: float = 300.0
+    mocap_rate_hz: float = 150.0
+    step_hold_s: tuple[float, float] = (0.6, 2.5)
+    tilt_amp_rad: float = float(np.deg2rad(8.0))
+    vz_amp: float = 0.6
+    wz_amp: float = float(np.deg2rad(40.0))
+    chirp_fraction: float = 0.3
+    kp_pos: float = 0.06
+    kd_pos: float = 0.12
+    kp_z: float = 0.8
+    z_ref: float = 1.5
+    sigma_acc: float = 0.01
+    sigma_att_rate: float = float(np.deg2rad(0.5))
+
+
+def rk4_scalar(x: list[float], u: list[float], h: float, model: BebopParams) -> list[float]:
+    """One RK4 step of the model on Python floats: the same right-hand side as
+    :func:`mavtool.plan.model.rk4_step` (its component function), ~20x faster for one state."""
+    def f(y: list[float]) -> list[float]:
+        out: list[float] = _rhs_components(y, u, model, math.sin, math.cos, math.tan)
+        return out
+
+    k1 = f(x)
+    k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
+    k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
+    k4 = f([a + h * b for a, b in zip(x, k3, strict=True)])
+    return [a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+
+
+def _excitation(rng: np.random.Generator, t: FloatArray, p: SysidLogParams, amp: float) -> FloatArray:
+    """Random steps (hold times uniform in ``step_hold_s``) and, in part of the log, a chirp."""
+    n = len(t)
+    out = np.zeros(n)
+    k = 0
+    while k < n:  # segments, not samples: a few dozen per log
+        hold = int(rng.uniform(*p.step_hold_s) * p.cmd_rate_hz)
+        out[k : k + max(hold, 1)] = rng.uniform(-amp, amp)
+        k += max(hold, 1)
+    dur = t[-1] - t[0] if n > 1 else 1.0
+    t0 = rng.uniform(0, (1 - p.chirp_fraction) * dur)
+    sel = (t - t[0] >= t0) & (t - t[0] < t0 + p.chirp_fraction * dur)
+    tau = t[sel] - t[sel][0] if sel.any() else t[sel]
+    f0, f1 = 0.1, 2.0
+    T = max(p.chirp_fraction * dur, 1e-9)
+    out[sel] = 0.8 * amp * np.sin(2 * np.pi * (f0 * tau + 0.5 * (f1 - f0) / T * tau**2))
+    return out
+
+
+def simulate_flight(
+    duration: float, seed: int, model: BebopParams | None = None, p: SysidLogParams = SysidLogParams(),
+    u_max: tuple[float, float, float, float] = MpcParams().u_max,
+) -> dict[str, FloatArray]:
+    """Fly the model: returns command times (s) and inputs (n, 4), state times (s) and states (m, 9).
+
+    The integration loop is a recurrence over time steps (each needs the previous state).
+    """
+    model = model or BebopParams()
+    rng_exc, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence([seed, 7]).spawn(2))
+    t_cmd = np.arange(int(np.floor(duration * p.cmd_rate_hz))) / p.cmd_rate_hz
+    exc = np.stack([_excitation(rng_exc, t_cmd, p, a) for a in (p.tilt_amp_rad, p.tilt_amp_rad, p.vz_amp, p.wz_amp)], axis=1)
+    sub = round(p.sim_rate_hz / p.cmd_rate_hz)
+    h = 1.0 / (p.cmd_rate_hz * sub)
+    noise_std = np.array([0, 0, 0, p.sigma_acc, p.sigma_acc, p.sigma_acc, p.sigma_att_rate, p.sigma_att_rate, 0.0]) * np.sqrt(h)
+    x = [0.0, 0.0, p.z_ref, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    U = np.zeros((len(t_cmd), 4))
+    X = np.empty((len(t_cmd) * sub + 1, 9))
+    X[0] = x
+    lim = np.asarray(u_max)
+    noise = (noise_std * rng_noise.standard_normal((len(t_cmd) * sub, 9))).tolist()
+    for k in range(len(t_cmd)):
+        c, s = math.cos(x[8]), math.sin(x[8])
+        p_fwd, p_left = c * x[0] + s * x[1], -s * x[0] + c * x[1]
+        v_fwd, v_left = c * x[3] + s * x[4], -s * x[3] + c * x[4]
+        fb = np.array([
+            p.kp_pos * p_left + p.kd_pos * v_left,  # roll right (phi > 0) moves to -y
+            -(p.kp_pos * p_fwd + p.kd_pos * v_fwd),
+            -p.kp_z * (x[2] - p.z_ref),
+            0.0,
+        ])
+        U[k] = np.clip(exc[k] + fb, -lim, lim)
+        u = U[k].tolist()
+        for j in range(sub):
+            w = noise[k * sub + j]
+            x = [a + b for a, b in zip(rk4_scalar(x, u, h, model), w, strict=True)]
+            X[k * sub + j + 1] = x
+    t_x = np.arange(len(X), dtype=np.float64) * h
+    return {"t_cmd": t_cmd, "u": U, "t_x": t_x, "x": X}
+
+
+def write_sysid_log(
+    out: Path, fmt: str = "mcap", seed: int = 0, duration: float = 120.0, model: BebopParams | None = None,
+    params: SysidLogParams = SysidLogParams(),
+) -> dict[str, Any]:
+    """Write the identification log ``out`` and ``out.truth.json``; return the truth dict."""
+    out = Path(out)
+    model = model or BebopParams()
+    u_max = MpcParams().u_max
+    sim = simulate_flight(duration, seed, model, params, u_max)
+    mp = mocap_model.MocapParams()
+    step = round(params.sim_rate_hz / params.mocap_rate_hz)
+    idx = np.arange(0, len(sim["t_x"]), step)
+    t_m, X = sim["t_x"][idx], sim["x"][idx]
+    T_W_B = se3(attitude_matrix(X[:, 6], X[:, 7], X[:, 8]), X[:, :3])
+    rng_m = np.random.default_rng(np.random.SeedSequence([seed, 11]))
+    meas = mocap_model.noisy_poses(T_W_B, mp, rng_m)
+    cmd = inputs_to_cmd_vel(sim["u"], u_max)
+    truth = {
+        "generator": "mavtool synth sysid",
+        "seed": seed,
+        "duration_s": duration,
+        "epoch_ns": EPOCH_NS,
+        "params": {k: getattr(model, v) for k, v in TABLE_NAMES.items()},
+        "model": dataclasses.asdict(model),
+        "u_max": list(u_max),
+        "cmd_convention": "bebop_autonomy: linear.x = theta_d/tilt_max, linear.y = -phi_d/tilt_max, linear.z = vz_d/vz_max, angular.z = wz_d/wz_max",
+        "excitation": to_jsonable(dataclasses.asdict(params)),
+        "mocap": {"rate_hz": params.mocap_rate_hz, "position_noise_m": mp.position_noise_m, "rotation_noise_rad": mp.rotation_noise_rad},
+        "topics": {"cmd_vel": CMD, "body": BODY},
+    }
+    truth_json = to_jsonable(truth)
+
+    def ns(t: FloatArray) -> NDArray[np.int64]:
+        return EPOCH_NS + np.rint(np.asarray(t) * 1e9).astype(np.int64)
+
+    Twist, Vector3 = TYPESTORE.types["geometry_msgs/msg/Twist"], TYPESTORE.types["geometry_msgs/msg/Vector3"]
+    writer = LogWriter(out, fmt)  # type: ignore[arg-type]
+    try:
+        writer.add_topic(CMD, "geometry_msgs/msg/Twist")
+        writer.add_topic(BODY, "geometry_msgs/msg/PoseStamped")
+        writer.add_metadata("mavtool.truth", {"json": json.dumps(truth_json, sort_keys=True)})
+        tn = ns(t_m)
+        writer.write_fixed_batch(BODY, tn, tn, tr.WORLD, tr.pose_values(meas))
+        for t_ns, c in zip(ns(sim["t_cmd"]).tolist(), cmd.tolist(), strict=True):  # one message object each
+            msg = Twist(linear=Vector3(x=c[0], y=c[1], z=c[2]), angular=Vector3(x=0.0, y=0.0, z=c[3]))
+            writer.write(CMD, int(t_ns), msg)
+        writer.close()
+    except BaseException:
+        writer.abort()
+        raise
+    write_json(Path(str(out) + ".truth.json"), truth_json)
+    out_truth: dict[str, Any] = truth_json
+    return out_truth

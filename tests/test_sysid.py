@@ -1,0 +1,119 @@
+"""Platform identification (mavtool sysid): conventions, first-order fits, CLI on synthetic flights.
+
+Truth: the synthetic log flies the planner's model (mavtool.plan.model) with Table A-3 values
+changed per test, so a fit that just returned the table would fail.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from mavtool.calib.sysid import (
+    FIELD,
+    cmd_to_inputs,
+    euler_from_matrix,
+    first_order_response,
+    fit_first_order,
+    zoh,
+)
+from mavtool.commands.sysid import sysid
+from mavtool.plan.model import attitude_matrix, inputs_to_cmd_vel
+from mavtool.plan.params import BebopParams, MpcParams, load_plan_params
+from mavtool.sim.sysid_log import write_sysid_log
+
+
+def test_euler_and_command_conventions_round_trip() -> None:
+    rng = np.random.default_rng(0)
+    e = np.stack([rng.uniform(-0.4, 0.4, 50), rng.uniform(-0.4, 0.4, 50), np.linspace(-3, 3, 50)], axis=1)
+    np.testing.assert_allclose(euler_from_matrix(attitude_matrix(e[:, 0], e[:, 1], e[:, 2])), e, atol=1e-12)
+    u = rng.uniform(-0.2, 0.2, (20, 4))
+    u_max = MpcParams().u_max
+    np.testing.assert_allclose(cmd_to_inputs(inputs_to_cmd_vel(u, u_max), u_max), u, atol=1e-15)
+
+
+def test_first_order_step_response_closed_form() -> None:
+    dt, K, tau = 0.001, 1.3, 0.25
+    u = np.ones(3000)
+    y = first_order_response(u, 0.0, K, tau, dt)
+    t = np.arange(3000) * dt
+    np.testing.assert_allclose(y, K * (1 - np.exp(-t / tau)), atol=1e-12)
+    # zero-order hold of commands from their stamps on
+    np.testing.assert_allclose(zoh(np.array([0.0, 1.0]), np.array([2.0, 3.0]), np.array([-0.1, 0.5, 1.0, 7.0])), [0, 2, 3, 3])
+
+
+def test_fit_first_order_recovers_parameters() -> None:
+    rng = np.random.default_rng(1)
+    dt = 0.001
+    t = np.arange(0, 30, dt)
+    u = np.repeat(rng.uniform(-0.2, 0.2, 30), 1000)
+    y = first_order_response(u, 0.0, 0.9, 0.31, dt)
+    tm = t[::7]
+    fit = fit_first_order(t, u, tm, y[::7] + 1e-4 * rng.standard_normal(len(tm)))
+    np.testing.assert_allclose(fit.values, [0.9, 0.31], rtol=2e-3)
+    assert np.all(fit.ci95 > 0) and np.all(np.abs(fit.values - [0.9, 0.31]) < 3 * fit.ci95)
+
+
+def _perturbed(seed: int) -> BebopParams:
+    rng = np.random.default_rng(seed)
+    base = BebopParams()
+    return dataclasses.replace(base, **{f: getattr(base, f) * rng.uniform(0.85, 1.15) for f in FIELD.values()})
+
+
+@pytest.mark.parametrize("seed", [3])
+def test_cli_recovers_parameters_within_3_percent(tmp_path: Path, seed: int) -> None:
+    model = _perturbed(seed)
+    log = tmp_path / "sysid.mcap"
+    truth = write_sysid_log(log, seed=seed, duration=60.0, model=model)
+    js, ym = tmp_path / "s.json", tmp_path / "model.yaml"
+    res = CliRunner().invoke(sysid, [str(log), "--json", str(js), "--params-yaml", str(ym), "--out", str(tmp_path / "plots")])
+    assert res.exit_code == 0, res.output
+    assert "K_vz" in res.output and "Table A-3" in res.output
+    d = json.loads(js.read_text())
+    for k, v in truth["params"].items():
+        assert d["params"][k] == pytest.approx(v, rel=0.03), k
+        assert d["ci95"][k] > 0
+    for ch in ("vz", "phi", "theta", "v_fwd", "v_left"):
+        assert d["validation"][ch]["r2"] > 0.9, ch
+    loaded = load_plan_params(ym).model
+    assert loaded.k_phi == pytest.approx(d["params"]["K_phi"]) and loaded.a_y == pytest.approx(d["params"]["A_y"])
+    assert load_plan_params(tmp_path / "plots" / "model_params.yaml").model == loaded
+    assert (tmp_path / "plots" / "sysid_validation.png").stat().st_size > 0
+
+
+def test_commands_without_motion_exit_3(tmp_path: Path) -> None:
+    import click
+
+    from mavtool.cli import LazyGroup
+    from mavtool.io.writer import TYPESTORE, LogWriter
+    from mavtool.sim import truth as tr
+
+    log = tmp_path / "still.mcap"
+    T = TYPESTORE.types
+    n = 3000
+    t_ns = 10**18 + np.arange(n, dtype=np.int64) * 6_666_667
+    with LogWriter(log) as w:
+        w.add_topic("/bebop/cmd_vel", "geometry_msgs/msg/Twist")
+        w.add_topic("/vrpn_client_node/bebop/pose", "geometry_msgs/msg/PoseStamped")
+        poses = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        poses[:, 2, 3] = 1.0
+        w.write_fixed_batch("/vrpn_client_node/bebop/pose", t_ns, t_ns, "world", tr.pose_values(poses))
+        for i in range(0, n, 8):
+            v = T["geometry_msgs/msg/Vector3"]
+            w.write("/bebop/cmd_vel", int(t_ns[i]), T["geometry_msgs/msg/Twist"](linear=v(x=0.3, y=0.0, z=0.1), angular=v(x=0.0, y=0.0, z=0.0)))
+
+    @click.group(cls=LazyGroup)
+    def g() -> None:
+        pass
+
+    g.add_command(sysid)
+    res = CliRunner().invoke(g, ["sysid", str(log)])
+    assert res.exit_code == 3, res.output
+    lines: Any = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "commands without motion" in lines[0] and str(log) in lines[0]
