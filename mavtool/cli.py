@@ -20,6 +20,10 @@ COMMANDS: dict[str, str] = {
     "vio-eval": "mavtool.commands.vio_eval:vio_eval",
     "synth": "mavtool.commands.synth:synth",
     "allan": "mavtool.commands.allan:allan",
+    "detect": "mavtool.commands.detect:detect",
+    "plan": "mavtool.commands.plan:plan",
+    "calib-mocap": "mavtool.commands.calib_mocap:calib_mocap",
+    "sysid": "mavtool.commands.sysid:sysid",
 }
 
 
