@@ -1,0 +1,150 @@
+"""Speed of ``mavtool detect``, as ratios measured in one run (machine-independent goals).
+
+1. Detection of one 424x240 16UC1 frame, U-depth map to world-frame cubes, over one full
+   read of the frame (``frame.astype(np.float32)``); goal <= 50x. For scale, the same
+   ratio for the U-depth map alone (one fused ``np.bincount``) and for a per-column
+   ``np.histogram`` loop.
+2. The whole ``mavtool detect`` over a 60 Hz log (detection, tracking, evaluation) over
+   merely streaming and decoding the same depth messages; goal <= 3x.
+3. The tracker's time per frame with 10 tracks (and 10 detections).
+
+Usage: python bench/bench_detect.py [--log LOG.mcap] [--seconds 4]
+(without --log a short synthetic static-obstacles log is generated in a temporary folder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from mavtool.detect import D435I_DEPTH, R_B_C, DetectParams, detect_frame
+from mavtool.detect.udepth import udepth_map
+from mavtool.geometry import se3
+from mavtool.track import Tracker
+
+
+def best_time(fn: Callable[[], object], repeat: int = 7, number: int = 50) -> float:
+    """Best of ``repeat`` batches of the mean time of ``number`` calls, seconds."""
+    fn()
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return float(best)
+
+
+def scene_frame(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A 424x240 16UC1 frame: floor, back wall at 4.6 m, two boxes, D435i-like noise and holes."""
+    cam = D435I_DEPTH
+    rng = np.random.default_rng(seed)
+    h_cam = 1.2
+    v = np.arange(cam.height)[:, None] - cam.cy + np.zeros((1, cam.width))
+    u = np.arange(cam.width)[None, :] - cam.cx + np.zeros((cam.height, 1))
+    with np.errstate(divide="ignore"):
+        z = np.where(v > 0, h_cam * cam.fy / v, np.inf)
+    z = np.minimum(z, 4.6)
+    for zf, y0, y1, top in ((2.0, -0.5, 0.3, 1.5), (3.4, 0.6, 1.4, 1.8)):
+        cols = (-(u * zf / cam.fx) >= y0) & (-(u * zf / cam.fx) <= y1)
+        rows = (h_cam - v * zf / cam.fy >= 0.0) & (h_cam - v * zf / cam.fy <= top)
+        z = np.where(cols & rows & (zf < z), zf, z)
+    z = z + rng.normal(size=z.shape) * z**2 * 0.08 / (cam.fx * 0.05)
+    mm = np.clip(np.round(z * 1000), 0, 65535).astype(np.uint16)
+    mm[rng.random(mm.shape) < 0.03] = 0
+    T_W_C = se3(R_B_C, np.array([0.0, 0.0, h_cam]))
+    return mm, T_W_C
+
+
+def bench_frame() -> None:
+    frame, T_W_C = scene_frame()
+    par = DetectParams()
+    cam = D435I_DEPTH
+    t_read = best_time(lambda: frame.astype(np.float32), number=200)
+    t_det = best_time(lambda: detect_frame(frame, cam, par, T_W_C))
+    t_umap = best_time(lambda: udepth_map(frame, par))
+    edges = np.arange(par.n_bins + 1) * par.bin_size
+    metres = frame.astype(np.float64) / 1000.0
+
+    def column_loop() -> list[np.ndarray]:
+        return [np.histogram(metres[:, c], bins=edges)[0] for c in range(frame.shape[1])]
+
+    t_loop = best_time(column_loop, repeat=3, number=3)
+    n = len(detect_frame(frame, cam, par, T_W_C).cubes)
+    print(f"1. one 424x240 frame ({n} cubes): frame.astype(np.float32) {t_read * 1e6:.1f} us")
+    print(f"   detection, U-map to world cubes: {t_det * 1e3:.3f} ms = {t_det / t_read:.1f}x the read (goal <= 50x)")
+    print(f"   U-depth map alone (fused bincount): {t_umap / t_read:.1f}x; per-column np.histogram loop: "
+          f"{t_loop / t_read:.0f}x")
+
+
+def bench_log(log: Path | None, seconds: float) -> None:
+    from mavtool.detect.run import run_detection
+    from mavtool.io.images import decode_image
+    from mavtool.io.log import open_log
+
+    with tempfile.TemporaryDirectory() as tmp:
+        if log is None:
+            import dataclasses
+
+            from mavtool.sim.generate import SynthOptions, synthesize
+            from mavtool.sim.scenarios import get_scenario
+
+            scene = get_scenario("static-obstacles")
+            scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+            log = Path(tmp) / "bench.mcap"
+            synthesize(scene, log, SynthOptions(duration_s=seconds, seed=0, depth_rate_hz=60.0, show_progress=False))
+
+        def stream() -> int:
+            n = 0
+            with open_log(log) as lg:
+                topic = lg.topics_by_role("depth")[0]
+                for m in lg.messages([topic]):
+                    decode_image(m.decode())
+                    n += 1
+            return n
+
+        t_stream = best_time(stream, repeat=3, number=1)
+        t_run = best_time(lambda: run_detection(log), repeat=3, number=1)
+        t_bare = best_time(lambda: run_detection(log, truth="none"), repeat=3, number=1)
+        n = stream()
+    print(f"2. {n} depth frames at 60 Hz: stream + decode {t_stream:.2f} s, mavtool detect {t_run:.2f} s "
+          f"= {t_run / t_stream:.2f}x (goal <= 3x)")
+    print(f"   without the evaluation (--truth none: no MarkerArray truth decoding): {t_bare:.2f} s "
+          f"= {t_bare / t_stream:.2f}x")
+
+
+def bench_tracker(n_tracks: int = 10, frames: int = 300) -> None:
+    rng = np.random.default_rng(1)
+    p0 = rng.uniform([1, -3, 0.9], [5, 3, 0.9], size=(n_tracks, 3))
+    v = rng.uniform(-1.2, 1.2, size=(n_tracks, 3)) * [1, 1, 0]
+    size = np.tile([0.6, 0.6, 1.8], (n_tracks, 1))
+    cov = np.tile(0.05**2 * np.eye(3), (n_tracks, 1, 1))
+    seq = [p0 + v * k / 60 + rng.normal(0, 0.03, p0.shape) for k in range(frames)]
+
+    tr = Tracker()
+    for k in range(5):
+        tr.step(k / 60, seq[k], size, cov, cov)
+    t0 = time.perf_counter()
+    for k in range(5, frames):
+        tr.step(k / 60, seq[k], size, cov, cov)
+    per = (time.perf_counter() - t0) / (frames - 5)
+    print(f"3. tracker with {len(tr)} tracks and {n_tracks} detections per frame: {per * 1e3:.3f} ms per frame")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--log", type=Path, default=None, help="a 60 Hz log with a depth topic")
+    ap.add_argument("--seconds", type=float, default=4.0, help="length of the generated log, s")
+    args = ap.parse_args()
+    bench_frame()
+    bench_log(args.log, args.seconds)
+    bench_tracker()
+
+
+if __name__ == "__main__":
+    main()

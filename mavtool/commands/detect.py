@@ -1,0 +1,205 @@
+"""``mavtool detect``: U-depth obstacle detection and Kalman tracking over a log (thesis Ch. 5)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from mavtool.errors import BadInput, GateFailed
+
+
+def frames_json(run: Any) -> list[dict[str, Any]]:
+    out = []
+    for f in run.frames:
+        c = f.cubes
+        out.append(
+            {
+                "t": f.t,
+                "empty": f.empty,
+                "no_pose": f.no_pose,
+                "detections": [
+                    {"p_W": c.p_W[i], "size": c.size[i], "cov_p": c.cov_p_W[i], "yaw": c.yaw[i]} for i in range(len(c))
+                ],
+                "tracks": [{"id": tk.id, "p_W": tk.p, "v_W": tk.v, "size": tk.size} for tk in f.tracks],
+            }
+        )
+    return out
+
+
+def result_json(run: Any) -> dict[str, Any]:
+    """The ``--json`` document of a :class:`~mavtool.detect.run.DetectionRun`."""
+    import dataclasses
+
+    ev = None
+    if run.has_truth:
+        ev = {
+            "facades": run.facades.summary() if run.facades else {},
+            "tracking": run.tracking.summary() if run.tracking else {},
+            "facade_convention": "heading frame of the camera: front x-l/2, back x+l/2, left y+w/2, right y-w/2, "
+            "top z+h/2, bottom z-h/2; errors = detected - true, m",
+        }
+    return {
+        "log": run.log,
+        "depth_topic": run.depth_topic,
+        "camera": dataclasses.asdict(run.camera),
+        "camera_source": run.camera_source,
+        "pose_source": run.pose_source,
+        "truth_source": run.truth_source,
+        "params": run.params.to_dict(),
+        "frames": frames_json(run),
+        "eval": ev,
+        "runtime_ms": run.runtime_ms(),
+    }
+
+
+def print_tables(run: Any) -> None:
+    from mavtool.table import render_table
+
+    n = len(run.frames)
+    dets = sum(len(f.cubes) for f in run.frames)
+    rows: list[list[object]] = [
+        ["frames", n],
+        ["frames without valid depth", sum(f.empty for f in run.frames)],
+        ["frames without pose", sum(f.no_pose for f in run.frames)],
+        ["detections per frame", dets / n if n else None],
+        ["tracks reported per frame", sum(len(f.tracks) for f in run.frames) / n if n else None],
+    ]
+    click.echo(render_table(["", "value"], rows, title=f"mavtool detect: {run.log} ({run.depth_topic})"))
+    click.echo(f"camera: {run.camera_source}; pose: {run.pose_source}; truth: {run.truth_source or 'none'}")
+    if run.has_truth and run.facades is not None:
+        frows: list[list[object]] = []
+        for oid, s in run.facades.summary().items():
+            for name, v in s.items():
+                frows.append([oid, name, v["mean"], v["std"], v["mean_abs"], int(v["frames"])])
+        click.echo()
+        click.echo(render_table(["obstacle", "facade", "mean m", "std m", "mean |e| m", "frames"], frows,
+                                title="facade errors (detected - true, Fig. 5-7)"))
+    if run.has_truth and run.tracking is not None:
+        trows: list[list[object]] = [
+            [oid, s["position_error"], s["velocity_error"], s["frames"], s["position_error_seen"],
+             s["velocity_error_seen"], s["frames_seen"], s["id_switches"], " ".join(map(str, s["track_ids"]))]
+            for oid, s in run.tracking.summary().items()
+        ]
+        click.echo()
+        click.echo(render_table(["obstacle", "avg position error m", "avg velocity error m/s", "frames",
+                                 "seen: pos m", "seen: vel m/s", "seen frames", "id switches", "track ids"], trows,
+                                title="tracking errors (Table 5-1; 'seen' = track updated by a detection that frame)"))
+    rt = run.runtime_ms()
+    rrows: list[list[object]] = [
+        [name, st.get("mean"), st.get("median"), st.get("p75"), st.get("p95"), st.get("max")] for name, st in rt.items()
+    ]
+    click.echo()
+    click.echo(render_table(["step", "mean ms", "median ms", "p75 ms", "p95 ms", "max ms"], rrows, title="runtime per frame"))
+
+
+def check_gates(run: Any, max_facade: float | None, max_position: float | None, max_velocity: float | None) -> None:
+    bad = []
+    if max_facade is not None and run.facades is not None:
+        for oid, s in run.facades.summary().items():
+            for name in ("front", "left", "right", "top"):
+                if s[name]["mean_abs"] > max_facade:
+                    bad.append(f"obstacle {oid} {name} facade {s[name]['mean_abs']:.3f} m > {max_facade} m")
+    if run.tracking is not None:
+        for oid, s in run.tracking.summary().items():
+            if max_position is not None and s["position_error"] > max_position:
+                bad.append(f"obstacle {oid} position error {s['position_error']:.3f} m > {max_position} m")
+            if max_velocity is not None and s["velocity_error"] > max_velocity:
+                bad.append(f"obstacle {oid} velocity error {s['velocity_error']:.3f} m/s > {max_velocity} m/s")
+    if (max_facade is not None or max_position is not None or max_velocity is not None) and not run.has_truth:
+        bad.append("no obstacle ground truth in the log to check the gates against")
+    if bad:
+        raise GateFailed("; ".join(bad))
+
+
+@click.command("detect")
+@click.option("--bag", "log_path", required=True, type=click.Path(exists=True, path_type=Path),
+              help="Log: ROS 1 bag, ROS 2 bag or MCAP.")
+@click.option("--depth-topic", default=None, help="Depth image topic (default: found by role).")
+@click.option("--pose", default=None, metavar="SPEC",
+              help="Camera pose source: mocap:TOPIC (needs T_M_C), LOG:TOPIC or a trajectory file "
+                   "(default: /truth/camera_pose, else the MAV's mocap topic).")
+@click.option("--camera-in-marker", default=None, type=click.Path(exists=True, dir_okay=False),
+              help="YAML/JSON with the 4x4 camera pose in the pose source's frame (T_M_C; default: truth metadata).")
+@click.option("--config", "config", default=None, type=click.Path(exists=True, dir_okay=False),
+              help="YAML parameters {detect: {...}, track: {...}}.")
+@click.option("--set", "overrides", multiple=True, metavar="SECTION.NAME=VALUE",
+              help="Override one parameter, e.g. --set detect.t_h=0.4 (repeatable).")
+@click.option("--out", "out_dir", default=None, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for the PNG plots (facades, top view, runtime).")
+@click.option("--json", "json_path", default=None, type=click.Path(dir_okay=False, path_type=Path),
+              help="Write all frames, the evaluation and the runtimes as JSON.")
+@click.option("--mcap-out", default=None, type=click.Path(dir_okay=False, path_type=Path),
+              help="Write detections and tracks as MarkerArray beside the depth image (Foxglove).")
+@click.option("--truth", "truth", type=click.Choice(["auto", "markers", "mocap", "none"]), default="auto",
+              show_default=True, help="Obstacle ground truth: /truth/obstacles markers, mocap bodies, or none.")
+@click.option("--obstacle-sizes", default=None, type=click.Path(exists=True, dir_okay=False),
+              help="YAML {mocap topic or body name: [l, w, h]} for mocap ground truth.")
+@click.option("--max-facade-error", type=float, default=None, help="Gate: mean |error| of front/left/right/top, m.")
+@click.option("--max-position-error", type=float, default=None, help="Gate: average track position error, m.")
+@click.option("--max-velocity-error", type=float, default=None, help="Gate: average track velocity error, m/s.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def detect(
+    log_path: Path,
+    depth_topic: str | None,
+    pose: str | None,
+    camera_in_marker: str | None,
+    config: str | None,
+    overrides: tuple[str, ...],
+    out_dir: Path | None,
+    json_path: Path | None,
+    mcap_out: Path | None,
+    truth: str,
+    obstacle_sizes: str | None,
+    max_facade_error: float | None,
+    max_position_error: float | None,
+    max_velocity_error: float | None,
+    quiet: bool,
+) -> None:
+    """Detect obstacles as cubes in the depth images of LOG (U-depth map), track them with a
+    Kalman filter, and evaluate against obstacle ground truth when the log has it."""
+    from mavtool.detect.params import ObstacleParams
+    from mavtool.detect.run import run_detection
+    from mavtool.io.output import write_json
+    from mavtool.progress import progress
+
+    params = ObstacleParams.from_yaml(config) if config else ObstacleParams()
+    try:
+        params = params.with_overrides(list(overrides))
+    except BadInput as exc:
+        raise click.BadParameter(exc.problem, param_hint="--set") from None
+
+    writer = None
+    if mcap_out is not None:
+        from mavtool.detect.markers import MarkerLog
+
+        writer = MarkerLog(mcap_out)
+
+    def on_frame(frame: Any, img: Any) -> None:
+        if writer is not None:
+            writer.add(frame.stamp_ns, img, frame.T_W_C, frame.cubes, frame.tracks)
+
+    def bar(items: Any, n: int) -> Any:
+        return progress(items, length=n, label="detect", enabled=not quiet)
+
+    try:
+        run = run_detection(log_path, params, depth_topic, pose, camera_in_marker, progress=bar, on_frame=on_frame,
+                            truth=truth, obstacle_sizes=obstacle_sizes)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    if writer is not None:
+        writer.close()
+    if json_path is not None:
+        write_json(json_path, result_json(run))
+    if out_dir is not None:
+        from mavtool.detect.plots import plot_facades, plot_runtime, plot_topview
+
+        out_dir.mkdir(parents=True, exist_ok=True)
+        plot_facades(run, out_dir)
+        plot_topview(run, out_dir)
+        plot_runtime(run, out_dir)
+    print_tables(run)
+    check_gates(run, max_facade_error, max_position_error, max_velocity_error)

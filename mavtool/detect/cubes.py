@@ -1,0 +1,253 @@
+"""From U-map boxes to cubes: height from the depth image, body frame, covariances, world.
+
+Frames (see :mod:`mavtool.detect.camera`): C optical, B camera-centred FLU body frame
+(x forward), W world (mocap, z up). H is the heading frame of a cube: gravity-aligned,
+yawed like the camera's forward axis; a cube's size (l, w, h) is along H's axes.
+
+Pixel geometry (SPEC §4.3-4.4, pinhole with principal point): pixel centres sit at
+integer coordinates, so a run of columns c0..c1 spans u_l = c0 - 1/2 .. u_r = c1 + 1/2
+and rows r0..r1 span h_t = r0 - 1/2 .. h_b = r1 + 1/2. With d_t = k_near b and
+d_b = (k_far + 1) b the bin edges of the cluster:
+
+    x_B = d_b,  y_B = -((u_l + u_r)/2 - c_x) d_b / f_x,  z_B = -((h_t + h_b)/2 - c_y) d_b / f_y
+    l = 2 (d_b - d_t),  w = (u_r - u_l) d_b / f_x,  h = (h_b - h_t) d_b / f_y
+
+(the signs of y_B, z_B turn image right/down into body left/up). With
+``length_model = 'width'`` the unseen depth is taken from the width instead:
+l = max(2 (d_b - d_t), w), x_B = d_t + l/2 (lateral quantities unchanged).
+
+Floor handling (SPEC §4.4, Fig. 5-7b): with a camera pose, the depth-band pixels whose
+world height is below ``floor_z + floor_margin`` are dropped before the rows are taken,
+so floor seen between or beside the obstacle cannot drag the bottom facade down. Rows
+with fewer band pixels than ``row_min_fraction`` of the box width are ignored (flying
+pixels at depth edges), and of the runs of remaining rows (gaps up to ``row_gap``
+bridged) only the one with the most band pixels is kept: a ceiling or floor patch at
+the obstacle's depth but separated from it in the image does not stretch the box
+(see :func:`main_row_runs`). Without a pose no floor is removed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.detect.camera import R_C_B, PinholeCamera
+from mavtool.detect.params import DetectParams
+from mavtool.detect.segments import UBoxes
+from mavtool.geometry import FloatArray
+
+
+@dataclass(frozen=True)
+class Cubes:
+    """Detected cubes of one frame, stacked (n = number of detections).
+
+    Attributes:
+        p_B: (n, 3) centre in the camera body frame B, m.
+        size: (n, 3) length, width, height (along the heading frame H), m.
+        cov_p_B: (n, 3, 3) position covariance in B, m^2.
+        cov_s: (n, 3, 3) size covariance (H axes), m^2.
+        cov_ps: (n, 3, 3) cross-covariance of the world position and the size, m^2
+            (x = d_b and l = 2 (d_b - d_t) share the error of d_b).
+        p_W: (n, 3) centre in the world, m (= p_B when no pose was given).
+        cov_p_W: (n, 3, 3) position covariance in W, m^2.
+        yaw: (n,) yaw of the heading frame H in W, rad.
+        px: (n, 4) u_l, u_r, h_t, h_b pixel edges of the box in the depth image.
+        d_near: (n,) d_t; d_far: (n,) d_b, m.
+    """
+
+    p_B: FloatArray
+    size: FloatArray
+    cov_p_B: FloatArray
+    cov_s: FloatArray
+    cov_ps: FloatArray
+    p_W: FloatArray
+    cov_p_W: FloatArray
+    yaw: FloatArray
+    px: FloatArray
+    d_near: FloatArray
+    d_far: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.p_B)
+
+    @classmethod
+    def empty(cls) -> Cubes:
+        z3 = np.zeros((0, 3))
+        z33 = np.zeros((0, 3, 3))
+        z = np.zeros(0)
+        return cls(z3, z3, z33, z33, z33, z3, z33, z, np.zeros((0, 4)), z, z)
+
+
+def box_rows(
+    scaled: NDArray[np.float32],
+    boxes: UBoxes,
+    camera: PinholeCamera,
+    params: DetectParams,
+    T_W_C: FloatArray | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """First and last depth-image row of each box (-1, -1 when none is left).
+
+    For box i the pixels of columns [c_left, c_right] whose depth bin lies in
+    [k_near, k_near + 2 (k_far + 1 - k_near)), i.e. depth in [d_t, d_t + l), are kept
+    (``scaled`` is the depth in bin units of :class:`~mavtool.detect.udepth.UDepth`);
+    with ``T_W_C`` and ``remove_floor`` the floor pixels are dropped first: a pixel at
+    depth d = s b on the ray with world direction r keeps when
+    z_W = t_z + d r_z >= floor_z + floor_margin, i.e. s (b r_z) >= floor_z + margin - t_z.
+    """
+    n_box = len(boxes)
+    h = scaled.shape[0]
+    per_row = np.zeros((n_box, h), dtype=np.int64)
+    floor = params.remove_floor and T_W_C is not None
+    if floor:
+        assert T_W_C is not None
+        R_W_C, t_W_C = T_W_C[:3, :3], T_W_C[:3, 3]
+        b = params.bin_size
+        rhs = np.float32(params.floor_z + params.floor_margin - t_W_C[2])
+        yn = (np.arange(h, dtype=np.float64) - camera.cy) / camera.fy
+        g_row = (b * (R_W_C[2, 1] * yn + R_W_C[2, 2])).astype(np.float32)[:, None]
+    for i in range(n_box):  # one iteration per obstacle, vectorised over its pixels
+        c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
+        k0 = int(boxes.k_near[i])
+        k1 = min(k0 + 2 * (int(boxes.k_far[i]) + 1 - k0), params.n_bins)
+        sub = scaled[:, c0:c1]
+        band = sub >= np.float32(k0)
+        band &= sub < np.float32(k1)
+        if floor:
+            xn = (np.arange(c0, c1, dtype=np.float64) - camera.cx) / camera.fx
+            g = g_row + (b * R_W_C[2, 0] * xn).astype(np.float32)[None, :]  # b r_z per pixel
+            g *= sub
+            band &= g >= rhs
+        per_row[i] = np.count_nonzero(band, axis=1)
+    need = np.maximum(1, np.ceil(params.row_min_fraction * (boxes.c_right - boxes.c_left + 1))).astype(np.int64)
+    return main_row_runs(per_row, need, params.row_gap)
+
+
+def main_row_run(per_row: NDArray[np.integer], need: int, gap: int) -> tuple[int, int] | None:
+    """First and last row of the run of rows (count >= need, gaps <= ``gap`` bridged)
+    holding the most band pixels; None when no row qualifies.
+
+    Band pixels that are not vertically connected to the obstacle (a ceiling or a floor
+    patch at the same depth, seen above or below it across rows of other depths) form
+    other runs and are left out.
+    """
+    first, last = main_row_runs(np.asarray(per_row)[None, :], np.array([need]), gap)
+    return None if first[0] < 0 else (int(first[0]), int(last[0]))
+
+
+def main_row_runs(
+    per_row: NDArray[np.integer], need: NDArray[np.integer], gap: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """:func:`main_row_run` for n boxes at once: per_row (n, H), need (n,) -> first, last (n,)
+    (-1 where no row qualifies)."""
+    n, h = per_row.shape
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    ok = per_row >= need[:, None]
+    idx = np.arange(h)
+    # index of the previous qualifying row (before r), -inf-like when none
+    last_ok = np.maximum.accumulate(np.where(ok, idx, -(h + gap + 2)), axis=1)
+    prev = np.concatenate([np.full((n, 1), -(h + gap + 2)), last_ok[:, :-1]], axis=1)
+    starts = ok & (idx - prev > gap + 1)
+    run = np.cumsum(starts, axis=1)  # run number (1, 2, ...) of each qualifying row
+    weight = np.bincount((np.arange(n)[:, None] * (h + 1) + run * ok).ravel(),
+                         weights=(per_row * ok).ravel(), minlength=n * (h + 1)).reshape(n, h + 1)
+    weight[:, 0] = -1.0  # run 0 = not qualifying
+    best = np.argmax(weight, axis=1)
+    in_best = ok & (run == best[:, None])
+    any_row = in_best.any(axis=1)
+    first = np.where(any_row, np.argmax(in_best, axis=1), -1)
+    last = np.where(any_row, h - 1 - np.argmax(in_best[:, ::-1], axis=1), -1)
+    return first.astype(np.int64), last.astype(np.int64)
+
+
+def body_cubes(
+    boxes: UBoxes,
+    r_first: NDArray[np.int64],
+    r_last: NDArray[np.int64],
+    camera: PinholeCamera,
+    params: DetectParams,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Cube centres p_B (n, 3), sizes (n, 3), pixel edges (n, 4), d_t (n,), d_b (n,)."""
+    b = params.bin_size
+    d_t = boxes.k_near * b
+    d_b = (boxes.k_far + 1) * b
+    u_l = boxes.c_left - 0.5
+    u_r = boxes.c_right + 0.5
+    h_t = r_first - 0.5
+    h_b = r_last + 0.5
+    w = (u_r - u_l) * d_b / camera.fx
+    length = 2.0 * (d_b - d_t)
+    x = d_b
+    if params.length_model == "width":
+        length = np.maximum(length, w)
+        x = d_t + 0.5 * length
+    p_B = np.stack(
+        [x, -(0.5 * (u_l + u_r) - camera.cx) * d_b / camera.fx, -(0.5 * (h_t + h_b) - camera.cy) * d_b / camera.fy],
+        axis=-1,
+    )
+    size = np.stack([length, w, (h_b - h_t) * d_b / camera.fy], axis=-1)
+    px = np.stack([u_l, u_r, h_t, h_b], axis=-1).astype(np.float64)
+    return p_B.astype(np.float64), size.astype(np.float64), px, d_t.astype(np.float64), d_b.astype(np.float64)
+
+
+def body_covariances(
+    p_B: FloatArray, size: FloatArray, camera: PinholeCamera, params: DetectParams
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Position, size and position-size covariances in B, growing with depth^2 (SPEC §4.5).
+
+    sigma_q = d^2 sigma_disp / (f b) is the stereo depth error at the cube depth d. The
+    near edge d_t has variance sigma_t^2 = s0^2 + sigma_q^2; the far edge d_b, which also
+    carries the half-depth model of the unseen back, sigma_b^2 = sigma_t^2 + sigma_c^2.
+    As x = d_b and l = 2 (d_b - d_t): var x = sigma_b^2, var l = 4 (sigma_b^2 + sigma_t^2),
+    cov(x, l) = 2 sigma_b^2. Laterally the width w = u_r - u_l and the centre
+    y ~ (u_l + u_r)/2 come from the same two edges: var w = s_s^2 + (sigma_q w/d)^2 and
+    var y = s0^2 + (sigma_q y/d)^2 + s_s^2/4 (s_s = ``sigma_s0``); z and h likewise.
+
+    Returns:
+        Sigma_p (n, 3, 3), Sigma_s (n, 3, 3), Sigma_ps (n, 3, 3) (rows x, y, z; cols l, w, h).
+    """
+    d = np.maximum(p_B[:, 0], params.bin_size)
+    sq = d**2 * params.disparity_sigma_px / (camera.fx * params.baseline)
+    s0, ss = params.sigma_p0, params.sigma_s0
+    var_t = s0**2 + sq**2
+    var_b = var_t + params.centre_sigma**2
+    # y, z are the middles of two box edges whose errors also make the width/height errors:
+    # var(centre) = var(extent) / 4 for independent edges of equal variance
+    var_p = np.stack(
+        [var_b, s0**2 + (sq * p_B[:, 1] / d) ** 2 + ss**2 / 4, s0**2 + (sq * p_B[:, 2] / d) ** 2 + ss**2 / 4], axis=-1
+    )
+    var_s = np.stack(
+        [4.0 * (var_b + var_t), ss**2 + (sq * size[:, 1] / d) ** 2, ss**2 + (sq * size[:, 2] / d) ** 2], axis=-1
+    )
+    eye = np.eye(3)
+    cov_ps = np.zeros((len(d), 3, 3))
+    cov_ps[:, 0, 0] = 2.0 * var_b
+    return var_p[:, :, None] * eye, var_s[:, :, None] * eye, cov_ps
+
+
+def heading_yaw(R_W_B: FloatArray) -> float:
+    """Yaw of the body x axis (camera forward) in W, rad."""
+    return float(np.arctan2(R_W_B[1, 0], R_W_B[0, 0]))
+
+
+def to_world(
+    p_B: FloatArray, cov_p_B: FloatArray, cov_s: FloatArray, cov_ps_B: FloatArray, T_W_C: FloatArray,
+    params: DetectParams,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    """SPEC §4.6: p_W = R_W_B p_B + p_W_B, Sigma_W = R Sigma_B R^T + Sigma_MAV.
+
+    Returns p_W (n, 3), Sigma_W (n, 3, 3), the size covariance rotated into the heading
+    frame H (n, 3, 3), the position-size cross-covariance (W x H) and the yaw of H.
+    """
+    R_W_B = T_W_C[:3, :3] @ R_C_B
+    p_W = p_B @ R_W_B.T + T_W_C[:3, 3]
+    cov_W = np.einsum("ij,njk,lk->nil", R_W_B, cov_p_B, R_W_B) + params.sigma_mav**2 * np.eye(3)
+    yaw = heading_yaw(R_W_B)
+    c, s = np.cos(yaw), np.sin(yaw)
+    R_W_H = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R_H_B = R_W_H.T @ R_W_B
+    cov_s_H = np.einsum("ij,njk,lk->nil", R_H_B, cov_s, R_H_B)
+    cov_ps_W = np.einsum("ij,njk,lk->nil", R_W_B, cov_ps_B, R_H_B)
+    return p_W, cov_W, cov_s_H, cov_ps_W, yaw

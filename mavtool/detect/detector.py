@@ -1,0 +1,77 @@
+"""One depth frame -> obstacle cubes in the world: the whole detection of SPEC §4."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.detect.camera import PinholeCamera
+from mavtool.detect.cubes import Cubes, body_covariances, body_cubes, box_rows, to_world
+from mavtool.detect.params import DetectParams
+from mavtool.detect.segments import UBoxes, ubox_from_counts
+from mavtool.detect.udepth import udepth_map
+from mavtool.geometry import FloatArray
+
+
+class DepthError(ValueError):
+    """A depth image that cannot be used (wrong type or size); the message is one line."""
+
+
+@dataclass(frozen=True)
+class FrameDetections:
+    """Result of one frame: the cubes, and ``empty`` when the frame had no valid depth."""
+
+    cubes: Cubes
+    empty: bool
+    n_valid: int
+
+
+def check_depth(depth: NDArray[np.generic], camera: PinholeCamera) -> None:
+    """Raise :class:`DepthError` unless ``depth`` is a (height, width) uint16/float image."""
+    if depth.ndim != 2:
+        raise DepthError(f"depth image has shape {depth.shape}, expected 2-D (one channel)")
+    if depth.dtype not in (np.uint16, np.float32, np.float64):
+        raise DepthError(f"depth image has dtype {depth.dtype}, expected uint16 (16UC1) or float32 (32FC1)")
+    if depth.shape != (camera.height, camera.width):
+        raise DepthError(
+            f"depth image is {depth.shape[1]}x{depth.shape[0]} but the camera is {camera.width}x{camera.height}"
+        )
+
+
+def detect_frame(
+    depth: NDArray[np.generic],
+    camera: PinholeCamera,
+    params: DetectParams,
+    T_W_C: FloatArray | None = None,
+) -> FrameDetections:
+    """Detect obstacles in one depth image.
+
+    Args:
+        depth: (H, W) uint16 (``params.depth_scale`` m per unit) or float metres; 0 and
+            NaN are no data.
+        camera: intrinsics matching the image.
+        T_W_C: 4x4 pose of the optical frame in the world; without it the world
+            quantities equal the body-frame ones (yaw 0) and no floor is removed.
+    Returns:
+        the cubes; a frame without any valid pixel is flagged ``empty``.
+    """
+    check_depth(depth, camera)
+    ud = udepth_map(depth, params)
+    if ud.n_valid == 0:
+        return FrameDetections(Cubes.empty(), True, 0)
+    boxes = ubox_from_counts(ud.counts, camera.fx, params)
+    if len(boxes) == 0:
+        return FrameDetections(Cubes.empty(), False, ud.n_valid)
+    r0, r1 = box_rows(ud.scaled, boxes, camera, params, T_W_C)
+    ok = r0 >= 0
+    boxes = UBoxes(boxes.k_near[ok], boxes.k_far[ok], boxes.c_left[ok], boxes.c_right[ok])
+    p_B, size, px, d_t, d_b = body_cubes(boxes, r0[ok], r1[ok], camera, params)
+    cov_p_B, cov_s, cov_ps = body_covariances(p_B, size, camera, params)
+    if T_W_C is None:
+        p_W, cov_W, cov_s_H, yaw = p_B, cov_p_B + params.sigma_mav**2 * np.eye(3), cov_s, 0.0
+    else:
+        p_W, cov_W, cov_s_H, cov_ps, yaw = to_world(p_B, cov_p_B, cov_s, cov_ps, T_W_C, params)
+    cubes = Cubes(p_B, size, cov_p_B, cov_s_H, cov_ps, p_W, cov_W, np.full(len(p_B), yaw), px, d_t, d_b)
+    return FrameDetections(cubes, False, ud.n_valid)

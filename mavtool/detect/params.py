@@ -1,0 +1,201 @@
+"""Parameters of the obstacle sensing module (detection + tracking), with their defaults.
+
+The thesis (Ch. 5) names the thresholds but prints no values for most of them; the
+defaults below are the values stated in the thesis where it gives one (5 cm bins to
+5 m, Sec. 5-1-3; D435i intrinsics, Table A-2) and otherwise engineering choices that
+are documented next to each field. All lengths are metres, times seconds.
+
+``ObstacleParams`` is the one parameter object the command uses; it nests the
+detection and the tracking parameters and loads from YAML::
+
+    detect: {t_h: 0.3, t_w: 0.2}
+    track: {gate_prob: 0.999}
+
+and from ``key=value`` overrides such as ``detect.t_h=0.4``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+from os import PathLike
+from typing import Any
+
+import yaml
+
+from mavtool.errors import BadInput
+
+
+@dataclass(frozen=True)
+class DetectParams:
+    """U-depth detection (SPEC §4).
+
+    Attributes:
+        bin_size: depth-bin width of the U-depth map, m (thesis: 5 cm).
+        max_depth: far end of the U-depth map, m (thesis: 5 m).
+        min_depth: depths below this are invalid, m (D435i minimum range ~0.1-0.3 m).
+        depth_scale: metres per unit of 16UC1 depth (realsense: 1 mm).
+        t_h: obstacle height threshold T_h of T_POI = f T_h / d_bin, m.
+        t_w: obstacle width threshold T_w of T_LINE = f T_w / d_bin, m.
+        segment_gap: columns of missing POIs tolerated inside one line segment.
+        grow_clusters: a cluster also takes the shorter POI runs connected to its
+            segments (an obstacle's oblique sides); False groups only the segments.
+        cluster_bin_gap: segments up to this many depth bins apart are grouped.
+        row_min_fraction: a depth-image row belongs to the obstacle when at least this
+            fraction of the box's columns has a pixel in the depth band (drops flying
+            pixels at depth edges).
+        row_gap: rows without band pixels bridged inside the obstacle's run of rows;
+            band pixels in other runs (a ceiling or floor at the same depth) are dropped.
+        remove_floor: drop band pixels below ``floor_z + floor_margin`` in the world
+            frame before taking the rows (the floor handling of SPEC §4.4).
+        floor_z: height of the floor in the world frame, m (mocap: z = 0).
+        floor_margin: pixels lower than this above the floor count as floor, m.
+        length_model: 'spec' (SPEC §4.3: l = 2 (d_b - d_t), x_B = d_b, the visible band is
+            half the obstacle) or 'width' (the footprint is at least as deep as it is wide:
+            l = max(2 (d_b - d_t), w), x_B = d_t + l/2; better for people and square
+            obstacles seen corner-on, worse for wide flat ones).
+        sigma_p0: depth-independent std of each position axis, m (bin quantisation and
+            the half-depth centre model).
+        sigma_s0: depth-independent std of the measured width and height, m (partial
+            visibility and occlusion change them from frame to frame).
+        disparity_sigma_px: disparity noise, px; with ``baseline`` gives the quadratic
+            depth error sigma = d^2 disparity_sigma / (f b) of SPEC §4.5.
+        baseline: stereo baseline, m (D435i: 50 mm).
+        centre_sigma: extra std of the far edge d_b (hence of x_B and l), m: the back of
+            the obstacle is unseen, its centre is assumed half its length behind the front.
+        sigma_mav: std of the camera position from the pose source, m (Sigma_MAV).
+    """
+
+    bin_size: float = 0.05
+    max_depth: float = 5.0
+    min_depth: float = 0.1
+    depth_scale: float = 0.001
+    t_h: float = 0.3
+    t_w: float = 0.2
+    segment_gap: int = 2
+    cluster_bin_gap: int = 1
+    grow_clusters: bool = True
+    row_min_fraction: float = 0.1
+    row_gap: int = 3
+    remove_floor: bool = True
+    floor_z: float = 0.0
+    floor_margin: float = 0.05
+    length_model: str = "spec"
+    sigma_p0: float = 0.05
+    sigma_s0: float = 0.15
+    disparity_sigma_px: float = 0.08
+    baseline: float = 0.05
+    centre_sigma: float = 0.2
+    sigma_mav: float = 0.01
+
+    @property
+    def n_bins(self) -> int:
+        """Number of depth bins of the U-depth map."""
+        return round(self.max_depth / self.bin_size)
+
+
+@dataclass(frozen=True)
+class TrackParams:
+    """Constant-velocity Kalman tracker (SPEC §5).
+
+    Attributes:
+        accel_psd: white-acceleration process noise spectral density, m^2/s^3.
+        size_psd: random-walk spectral density of the size, m^2/s.
+        init_sigma_v: std of the velocity of a new track (v = 0), m/s.
+        gate_prob: chi-square probability of the Mahalanobis gate on (p, s), 6 dof.
+        max_coast: delete a track unseen for longer than this, s.
+        max_distance: delete a track farther than this from the camera, m.
+        min_hits: a track is reported after this many associated detections.
+        reacquire: second association stage on position only for tracks that missed
+            at least one frame (obstacles reappearing partly visible after occlusion).
+        sigma_v_max: bound on the velocity std used for prediction (Eq. 5-18), m/s.
+    """
+
+    accel_psd: float = 1.0
+    size_psd: float = 0.05
+    init_sigma_v: float = 1.5
+    gate_prob: float = 0.999
+    max_coast: float = 1.0
+    max_distance: float = 6.0
+    min_hits: int = 3
+    reacquire: bool = True
+    sigma_v_max: float = 0.5
+
+
+@dataclass(frozen=True)
+class ObstacleParams:
+    """All parameters of ``mavtool detect``: detection and tracking."""
+
+    detect: DetectParams = field(default_factory=DetectParams)
+    track: TrackParams = field(default_factory=TrackParams)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str | None = None) -> ObstacleParams:
+        """Build from ``{"detect": {...}, "track": {...}}``; unknown keys are errors."""
+        if not isinstance(data, dict):
+            raise BadInput(source, "parameters must be a mapping with 'detect' and/or 'track'")
+        unknown = set(data) - {"detect", "track"}
+        if unknown:
+            raise BadInput(source, f"unknown parameter section(s): {', '.join(sorted(unknown))}")
+        det = _build(DetectParams, data.get("detect") or {}, source, "detect")
+        trk = _build(TrackParams, data.get("track") or {}, source, "track")
+        return cls(det, trk)
+
+    @classmethod
+    def from_yaml(cls, path: str | PathLike[str]) -> ObstacleParams:
+        """Load from a YAML file (missing keys keep their defaults)."""
+        try:
+            with open(path) as fh:
+                data = yaml.safe_load(fh) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise BadInput(path, f"cannot read parameters: {exc}".splitlines()[0]) from None
+        return cls.from_dict(data, str(path))
+
+    def with_overrides(self, items: list[str] | tuple[str, ...]) -> ObstacleParams:
+        """Apply ``section.name=value`` overrides (values parsed as YAML scalars)."""
+        det = dataclasses.asdict(self.detect)
+        trk = dataclasses.asdict(self.track)
+        for item in items:
+            key, sep, raw = item.partition("=")
+            section, dot, name = key.strip().partition(".")
+            if not sep or not dot or section not in ("detect", "track"):
+                raise BadInput(None, f"override {item!r} is not section.name=value (section detect or track)")
+            (det if section == "detect" else trk)[name.strip()] = yaml.safe_load(raw)
+        return ObstacleParams.from_dict({"detect": det, "track": trk}, "--set")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"detect": dataclasses.asdict(self.detect), "track": dataclasses.asdict(self.track)}
+
+
+#: allowed values of the string parameters
+CHOICES: dict[str, tuple[str, ...]] = {"length_model": ("spec", "width")}
+
+
+def _build(kind: type[Any], values: dict[str, Any], source: str | None, section: str) -> Any:
+    if not isinstance(values, dict):
+        raise BadInput(source, f"section {section!r} must be a mapping")
+    known = {f.name: f for f in fields(kind)}
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in known:
+            raise BadInput(source, f"unknown parameter {section}.{name}")
+        default = getattr(kind(), name)
+        try:
+            if isinstance(default, str):
+                if not isinstance(value, str) or (name in CHOICES and value not in CHOICES[name]):
+                    raise TypeError
+                out[name] = value
+            elif isinstance(default, bool):
+                if not isinstance(value, bool):
+                    raise TypeError
+                out[name] = value
+            elif isinstance(default, int):
+                if isinstance(value, bool) or int(value) != value:
+                    raise TypeError
+                out[name] = int(value)
+            else:
+                out[name] = float(value)
+        except (TypeError, ValueError):
+            allowed = f" (one of {', '.join(CHOICES[name])})" if name in CHOICES else ""
+            raise BadInput(source, f"parameter {section}.{name} = {value!r} has the wrong type{allowed}") from None
+    return kind(**out)

@@ -1,0 +1,437 @@
+"""Detection and tracking over a whole log: the library function behind ``mavtool detect``.
+
+Reads the depth topic (16UC1 mm or 32FC1 m), the camera intrinsics (camera_info, else
+the synthetic truth metadata, else the D435i defaults of Table A-2), the camera poses
+(see :mod:`mavtool.detect.poses`), and, when present, the obstacle ground truth
+``/truth/obstacles`` (CUBE markers at every depth stamp). Frames are processed in
+header-stamp order; a stamp going backwards is bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mavtool.detect.camera import D435I_DEPTH, PinholeCamera
+from mavtool.detect.cubes import Cubes
+from mavtool.detect.detector import DepthError, check_depth, detect_frame
+from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes
+from mavtool.detect.params import ObstacleParams
+from mavtool.detect.poses import CameraPoses, parse_transform, read_transform
+from mavtool.errors import BadInput
+from mavtool.geometry import FloatArray, quat_wxyz_to_matrix
+from mavtool.track.tracker import Track, Tracker
+
+TRUTH_OBSTACLES = "/truth/obstacles"
+TRUTH_CAMERA = "/truth/camera_pose"
+DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
+MAV_HINTS = ("mav", "bebop", "drone", "quad", "uav", "robot", "camera")
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """One depth frame: stamp (s, int ns), detections, reported tracks, flags, runtimes (ms)."""
+
+    t: float
+    stamp_ns: int
+    cubes: Cubes
+    tracks: list[Track]
+    empty: bool
+    no_pose: bool
+    p_W_cam: FloatArray | None
+    T_W_C: FloatArray | None
+    yaw_cam: float
+    detect_ms: float
+    track_ms: float
+
+
+@dataclass
+class DetectionRun:
+    """Everything ``mavtool detect`` computed for one log."""
+
+    log: str
+    depth_topic: str
+    camera: PinholeCamera
+    camera_source: str
+    pose_source: str
+    params: ObstacleParams
+    frames: list[FrameResult] = field(default_factory=list)
+    truth: dict[int, TruthBoxes] = field(default_factory=dict)
+    facades: FacadeErrors | None = None
+    tracking: TrackingErrors | None = None
+    truth_source: str | None = None
+
+    @property
+    def has_truth(self) -> bool:
+        return bool(self.truth)
+
+    def runtime_ms(self) -> dict[str, dict[str, float]]:
+        """Per-frame runtime statistics of detection and tracking, ms."""
+        out = {}
+        for name in ("detect", "track"):
+            x = np.array([getattr(f, f"{name}_ms") for f in self.frames if not f.no_pose])
+            out[name] = runtime_stats(x)
+        return out
+
+
+def runtime_stats(x: FloatArray) -> dict[str, float]:
+    if len(x) == 0:
+        return {"n": 0.0}
+    return {
+        "n": float(len(x)),
+        "mean": float(x.mean()),
+        "median": float(np.median(x)),
+        "p75": float(np.percentile(x, 75)),
+        "p95": float(np.percentile(x, 95)),
+        "max": float(x.max()),
+    }
+
+
+def truth_metadata(log: Any, path: Path) -> dict[str, Any] | None:
+    """The synthetic generator's static truth (MCAP metadata or the sidecar JSON), if any."""
+    meta = log.metadata().get("mavtool.truth")
+    if meta and "json" in meta:
+        try:
+            data: dict[str, Any] = json.loads(meta["json"])
+            return data
+        except json.JSONDecodeError:
+            pass
+    side = Path(str(path) + ".truth.json")
+    if side.is_file():
+        try:
+            data = json.loads(side.read_text())
+            return data
+        except (OSError, json.JSONDecodeError):
+            return None
+    return None
+
+
+def pick_depth_topic(log: Any, path: Path, depth_topic: str | None) -> str:
+    if depth_topic is not None:
+        if depth_topic not in log.topics:
+            raise BadInput(path, "no such topic in the log", depth_topic)
+        return depth_topic
+    found = log.topics_by_role("depth")
+    found = [t for t in found if log.topics[t].msgtype.endswith("/Image")] or found
+    if not found:
+        raise BadInput(path, "no depth image topic found (give --depth-topic)")
+    if len(found) > 1:
+        raise BadInput(path, f"several depth topics ({', '.join(found)}): give --depth-topic")
+    return str(found[0])
+
+
+def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | None) -> tuple[PinholeCamera, str]:
+    """Intrinsics from the camera_info beside the depth topic, the truth metadata, or defaults."""
+    infos = log.topics_by_role("camera_info")
+    ns = depth_topic.rsplit("/", 1)[0]
+    beside = [t for t in infos if t.rsplit("/", 1)[0] == ns]
+    if beside:
+        for msg in log.messages([beside[0]]):
+            try:
+                return PinholeCamera.from_camera_info(msg.decode()), beside[0]
+            except (AttributeError, ValueError) as exc:
+                raise BadInput(path, f"unreadable camera_info: {exc}", beside[0]) from None
+    if truth and "depth" in truth.get("cameras", {}):
+        c = truth["cameras"]["depth"]
+        return PinholeCamera(c["fx"], c["fy"], c["cx"], c["cy"], int(c["width"]), int(c["height"])), "truth metadata"
+    return D435I_DEPTH, "D435i defaults (Table A-2)"
+
+
+def pick_poses(
+    log: Any,
+    path: Path,
+    pose: str | None,
+    camera_in_marker: str | None,
+    truth: dict[str, Any] | None,
+    read_topic: Callable[[Path, str], Any],
+    load_file: Callable[[str], Any],
+) -> CameraPoses:
+    """Resolve ``--pose`` (None, 'mocap:TOPIC', 'LOG:TOPIC' or a trajectory file)."""
+    extr = read_transform(camera_in_marker) if camera_in_marker else None
+
+    def marker_extrinsic(topic: str) -> tuple[FloatArray, str]:
+        if extr is not None:
+            return extr, f"T_M_C from {camera_in_marker}"
+        if truth and "T_M_C" in truth:
+            return parse_transform(truth["T_M_C"], f"{path} truth metadata"), "T_M_C from the truth metadata"
+        raise BadInput(path, "mocap poses need the camera in the marker frame: give --camera-in-marker FILE", topic)
+
+    if pose is None:
+        if TRUTH_CAMERA in log.topics:
+            return CameraPoses(read_topic(path, TRUTH_CAMERA), np.eye(4), f"{TRUTH_CAMERA} (true camera pose)")
+        mocap = log.topics_by_role("mocap_pose")
+        mav = [t for t in mocap if any(h in t.lower() for h in MAV_HINTS)]
+        cands = mav if len(mav) == 1 else mocap
+        if len(cands) != 1:
+            have = ", ".join(mocap) or "none"
+            raise BadInput(path, f"cannot tell the camera's pose source (mocap topics: {have}): give --pose")
+        T, how = marker_extrinsic(cands[0])
+        return CameraPoses(read_topic(path, cands[0]), T, f"mocap {cands[0]}, {how}")
+    if pose.startswith("mocap:"):
+        topic = pose[len("mocap:") :]
+        if topic not in log.topics:
+            raise BadInput(path, "no such topic in the log", topic)
+        T, how = marker_extrinsic(topic)
+        return CameraPoses(read_topic(path, topic), T, f"mocap {topic}, {how}")
+    traj = load_file(pose)
+    if len(traj) == 0:
+        raise BadInput(pose, "pose trajectory is empty")
+    T = extr if extr is not None else np.eye(4)
+    how = f"T_X_C from {camera_in_marker}" if extr is not None else "taken as the camera pose"
+    return CameraPoses(traj, T, f"{pose}, {how}")
+
+
+def truth_boxes(msg: Any) -> TruthBoxes:
+    """CUBE markers of a decoded MarkerArray -> TruthBoxes (ids, centres, sizes, orientations)."""
+    cubes = [m for m in msg.markers if int(m.type) == 1 and int(m.action) == 0]
+    ids = np.array([int(m.id) for m in cubes], dtype=np.int64)
+    p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in cubes], dtype=np.float64)
+    q = np.array([[m.pose.orientation.w, m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z] for m in cubes])
+    s = np.array([[m.scale.x, m.scale.y, m.scale.z] for m in cubes], dtype=np.float64)
+    R = quat_wxyz_to_matrix(q) if len(cubes) else np.zeros((0, 3, 3))
+    return TruthBoxes(ids, p.reshape(-1, 3), s.reshape(-1, 3), R)
+
+
+def add_truth_velocities(truth: dict[int, TruthBoxes]) -> dict[int, TruthBoxes]:
+    """True velocities by central differences of each obstacle's centre over the stamps."""
+    stamps = sorted(truth)
+    track: dict[int, tuple[list[float], list[FloatArray]]] = {}
+    for s in stamps:
+        tb = truth[s]
+        for i, oid in enumerate(tb.ids):
+            tt, pp = track.setdefault(int(oid), ([], []))
+            tt.append(s * 1e-9)
+            pp.append(tb.p_W[i])
+    vel: dict[int, dict[float, FloatArray]] = {}
+    for oid, (tt, pp) in track.items():
+        t = np.asarray(tt)
+        p = np.asarray(pp)
+        v = np.gradient(p, t, axis=0) if len(t) > 1 else np.zeros_like(p)
+        vel[oid] = dict(zip(tt, v, strict=True))
+    out = {}
+    for s in stamps:
+        tb = truth[s]
+        v = np.array([vel[int(oid)][s * 1e-9] for oid in tb.ids]).reshape(-1, 3)
+        out[s] = TruthBoxes(tb.ids, tb.p_W, tb.size, tb.R_W_O, v)
+    return out
+
+
+def depth_image(msg: Any, path: Path, topic: str, camera: PinholeCamera) -> np.ndarray:
+    """Decoded depth pixels (uint16 or float32), checked against the camera; BadInput otherwise."""
+    from mavtool.io.images import decode_image
+
+    enc = str(getattr(msg, "encoding", ""))
+    if hasattr(msg, "encoding") and enc not in DEPTH_ENCODINGS:
+        raise BadInput(path, f"encoding {enc!r} is not a depth encoding (16UC1 millimetres or 32FC1 metres)", topic)
+    img = decode_image(msg, path=path, topic=topic)
+    if img.dtype == np.uint16 or img.dtype == np.float32:
+        pass
+    else:
+        raise BadInput(path, f"depth image of dtype {img.dtype} (expected 16UC1 or 32FC1)", topic)
+    try:
+        check_depth(img, camera)
+    except DepthError as exc:
+        raise BadInput(path, f"{exc} (camera_info)", topic) from None
+    return img
+
+
+def run_detection(
+    log_path: str | Path,
+    params: ObstacleParams | None = None,
+    depth_topic: str | None = None,
+    pose: str | None = None,
+    camera_in_marker: str | None = None,
+    progress: Callable[[Iterable[Any], int], Iterator[Any]] | None = None,
+    on_frame: Callable[[FrameResult, np.ndarray], None] | None = None,
+    truth: str = "auto",
+    obstacle_sizes: str | None = None,
+) -> DetectionRun:
+    """Detect and track obstacles over the depth frames of a log, and evaluate when truth exists.
+
+    Args:
+        log_path: ROS 1 bag, ROS 2 bag or MCAP.
+        params: detection and tracking parameters (defaults: :class:`ObstacleParams`).
+        depth_topic: default: the one topic with role 'depth'.
+        pose: None (the synthetic true camera pose, else the MAV's mocap topic),
+            'mocap:TOPIC', 'LOG:TOPIC' or a trajectory file.
+        camera_in_marker: file with T_M_C (or T_X_C for a non-mocap pose source).
+        progress: wraps the frame iterator (e.g. a progress bar); gets (iterable, length).
+        on_frame: called with every processed frame and its depth pixels (--mcap-out).
+        truth: obstacle ground truth: 'markers' (``/truth/obstacles``), 'mocap' (mocap
+            bodies with known sizes, see :func:`mocap_truth`), 'none', or 'auto' (markers
+            when the log has them, else mocap when sizes are known, else none).
+        obstacle_sizes: YAML/JSON file mapping mocap topics (or body names) to sizes
+            [l, w, h] m; default for synthetic logs: the truth metadata.
+    Raises:
+        BadInput: unreadable log, missing topics, bad depth, time going backwards.
+    """
+    from mavtool.io.log import open_log, stamp_ns
+    from mavtool.io.poses import read_pose_topic
+    from mavtool.io.trajsource import load_trajectory
+
+    par = params or ObstacleParams()
+    path = Path(log_path)
+    with open_log(path) as log:
+        truth_meta = truth_metadata(log, path)
+        dtopic = pick_depth_topic(log, path, depth_topic)
+        camera, cam_src = pick_camera(log, path, dtopic, truth_meta)
+        poses = pick_poses(
+            log, path, pose, camera_in_marker, truth_meta,
+            lambda p, t: read_pose_topic(p, t), lambda s: load_trajectory(s),
+        )
+        run = DetectionRun(str(path), dtopic, camera, cam_src, poses.description, par)
+        if truth not in ("auto", "markers", "mocap", "none"):
+            raise ValueError(f"unknown truth source {truth!r}")
+        use_markers = TRUTH_OBSTACLES in log.topics and truth in ("auto", "markers")
+        if truth == "markers" and not use_markers:
+            raise BadInput(path, "no obstacle ground truth in the log", TRUTH_OBSTACLES)
+        bodies: dict[str, FloatArray] = {}
+        if truth == "mocap" or (truth == "auto" and not use_markers):
+            bodies = obstacle_bodies(log, path, obstacle_sizes, truth_meta, required=truth == "mocap")
+        topics = [dtopic] + ([TRUTH_OBSTACLES] if use_markers else [])
+        n_frames = log.topics[dtopic].count
+        tracker = Tracker(par.track)
+        last_ns: int | None = None
+        stream: Iterable[Any] = log.messages(topics)
+        if progress is not None:
+            stream = progress(stream, n_frames + (log.topics[TRUTH_OBSTACLES].count if len(topics) > 1 else 0))
+        for m in stream:
+            msg = m.decode()
+            s_ns = stamp_ns(msg.header) if hasattr(msg, "header") else m.log_time_ns
+            if m.topic == TRUTH_OBSTACLES:
+                stamps = {stamp_ns(mk.header) for mk in msg.markers} or {m.log_time_ns}
+                run.truth[min(stamps)] = truth_boxes(msg)
+                continue
+            if last_ns is not None and s_ns < last_ns:
+                raise BadInput(path, f"depth stamps go backwards ({(last_ns - s_ns) * 1e-9:.6f} s)", dtopic)
+            last_ns = s_ns
+            img = depth_image(msg, path, dtopic, camera)
+            frame = _process(img, s_ns, camera, poses, tracker, par)
+            run.frames.append(frame)
+            if on_frame is not None:
+                on_frame(frame, img)
+    if bodies:
+        run.truth = mocap_truth(path, bodies, np.array([f.stamp_ns for f in run.frames], dtype=np.int64))
+        run.truth_source = "mocap bodies " + ", ".join(bodies)
+    elif run.truth:
+        run.truth = add_truth_velocities(run.truth)
+        run.truth_source = TRUTH_OBSTACLES
+    if run.truth:
+        evaluate(run)
+    return run
+
+
+def obstacle_bodies(
+    log: Any, path: Path, sizes_file: str | None, truth_meta: dict[str, Any] | None, required: bool
+) -> dict[str, FloatArray]:
+    """Mocap topics of obstacles with their sizes [l, w, h] (m).
+
+    From ``sizes_file`` (mapping of topic or body name -> size), else from the synthetic
+    truth metadata (obstacle names are the vrpn body names). Topics of the MAV are skipped.
+    """
+    import yaml
+
+    named: dict[str, Any] = {}
+    if sizes_file is not None:
+        try:
+            with open(sizes_file) as fh:
+                named = yaml.safe_load(fh) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise BadInput(sizes_file, f"cannot read obstacle sizes: {exc}".splitlines()[0]) from None
+        if not isinstance(named, dict):
+            raise BadInput(sizes_file, "obstacle sizes must map mocap topics (or body names) to [l, w, h]")
+    elif truth_meta is not None:
+        for ob in truth_meta.get("scene", {}).get("obstacles", []):
+            named[str(ob["name"])] = ob["size_m"]
+    out: dict[str, FloatArray] = {}
+    mocap = log.topics_by_role("mocap_pose") + log.topics_by_role("pose")
+    for key, size in named.items():
+        topic = key if key in log.topics else next((t for t in mocap if f"/{key}/" in t + "/"), None)
+        if topic is None:
+            raise BadInput(sizes_file or path, f"no mocap topic for obstacle {key!r}")
+        arr = np.asarray(size, dtype=np.float64)
+        if arr.shape != (3,) or not np.all(arr > 0):
+            raise BadInput(sizes_file or path, f"size of {key!r} must be three positive lengths [l, w, h]")
+        out[str(topic)] = arr
+    if required and not out:
+        raise BadInput(path, "mocap ground truth needs the obstacle sizes (--obstacle-sizes FILE)")
+    return out
+
+
+def mocap_truth(path: Path, bodies: dict[str, FloatArray], stamps_ns: np.ndarray) -> dict[int, TruthBoxes]:
+    """True boxes at the depth stamps from mocap bodies (body origin = box centre, box axes =
+    body axes): positions interpolated linearly, velocities by central differences of the
+    mocap positions, orientation of the nearest mocap sample. Ids are 1, 2, ... in topic order."""
+    from mavtool.io.poses import read_pose_topic
+
+    t = stamps_ns * 1e-9
+    per: list[tuple[FloatArray, FloatArray, FloatArray, np.ndarray]] = []
+    for topic in bodies:
+        traj = read_pose_topic(path, topic)
+        if len(traj) < 2:
+            raise BadInput(path, "obstacle mocap topic has fewer than two poses", topic)
+        p = np.stack([np.interp(t, traj.t, traj.p_W[:, i]) for i in range(3)], axis=-1)
+        v_all = np.gradient(traj.p_W, traj.t, axis=0)
+        v = np.stack([np.interp(t, traj.t, v_all[:, i]) for i in range(3)], axis=-1)
+        near = np.clip(np.searchsorted(traj.t, t), 0, len(traj) - 1)
+        inside = (t >= traj.t[0]) & (t <= traj.t[-1])
+        per.append((p, v, traj.R_W_X[near], inside))
+    out: dict[int, TruthBoxes] = {}
+    sizes = list(bodies.values())
+    for k, s_ns in enumerate(stamps_ns):
+        ok = [i for i in range(len(per)) if per[i][3][k]]
+        out[int(s_ns)] = TruthBoxes(
+            np.array([i + 1 for i in ok], dtype=np.int64),
+            np.array([per[i][0][k] for i in ok]).reshape(-1, 3),
+            np.array([sizes[i] for i in ok]).reshape(-1, 3),
+            np.array([per[i][2][k] for i in ok]).reshape(-1, 3, 3),
+            np.array([per[i][1][k] for i in ok]).reshape(-1, 3),
+        )
+    return out
+
+
+def _process(
+    img: np.ndarray, s_ns: int, camera: PinholeCamera, poses: CameraPoses, tracker: Tracker, par: ObstacleParams
+) -> FrameResult:
+    t = s_ns * 1e-9
+    T_all, ok = poses.at(np.array([t]))
+    if not ok[0]:
+        return FrameResult(t, s_ns, Cubes.empty(), [], False, True, None, None, 0.0, 0.0, 0.0)
+    T_W_C = T_all[0]
+    t0 = time.perf_counter()
+    det = detect_frame(img, camera, par.detect, T_W_C)
+    t1 = time.perf_counter()
+    c = det.cubes
+    tracker.step(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_W_C[:3, 3], cov_ps=c.cov_ps)
+    tracks = tracker.tracks(confirmed_only=True)
+    t2 = time.perf_counter()
+    R_W_B_x = T_W_C[:3, 2]  # camera forward (optical z) in W
+    yaw = float(np.arctan2(R_W_B_x[1], R_W_B_x[0]))
+    return FrameResult(
+        t, s_ns, c, tracks, det.empty, False, T_W_C[:3, 3].copy(), T_W_C, yaw, (t1 - t0) * 1e3, (t2 - t1) * 1e3
+    )
+
+
+def evaluate(run: DetectionRun, max_dist: float = 1.0) -> None:
+    """Facade errors of the detections and tracking errors of the reported tracks vs truth."""
+    fe = FacadeErrors()
+    te = TrackingErrors(max_dist=max_dist)
+    for f in run.frames:
+        tb = run.truth.get(f.stamp_ns)
+        if tb is None or f.no_pose or f.p_W_cam is None:
+            continue
+        if len(f.cubes):
+            fe.add_frame(f.t, f.cubes.p_W, f.cubes.size, f.yaw_cam, f.p_W_cam, tb, max_dist)
+        if f.tracks:
+            te.add_frame(
+                f.t, [tk.id for tk in f.tracks], np.array([tk.p for tk in f.tracks]),
+                np.array([tk.v for tk in f.tracks]), tb, [tk.last_seen == f.t for tk in f.tracks],
+            )
+    run.facades = fe
+    run.tracking = te

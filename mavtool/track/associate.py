@@ -1,0 +1,48 @@
+"""Global data association: gated Gaussian likelihood + Hungarian assignment (SPEC §5).
+
+The thesis associates a detection with a prediction when the Gaussian likelihood
+p_G(x_m | x_pred, P_pred) exceeds a threshold. Its negative logarithm is
+(d^2 + log|S| + k log 2 pi) / 2 with d^2 the Mahalanobis distance of the innovation
+and S its covariance; the threshold is applied as a chi-square gate on d^2 (the
+better-conditioned equivalent) and the pairs are chosen by one global assignment that
+minimises the summed negative log-likelihoods (scipy's Hungarian solver), instead of
+taking the first match.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+from scipy.stats import chi2
+
+from mavtool.geometry import FloatArray
+
+
+def gate_threshold(prob: float, dof: int = 6) -> float:
+    """Mahalanobis-squared gate keeping ``prob`` of true associations (chi-square)."""
+    return float(chi2.ppf(prob, dof))
+
+
+def assign(d2: FloatArray, log_det_S: FloatArray, gate: float) -> NDArray[np.int64]:
+    """Optimal one-to-one pairs (track, detection) among gated pairs.
+
+    Args:
+        d2: (nt, nd) Mahalanobis distances squared.
+        log_det_S: (nt, nd) log determinants of the innovation covariances.
+        gate: pairs with d2 > gate are never associated.
+    Returns:
+        (m, 2) int array of (track index, detection index).
+    """
+    nt, nd = d2.shape
+    if nt == 0 or nd == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    ok = d2 <= gate
+    if not ok.any():
+        return np.zeros((0, 2), dtype=np.int64)
+    nll = 0.5 * (d2 + log_det_S)
+    big = 1e6 + 10.0 * float(np.abs(nll[ok]).max())
+    cost = np.where(ok, nll, big)
+    rows, cols = linear_sum_assignment(cost)
+    keep = ok[rows, cols]
+    return np.stack([rows[keep], cols[keep]], axis=1).astype(np.int64)

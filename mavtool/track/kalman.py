@@ -1,0 +1,99 @@
+"""Constant-velocity Kalman filter on the 9-D obstacle state (p, v, s) in W (SPEC §5).
+
+State x = [p (3), v (3), s (3)], metres and m/s; F = [[I, dt I, 0], [0, I, 0], [0, 0, I]];
+measurement z = [p, s] with H = [[I, 0, 0], [0, 0, I]]. Process noise: white
+acceleration of spectral density q_a (m^2/s^3) on (p, v) and a random walk of density
+q_s (m^2/s) on s. Updates use the Joseph form and re-symmetrise, so the covariance
+stays symmetric positive definite.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mavtool.geometry import FloatArray
+
+H_MEAS: FloatArray = np.zeros((6, 9))
+H_MEAS[:3, :3] = np.eye(3)
+H_MEAS[3:, 6:] = np.eye(3)
+
+
+def transition(dt: float) -> FloatArray:
+    """F(dt), 9x9."""
+    F = np.eye(9)
+    F[:3, 3:6] = dt * np.eye(3)
+    return F
+
+
+def process_noise(dt: float, accel_psd: float, size_psd: float) -> FloatArray:
+    """Q(dt), 9x9: discretised white acceleration on (p, v), random walk on s."""
+    Q = np.zeros((9, 9))
+    eye = np.eye(3)
+    Q[:3, :3] = accel_psd * dt**3 / 3.0 * eye
+    Q[:3, 3:6] = Q[3:6, :3] = accel_psd * dt**2 / 2.0 * eye
+    Q[3:6, 3:6] = accel_psd * dt * eye
+    Q[6:, 6:] = size_psd * dt * eye
+    return Q
+
+
+def predict(x: FloatArray, P: FloatArray, dt: float, accel_psd: float, size_psd: float) -> tuple[FloatArray, FloatArray]:
+    """Propagate stacked states (n, 9) and covariances (n, 9, 9) by ``dt`` seconds."""
+    F = transition(dt)
+    x_new = x @ F.T
+    P_new = F @ P @ F.T + process_noise(dt, accel_psd, size_psd)
+    return x_new, symmetrise(P_new)
+
+
+def innovation(
+    x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Innovations y (nt, nd, 6) and their covariances S (nt, nd, 6, 6), all pairs.
+
+    x (nt, 9), P (nt, 9, 9) tracks; z (nd, 6), R (nd, 6, 6) measurements.
+    """
+    z_pred = x @ H_MEAS.T  # (nt, 6)
+    HPH = H_MEAS @ P @ H_MEAS.T  # (nt, 6, 6)
+    y = z[None, :, :] - z_pred[:, None, :]
+    S = HPH[:, None, :, :] + R[None, :, :, :]
+    return y, S
+
+
+def mahalanobis2(y: FloatArray, S: FloatArray) -> FloatArray:
+    """y^T S^-1 y over the leading axes (via Cholesky solves)."""
+    L = np.linalg.cholesky(S)
+    w = np.linalg.solve(L, y[..., None])[..., 0]
+    d2: FloatArray = np.sum(w * w, axis=-1)
+    return d2
+
+
+def log_det(S: FloatArray) -> FloatArray:
+    """log |S| over the leading axes (S SPD)."""
+    L = np.linalg.cholesky(S)
+    ld: FloatArray = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    return ld
+
+
+def update(x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Kalman update of one state (9,), (9, 9) with measurement z (6,), R (6, 6)."""
+    x_new, P_new = update_many(x[None], P[None], z[None], R[None])
+    return x_new[0], P_new[0]
+
+
+def update_many(x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Kalman updates of stacked states x (m, 9), P (m, 9, 9) with z (m, 6), R (m, 6, 6)
+    (Joseph form: P' = (I - K H) P (I - K H)^T + K R K^T)."""
+    H = H_MEAS
+    HP = H @ P  # (m, 6, 9)
+    S = HP @ H.T + R
+    K = np.swapaxes(np.linalg.solve(S, HP), -1, -2)  # P H^T S^-1 (S and P symmetric)
+    y = z - x @ H.T
+    x_new = x + np.einsum("mij,mj->mi", K, y)
+    IKH = np.eye(9) - K @ H
+    P_new = IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
+    return x_new, symmetrise(P_new)
+
+
+def symmetrise(P: FloatArray) -> FloatArray:
+    """(P + P^T) / 2 over the last two axes."""
+    out: FloatArray = 0.5 * (P + np.swapaxes(P, -1, -2))
+    return out
