@@ -154,7 +154,7 @@ def test_extrinsic_file_layouts(tmp_path: Path) -> None:
     with pytest.raises(BadInput, match="not a rigid transform"):
         read_transform(tmp_path / "c.json")
     (tmp_path / "d.json").write_text("{}")
-    with pytest.raises(BadInput, match="no 4x4 matrix"):
+    with pytest.raises(BadInput, match="no transform found"):
         read_transform(tmp_path / "d.json")
 
 

@@ -42,6 +42,7 @@ from mavtool.calib.mocap_landmark import DegenerateLandmark, landmark_frame
 from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, se3
+from mavtool.io.extrinsics import parse_transform, read_transform
 
 CALIB_META = "mavtool.calib_target"
 """MCAP metadata record (key ``json``) a calibration log may carry: pattern, T_L_P, topics."""
@@ -197,31 +198,7 @@ def read_calib_meta(log: Any) -> dict[str, Any]:
 def read_transform_file(path: str | Path, key: str = "T_L_P") -> FloatArray:
     """A 4x4 transform from a YAML / JSON file: a matrix, or a mapping with ``key`` (a matrix,
     or a mapping with 'matrix')."""
-    import yaml
-
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise BadInput(path, f"cannot read transform: {exc}".splitlines()[0]) from None
-    if isinstance(data, dict):
-        data = data.get(key, data.get("matrix"))
-        if isinstance(data, dict):
-            data = data.get("matrix")
-    return check_transform(data, str(path))
-
-
-def check_transform(data: Any, source: str) -> FloatArray:
-    """A finite rigid 4x4 matrix from nested lists, else BadInput."""
-    try:
-        T = np.asarray(data, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise BadInput(source, "transform is not a 4x4 matrix of numbers") from None
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise BadInput(source, f"transform must be a finite 4x4 matrix, got shape {T.shape}")
-    R = T[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-        raise BadInput(source, "transform's rotation part is not a rotation matrix")
-    return T
+    return read_transform(path, (key,))
 
 
 def _camera_info(log: Any, topic: str) -> tuple[FloatArray, FloatArray]:
@@ -397,7 +374,7 @@ def read_calib_inputs(
     if T_L_P is None:
         if "T_L_P" not in meta:
             raise BadInput(p, "pattern placement on the landmark unknown: give --pattern-in-landmark FILE")
-        T_L_P = check_transform(meta["T_L_P"], f"{p} metadata {CALIB_META}")
+        T_L_P = parse_transform(meta["T_L_P"], f"{p} metadata {CALIB_META}", ())
     # mocap first: cheap, and a degenerate landmark or missing mocap fails before the image search
     cam = read_pose_topic(p, topics.camera_body)
     t_l, T_W_L = _landmark(p, topics, params)

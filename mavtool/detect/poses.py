@@ -8,17 +8,14 @@ trajectory (beyond ``tolerance``) have no pose.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from os import PathLike
-from typing import Any
 
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation, Slerp
 
-from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, se3
+from mavtool.io.extrinsics import read_transform
 from mavtool.trajectory import Trajectory
 
 
@@ -54,39 +51,10 @@ class CameraPoses:
         return T_W_X @ self.T_X_C, valid
 
 
-def parse_transform(data: Any, source: str, keys: tuple[str, ...] = ("T_M_C", "T_X_C", "T_B_C", "T_I_C")) -> FloatArray:
-    """A 4x4 transform from a nested list, or from the first of ``keys`` in a mapping."""
-    if isinstance(data, dict):
-        for k in keys:
-            if k in data:
-                return parse_transform(data[k], source, ())
-        raise BadInput(source, f"no transform found (expected a 4x4 matrix or one of the keys {', '.join(keys)})")
-    try:
-        T = np.asarray(data, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise BadInput(source, "transform is not a 4x4 matrix of numbers") from None
-    if T.shape == (3, 4):
-        T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise BadInput(source, f"transform must be a finite 4x4 matrix, got shape {T.shape}")
-    R = T[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
-        raise BadInput(source, "transform's rotation part is not a rotation matrix")
-    return T
+#: keys under which a camera extrinsic may stand in a transform file
+TRANSFORM_KEYS = ("T_M_C", "T_X_C", "T_B_C", "T_I_C")
 
 
-def read_transform(path: str | PathLike[str]) -> FloatArray:
-    """A 4x4 transform from a YAML or JSON file (matrix, or mapping with T_M_C / T_X_C...)."""
-    try:
-        with open(path) as fh:
-            text = fh.read()
-    except OSError as exc:
-        raise BadInput(path, f"cannot read transform file: {exc.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError:
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise BadInput(path, "transform file is neither JSON nor YAML") from None
-    return parse_transform(data, str(path))
+def read_camera_extrinsic(path: str | PathLike[str]) -> FloatArray:
+    """The camera extrinsic (e.g. T_M_C from ``mavtool calib-mocap``) in a YAML or JSON file."""
+    return read_transform(path, TRANSFORM_KEYS)

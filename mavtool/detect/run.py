@@ -23,9 +23,10 @@ from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, check_depth, detect_frame
 from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes
 from mavtool.detect.params import ObstacleParams
-from mavtool.detect.poses import CameraPoses, parse_transform, read_transform
+from mavtool.detect.poses import CameraPoses, read_camera_extrinsic
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix
+from mavtool.io.extrinsics import parse_transform
 from mavtool.track.tracker import Track, Tracker
 
 TRUTH_OBSTACLES = "/truth/obstacles"
@@ -153,7 +154,7 @@ def pick_poses(
     load_file: Callable[[str], Any],
 ) -> CameraPoses:
     """Resolve ``--pose`` (None, 'mocap:TOPIC', 'LOG:TOPIC' or a trajectory file)."""
-    extr = read_transform(camera_in_marker) if camera_in_marker else None
+    extr = read_camera_extrinsic(camera_in_marker) if camera_in_marker else None
 
     def marker_extrinsic(topic: str) -> tuple[FloatArray, str]:
         if extr is not None:

@@ -1,8 +1,9 @@
-"""Fixed transforms from files: the output of ``mavtool calib-mocap``, a synthetic log's
-truth JSON, or any JSON/YAML holding a 4x4 matrix.
+"""Fixed transforms from files and metadata: the output of ``mavtool calib-mocap``, a
+synthetic log's truth JSON, a Kalibr-style YAML, or any JSON/YAML holding a matrix.
 
-Accepted layouts (``key`` defaults to ``T_M_C``, the camera in the mocap marker frame):
-a bare 4x4 list; ``{key: 4x4}``; ``{key: {"matrix": 4x4, ...}}``.
+Accepted layouts: a bare 4x4 (or 3x4) nested list; ``{"matrix": M}``; ``{key: M}`` or
+``{key: {"matrix": M, ...}}`` for the first of ``keys`` present (default ``T_M_C``, the
+camera in the mocap marker frame). The result is checked to be a finite rigid transform.
 """
 
 from __future__ import annotations
@@ -17,19 +18,38 @@ import numpy as np
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
 
+#: rotation parts rounded to ~5 decimals in hand-written files still pass
+ORTHONORMAL_ATOL = 1e-4
 
-def _matrix(obj: Any) -> FloatArray | None:
-    if isinstance(obj, dict) and "matrix" in obj:
-        obj = obj["matrix"]
+
+def parse_transform(data: Any, source: str | os.PathLike[str], keys: tuple[str, ...] = ("T_M_C",)) -> FloatArray:
+    """The 4x4 rigid transform held by ``data`` (see the module docstring); BadInput naming ``source``."""
+    if isinstance(data, dict):
+        for k in keys:
+            if k in data:
+                return parse_transform(data[k], source, ())
+        if "matrix" in data:
+            return parse_transform(data["matrix"], source, ())
+        wanted = f" or one of the keys {', '.join(keys)}" if keys else ""
+        raise BadInput(source, f"no transform found (expected a 4x4 matrix{wanted})")
     try:
-        T = np.asarray(obj, dtype=np.float64)
+        T = np.asarray(data, dtype=np.float64)
     except (TypeError, ValueError):
-        return None
-    return T if T.shape == (4, 4) else None
+        raise BadInput(source, "transform is not a 4x4 matrix of numbers") from None
+    if T.shape == (3, 4):
+        T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise BadInput(source, f"transform must be a finite 4x4 matrix, got shape {T.shape}")
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=ORTHONORMAL_ATOL) or np.linalg.det(R) < 0:
+        raise BadInput(source, "not a rigid transform (rotation part not orthonormal)")
+    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
+        raise BadInput(source, "not a rigid transform (last row must be 0 0 0 1)")
+    return T
 
 
-def read_transform(path: str | os.PathLike[str], key: str = "T_M_C") -> FloatArray:
-    """The 4x4 rigid transform stored in ``path`` (JSON or YAML); checks that it is rigid."""
+def read_transform(path: str | os.PathLike[str], keys: tuple[str, ...] = ("T_M_C",)) -> FloatArray:
+    """The 4x4 rigid transform stored in the JSON or YAML file ``path``."""
     p = Path(path)
     try:
         text = p.read_text()
@@ -43,15 +63,5 @@ def read_transform(path: str | os.PathLike[str], key: str = "T_M_C") -> FloatArr
         try:
             doc = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise BadInput(p, f"neither JSON nor YAML ({str(exc).splitlines()[0]})") from None
-    T = _matrix(doc)
-    if T is None and isinstance(doc, dict) and key in doc:
-        T = _matrix(doc[key])
-    if T is None:
-        raise BadInput(p, f"no 4x4 matrix (bare, or under the key {key!r})")
-    R = T[:3, :3]
-    if not np.isfinite(T).all() or not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or abs(np.linalg.det(R) - 1) > 1e-6:
-        raise BadInput(p, f"{key}: not a rigid transform (rotation part not orthonormal)")
-    if not np.allclose(T[3], [0, 0, 0, 1]):
-        raise BadInput(p, f"{key}: last row must be 0 0 0 1")
-    return T
+            raise BadInput(p, f"transform file is neither JSON nor YAML ({str(exc).splitlines()[0]})") from None
+    return parse_transform(doc, p, keys)

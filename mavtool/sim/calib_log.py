@@ -44,7 +44,7 @@ from mavtool.sim import mocap as mocap_model
 from mavtool.sim import truth as tr
 from mavtool.sim.camera import PinholeCamera
 from mavtool.sim.depth_sensor import depth_from_render
-from mavtool.sim.generate import EPOCH_NS, _camera_info, _image
+from mavtool.sim.generate import EPOCH_NS, camera_info_message, image_message
 from mavtool.sim.render import render, shade_infrared
 from mavtool.sim.shapes import Box, Primitive, Room
 
@@ -250,12 +250,12 @@ def write_calib_mocap_log(
             ir = board_image(ir, (rr.hit_id == 1) & (rr.normal_W[..., 0] < -0.5), T_W_C, cam, p, rng_ir)
             if i in blurred_set:
                 ir = _blur(ir, p.blur_px)
-            writer.write(IMAGE, stamp, _image(stamp, tr.INFRA1_FRAME, ir, "mono8"))
-            writer.write(INFO, stamp, _camera_info(stamp, tr.INFRA1_FRAME, cam))
+            writer.write(IMAGE, stamp, image_message(stamp, tr.INFRA1_FRAME, ir, "mono8"))
+            writer.write(INFO, stamp, camera_info_message(stamp, tr.INFRA1_FRAME, cam))
             if p.depth_every and i % p.depth_every == 0:
                 depth = depth_from_render(rr, prims, T_W_C, cam, rng_depth)
-                writer.write(DEPTH, stamp, _image(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
-                writer.write(DEPTH_INFO, stamp, _camera_info(stamp, tr.DEPTH_FRAME, cam))
+                writer.write(DEPTH, stamp, image_message(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
+                writer.write(DEPTH_INFO, stamp, camera_info_message(stamp, tr.DEPTH_FRAME, cam))
         writer.close()
     except BaseException:
         writer.abort()

@@ -204,7 +204,7 @@ class _Topics:
         return f"/vrpn_client_node/{body}/pose"
 
 
-def _image(stamp_ns: int, frame: str, img: NDArray[Any], encoding: str) -> Any:
+def image_message(stamp_ns: int, frame: str, img: NDArray[Any], encoding: str) -> Any:
     h, w = img.shape
     return T_["sensor_msgs/msg/Image"](
         header=tr.header(stamp_ns, frame),
@@ -217,7 +217,7 @@ def _image(stamp_ns: int, frame: str, img: NDArray[Any], encoding: str) -> Any:
     )
 
 
-def _camera_info(stamp_ns: int, frame: str, cam: PinholeCamera, baseline_m: float = 0.0) -> Any:
+def camera_info_message(stamp_ns: int, frame: str, cam: PinholeCamera, baseline_m: float = 0.0) -> Any:
     f = cam.camera_info_fields(baseline_m)
     return T_["sensor_msgs/msg/CameraInfo"](
         header=tr.header(stamp_ns, frame),
@@ -398,8 +398,8 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                     rr = render(prims, T_W_C, cam1)
                     if t_key in depth_ns:
                         depth = depth_from_render(rr, prims, T_W_C, cam1, r_depth, opts.depth_noise)
-                        writer.write(tp.DEPTH, stamp, _image(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
-                        writer.write(tp.INFOD, stamp, _camera_info(stamp, tr.DEPTH_FRAME, cam1))
+                        writer.write(tp.DEPTH, stamp, image_message(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
+                        writer.write(tp.INFOD, stamp, camera_info_message(stamp, tr.DEPTH_FRAME, cam1))
                         if scene.obstacles:
                             states = scene.obstacle_states(t_true)
                             centres = np.array([s[1] for s in states])
@@ -410,10 +410,10 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                     if t_key in ir_ns:
                         ir1 = shade_infrared(rr, prims, T_W_C, cam1, r_ir, exposure_noise_std=rig.exposure_noise_std)
                         ir2 = render_infrared(prims, T_W_C @ T_C1_C2, cam2, r_ir, exposure_noise_std=rig.exposure_noise_std)
-                        writer.write(tp.INFRA1, stamp, _image(stamp, tr.INFRA1_FRAME, ir1, "mono8"))
-                        writer.write(tp.INFRA2, stamp, _image(stamp, tr.INFRA2_FRAME, ir2, "mono8"))
-                        writer.write(tp.INFO1, stamp, _camera_info(stamp, tr.INFRA1_FRAME, cam1))
-                        writer.write(tp.INFO2, stamp, _camera_info(stamp, tr.INFRA2_FRAME, cam2, D435I_BASELINE_M))
+                        writer.write(tp.INFRA1, stamp, image_message(stamp, tr.INFRA1_FRAME, ir1, "mono8"))
+                        writer.write(tp.INFRA2, stamp, image_message(stamp, tr.INFRA2_FRAME, ir2, "mono8"))
+                        writer.write(tp.INFO1, stamp, camera_info_message(stamp, tr.INFRA1_FRAME, cam1))
+                        writer.write(tp.INFO2, stamp, camera_info_message(stamp, tr.INFRA2_FRAME, cam2, D435I_BASELINE_M))
             writer.flush()
         topics = {k: (writer.topics[k], writer.counts[k]) for k in writer.topics}
         writer.close()
