@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mavtool.calib.mocap_estimate import interpolate_poses, pose_errors
+from mavtool.calib.mocap_estimate import pose_errors
 from mavtool.calib.mocap_landmark import DegenerateLandmark, landmark_frame
 from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
 from mavtool.commands.calib_mocap import calib_mocap
 from mavtool.geometry import se3, se3_inverse
-from mavtool.lie import so3_exp
+from mavtool.lie import interpolate_poses, so3_exp
 from mavtool.sim.calib_log import CalibLogParams, board_image, camera_trajectory, write_calib_mocap_log
 from mavtool.sim.camera import PinholeCamera
 

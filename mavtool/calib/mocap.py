@@ -32,7 +32,6 @@ from mavtool.calib.mocap_estimate import (
     BatchResult,
     OnlineResult,
     batch_estimate,
-    interpolate_poses,
     online_estimate,
     per_frame_T_M_C,
     stats,
@@ -43,6 +42,7 @@ from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, se3
 from mavtool.io.extrinsics import parse_transform, read_transform
+from mavtool.lie import interpolate_poses
 
 CALIB_META = "mavtool.calib_target"
 """MCAP metadata record (key ``json``) a calibration log may carry: pattern, T_L_P, topics."""

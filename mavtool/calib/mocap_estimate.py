@@ -10,35 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from mavtool.geometry import FloatArray, matrix_to_quat_wxyz, rotation_angle, se3, se3_inverse
-from mavtool.lie import RobustMean, online_estimates, se3_mean, so3_exp, so3_log
-
-
-def interpolate_poses(
-    t_src: FloatArray, T_src: FloatArray, t: FloatArray, max_gap_s: float
-) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Poses (n, 4, 4) at times ``t`` (s) from a stamped series: linear position, slerp rotation.
-
-    Returns (T (n, 4, 4), ok (n,) bool); ``ok`` is False where ``t`` is outside the series or
-    its two neighbours are more than ``max_gap_s`` apart and it is not on a sample (the pose
-    there is the identity).
-    """
-    t_src = np.asarray(t_src, dtype=np.float64)
-    t = np.asarray(t, dtype=np.float64)
-    out = np.broadcast_to(np.eye(4), (len(t), 4, 4)).copy()
-    if len(t_src) < 2:
-        return out, np.zeros(len(t), dtype=bool)
-    k = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, len(t_src) - 2)
-    t0, t1 = t_src[k], t_src[k + 1]
-    ok = (t >= t_src[0]) & (t <= t_src[-1]) & (((t1 - t0 <= max_gap_s) & (t1 > t0)) | (t == t0) | (t == t1))
-    s = np.where(ok, np.clip((t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0, 1.0), 0.0)
-    A, B = T_src[k], T_src[k + 1]
-    R = A[:, :3, :3] @ so3_exp(s[:, None] * so3_log(np.swapaxes(A[:, :3, :3], -1, -2) @ B[:, :3, :3]))
-    p = (1 - s)[:, None] * A[:, :3, 3] + s[:, None] * B[:, :3, 3]
-    out[ok] = se3(R, p)[ok]
-    return out, ok
+from mavtool.geometry import FloatArray, matrix_to_quat_wxyz, rotation_angle, se3_inverse
+from mavtool.lie import RobustMean, online_estimates, se3_mean
 
 
 def per_frame_T_M_C(T_W_M: FloatArray, T_W_L: FloatArray, T_L_P: FloatArray, T_C_P: FloatArray) -> FloatArray:

@@ -8,14 +8,14 @@ trajectory (beyond ``tolerance``) have no pose.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from os import PathLike
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
-from mavtool.geometry import FloatArray, se3
+from mavtool.geometry import FloatArray
 from mavtool.io.extrinsics import read_transform
+from mavtool.lie import interpolate_poses
 from mavtool.trajectory import Trajectory
 
 
@@ -27,27 +27,28 @@ class CameraPoses:
     T_X_C: FloatArray
     description: str
     tolerance: float = 0.02
+    _t: FloatArray = field(init=False, repr=False, compare=False)
+    _T: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if len(self.traj) < 1:
             raise ValueError("empty pose trajectory")
-        # built once: interpolating one stamp per depth frame must not rebuild them
-        slerp = Slerp(self.traj.t, Rotation.from_matrix(self.traj.R_W_X)) if len(self.traj) > 1 else None
-        object.__setattr__(self, "_slerp", slerp)
+        _, first = np.unique(self.traj.t, return_index=True)  # one pose per stamp
+        object.__setattr__(self, "_t", self.traj.t[first])
+        object.__setattr__(self, "_T", self.traj.T_W_X[first])
 
     def at(self, t: FloatArray) -> tuple[FloatArray, np.ndarray]:
-        """T_W_C (n, 4, 4) at stamps ``t`` (n,) seconds and a validity mask (n,)."""
+        """T_W_C (n, 4, 4) at stamps ``t`` (n,) seconds and a validity mask (n,).
+
+        Stamps up to ``tolerance`` outside the trajectory take its first / last pose.
+        """
         t = np.asarray(t, dtype=np.float64)
-        tt = self.traj.t
+        tt: FloatArray = self._t
         valid = (t >= tt[0] - self.tolerance) & (t <= tt[-1] + self.tolerance)
         tc = np.clip(t, tt[0], tt[-1])
-        p = np.stack([np.interp(tc, tt, self.traj.p_W[:, i]) for i in range(3)], axis=-1)
-        slerp = getattr(self, "_slerp", None)
-        if slerp is None:
-            R = np.repeat(self.traj.R_W_X[:1], len(t), axis=0)
-        else:
-            R = slerp(tc).as_matrix()
-        T_W_X = se3(R, p)
+        T_W_X, _ = interpolate_poses(tt, self._T, tc, np.inf)
+        if len(tt) == 1:
+            T_W_X = np.broadcast_to(self._T[0], (len(t), 4, 4))
         return T_W_X @ self.T_X_C, valid
 
 

@@ -215,7 +215,7 @@ def _chain(edges: dict[tuple[str, str], _Edge], parent: str, child: str) -> list
 
 def _interp(e: _Edge, t_ns: np.ndarray) -> FloatArray:
     """T_parent_child of edge ``e`` at ``t_ns`` (within its span): linear position, slerp rotation."""
-    from scipy.spatial.transform import Rotation, Slerp
+    from mavtool.lie import interpolate_poses
 
     if len(e.t_ns) == 1 or e.static:
         T = se3(quat_wxyz_to_matrix(e.q[-1]), e.p[-1])
@@ -224,14 +224,12 @@ def _interp(e: _Edge, t_ns: np.ndarray) -> FloatArray:
     ts, p, q = e.t_ns[order], e.p[order], e.q[order]
     keep = np.concatenate([np.diff(ts) > 0, [True]])  # one transform per stamp (the last one)
     ts, p, q = ts[keep], p[keep], q[keep]
-    x = (ts - ts[0]).astype(np.float64)
-    xi = (t_ns - ts[0]).astype(np.float64)
-    pos = np.stack([np.interp(xi, x, p[:, k]) for k in range(3)], axis=1)
     if len(ts) == 1:
-        R = np.broadcast_to(quat_wxyz_to_matrix(q[0]), (len(t_ns), 3, 3))
-    else:
-        R = Slerp(x, Rotation.from_quat(q, scalar_first=True))(xi).as_matrix()
-    return se3(R, pos)
+        return np.broadcast_to(se3(quat_wxyz_to_matrix(q[0]), p[0]), (len(t_ns), 4, 4)).copy()
+    x = (ts - ts[0]).astype(np.float64)
+    xi = np.clip((t_ns - ts[0]).astype(np.float64), x[0], x[-1])
+    T, _ = interpolate_poses(x, se3(quat_wxyz_to_matrix(q), p), xi, np.inf)
+    return T
 
 
 def read_tf_chain(log: Log, tf_topic: str, parent: str, child: str, *, name: str = "") -> Trajectory:

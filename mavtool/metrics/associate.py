@@ -78,20 +78,13 @@ def associate(
 
 
 def _interpolate(ref: Trajectory, est: Trajectory, t_est: FloatArray, max_gap: float) -> Associated:
-    from scipy.spatial.transform import Rotation, Slerp
+    from mavtool.lie import interpolate_poses
 
-    _, first = np.unique(ref.t, return_index=True)  # slerp needs strictly increasing stamps
+    _, first = np.unique(ref.t, return_index=True)  # one pose per stamp
     if len(first) < len(ref):
         ref = ref.take(first)
-    inside = (t_est >= ref.t[0]) & (t_est <= ref.t[-1])
-    j = np.clip(np.searchsorted(ref.t, t_est, side="right"), 1, len(ref.t) - 1)
-    gap = ref.t[j] - ref.t[j - 1]
-    keep = np.flatnonzero(inside & (gap <= max_gap))
-    tq = t_est[keep]
-    jj = j[keep]
-    w = ((tq - ref.t[jj - 1]) / (ref.t[jj] - ref.t[jj - 1]))[:, None]
-    p = (1 - w) * ref.p_W[jj - 1] + w * ref.p_W[jj]
-    slerp = Slerp(ref.t, Rotation.from_matrix(ref.R_W_X))
-    R = slerp(tq).as_matrix()
-    ref_i = Trajectory(tq.copy(), p, matrix_to_quat_wxyz(R), ref.name, True, R)
+    T, ok = interpolate_poses(ref.t, ref.T_W_X, t_est, max_gap)
+    keep = np.flatnonzero(ok)
+    R = T[keep, :3, :3]
+    ref_i = Trajectory(t_est[keep].copy(), T[keep, :3, 3].copy(), matrix_to_quat_wxyz(R), ref.name, True, R)
     return Associated(ref_i, est.take(keep), keep, "interpolate")
