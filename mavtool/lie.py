@@ -258,8 +258,12 @@ def interpolate_poses(
     t0, t1 = t_src[k], t_src[k + 1]
     ok = (t >= t_src[0]) & (t <= t_src[-1]) & (((t1 - t0 <= max_gap_s) & (t1 > t0)) | (t == t0) | (t == t1))
     s = np.where(ok, np.clip((t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0, 1.0), 0.0)
-    A, B = T_src[k], T_src[k + 1]
-    R = A[:, :3, :3] @ so3_exp(s[:, None] * so3_log(np.swapaxes(A[:, :3, :3], -1, -2) @ B[:, :3, :3]))
-    p = (1 - s)[:, None] * A[:, :3, 3] + s[:, None] * B[:, :3, 3]
-    out[ok] = se3(R, p)[ok]
+    on_sample = ok & ((s == 0.0) | (s == 1.0))
+    out[on_sample] = T_src[np.where(s == 1.0, k + 1, k)[on_sample]]
+    mid = np.flatnonzero(ok & ~on_sample)  # exp/log only where the stamp falls between samples
+    if len(mid):
+        A, B, sm = T_src[k[mid]], T_src[k[mid] + 1], s[mid]
+        R = A[:, :3, :3] @ so3_exp(sm[:, None] * so3_log(np.swapaxes(A[:, :3, :3], -1, -2) @ B[:, :3, :3]))
+        p = (1 - sm)[:, None] * A[:, :3, 3] + sm[:, None] * B[:, :3, 3]
+        out[mid] = se3(R, p)
     return out, ok

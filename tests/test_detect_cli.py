@@ -163,3 +163,27 @@ def test_mocap_bodies_as_ground_truth(static_log: Path, tmp_path: Path) -> None:
     code, _, err = run_cli(["--bag", str(static_log), "--quiet", "--truth", "mocap", "--obstacle-sizes", str(js_m)])
     assert "no mocap topic" in err
     assert code == 3
+
+
+def test_streamed_poses_match_whole_trajectory() -> None:
+    """Poses read in the same pass as the depth equal the poses of the whole trajectory."""
+    from mavtool.detect.poses import CameraPoses, StreamingCameraPoses
+    from mavtool.geometry import matrix_to_quat_wxyz, se3, yaw_matrix
+    from mavtool.trajectory import Trajectory
+
+    t = np.arange(0.0, 2.0, 1 / 150)
+    R = yaw_matrix(0.7 * t)
+    p = np.column_stack([np.sin(t), t, 0.1 * t])
+    T_X_C = se3(yaw_matrix(0.2), np.array([0.05, 0.0, -0.03]))
+    whole = CameraPoses(Trajectory(t, p, matrix_to_quat_wxyz(R)), T_X_C, "whole")
+    streamed = StreamingCameraPoses(T_X_C, "streamed")
+    for ti, Ti in zip(t, se3(R, p), strict=True):
+        streamed.add(float(ti), Ti)
+    q = np.array([-0.1, 0.0, 0.003, 1.0, 1.9999, 2.1])
+    A, ok_a = whole.at(q)
+    B, ok_b = streamed.at(q)
+    np.testing.assert_array_equal(ok_a, ok_b)
+    np.testing.assert_allclose(A[ok_a], B[ok_b], atol=1e-12)
+    assert list(ok_a) == [False, True, True, True, True, False]
+    with pytest.raises(ValueError, match="backwards"):
+        streamed.add(0.5, np.eye(4))

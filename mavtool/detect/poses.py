@@ -52,6 +52,53 @@ class CameraPoses:
         return T_W_X @ self.T_X_C, valid
 
 
+class StreamingCameraPoses:
+    """Camera poses from a pose topic read in the same pass as the depth images.
+
+    Samples of T_W_X arrive in time order through :meth:`add`; :meth:`at` interpolates at a
+    depth stamp once a sample at or after it has arrived (``last_t``), like
+    :class:`CameraPoses` over the whole trajectory.
+    """
+
+    def __init__(self, T_X_C: FloatArray, description: str, tolerance: float = 0.02) -> None:
+        self.T_X_C = T_X_C
+        self.description = description
+        self.tolerance = tolerance
+        self._n = 0
+        self._t = np.empty(1024)
+        self._T = np.empty((1024, 4, 4))
+
+    @property
+    def last_t(self) -> float:
+        """Stamp of the newest sample, s (-inf before the first)."""
+        return float(self._t[self._n - 1]) if self._n else -np.inf
+
+    def add(self, t: float, T_W_X: FloatArray) -> None:
+        """Append the sample T_W_X at ``t`` seconds; a repeated stamp replaces the previous sample."""
+        if self._n and t == self._t[self._n - 1]:
+            self._n -= 1
+        elif self._n and t < self._t[self._n - 1]:
+            raise ValueError(f"pose stamps go backwards ({self._t[self._n - 1] - t:.6f} s)")
+        if self._n == len(self._t):
+            self._t = np.concatenate([self._t, np.empty_like(self._t)])
+            self._T = np.concatenate([self._T, np.empty_like(self._T)])
+        self._t[self._n] = t
+        self._T[self._n] = T_W_X
+        self._n += 1
+
+    def at(self, t: FloatArray) -> tuple[FloatArray, np.ndarray]:
+        """T_W_C (n, 4, 4) at stamps ``t`` (n,) seconds and a validity mask (n,)."""
+        t = np.asarray(t, dtype=np.float64)
+        if self._n == 0:
+            return np.broadcast_to(np.eye(4), (len(t), 4, 4)).copy(), np.zeros(len(t), dtype=bool)
+        tt, TT = self._t[: self._n], self._T[: self._n]
+        valid = (t >= tt[0] - self.tolerance) & (t <= tt[-1] + self.tolerance)
+        if self._n == 1:
+            return np.broadcast_to(TT[0] @ self.T_X_C, (len(t), 4, 4)).copy(), valid
+        T_W_X, _ = interpolate_poses(tt, TT, np.clip(t, tt[0], tt[-1]), np.inf)
+        return T_W_X @ self.T_X_C, valid
+
+
 #: keys under which a camera extrinsic may stand in a transform file
 TRANSFORM_KEYS = ("T_M_C", "T_X_C", "T_B_C", "T_I_C")
 

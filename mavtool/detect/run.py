@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,13 +24,15 @@ from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, check_depth, detect_frame
 from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes
 from mavtool.detect.params import ObstacleParams
-from mavtool.detect.poses import CameraPoses, read_camera_extrinsic
+from mavtool.detect.poses import CameraPoses, StreamingCameraPoses, read_camera_extrinsic
 from mavtool.errors import BadInput
-from mavtool.geometry import FloatArray, quat_wxyz_to_matrix
+from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, se3
 from mavtool.io.extrinsics import parse_transform
 from mavtool.track.tracker import Track, Tracker
 
 TRUTH_OBSTACLES = "/truth/obstacles"
+#: depth frames held back at most while waiting for a later pose (2 s at 60 Hz)
+MAX_PENDING_FRAMES = 120
 TRUTH_CAMERA = "/truth/camera_pose"
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
 MAV_HINTS = ("mav", "bebop", "drone", "quad", "uav", "robot", "camera")
@@ -144,15 +147,26 @@ def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | 
     return D435I_DEPTH, "D435i defaults (Table A-2)"
 
 
+@dataclass(frozen=True)
+class PoseChoice:
+    """Where the camera poses come from: a pose ``topic`` of the log itself (read in the same
+    pass as the depth images), or a trajectory ``traj`` from a file or another log; in both
+    cases T_W_C = T_W_X T_X_C."""
+
+    topic: str | None
+    T_X_C: FloatArray
+    description: str
+    traj: Any = None
+
+
 def pick_poses(
     log: Any,
     path: Path,
     pose: str | None,
     camera_in_marker: str | None,
     truth: dict[str, Any] | None,
-    read_topic: Callable[[Path, str], Any],
     load_file: Callable[[str], Any],
-) -> CameraPoses:
+) -> PoseChoice:
     """Resolve ``--pose`` (None, 'mocap:TOPIC', 'LOG:TOPIC' or a trajectory file)."""
     extr = read_camera_extrinsic(camera_in_marker) if camera_in_marker else None
 
@@ -165,7 +179,7 @@ def pick_poses(
 
     if pose is None:
         if TRUTH_CAMERA in log.topics:
-            return CameraPoses(read_topic(path, TRUTH_CAMERA), np.eye(4), f"{TRUTH_CAMERA} (true camera pose)")
+            return PoseChoice(TRUTH_CAMERA, np.eye(4), f"{TRUTH_CAMERA} (true camera pose)")
         mocap = log.topics_by_role("mocap_pose")
         mav = [t for t in mocap if any(h in t.lower() for h in MAV_HINTS)]
         cands = mav if len(mav) == 1 else mocap
@@ -173,19 +187,19 @@ def pick_poses(
             have = ", ".join(mocap) or "none"
             raise BadInput(path, f"cannot tell the camera's pose source (mocap topics: {have}): give --pose")
         T, how = marker_extrinsic(cands[0])
-        return CameraPoses(read_topic(path, cands[0]), T, f"mocap {cands[0]}, {how}")
+        return PoseChoice(cands[0], T, f"mocap {cands[0]}, {how}")
     if pose.startswith("mocap:"):
         topic = pose[len("mocap:") :]
         if topic not in log.topics:
             raise BadInput(path, "no such topic in the log", topic)
         T, how = marker_extrinsic(topic)
-        return CameraPoses(read_topic(path, topic), T, f"mocap {topic}, {how}")
+        return PoseChoice(topic, T, f"mocap {topic}, {how}")
     traj = load_file(pose)
     if len(traj) == 0:
         raise BadInput(pose, "pose trajectory is empty")
     T = extr if extr is not None else np.eye(4)
     how = f"T_X_C from {camera_in_marker}" if extr is not None else "taken as the camera pose"
-    return CameraPoses(traj, T, f"{pose}, {how}")
+    return PoseChoice(None, T, f"{pose}, {how}", traj)
 
 
 def truth_boxes(msg: Any) -> TruthBoxes:
@@ -273,7 +287,7 @@ def run_detection(
         BadInput: unreadable log, missing topics, bad depth, time going backwards.
     """
     from mavtool.io.log import open_log, stamp_ns
-    from mavtool.io.poses import read_pose_topic
+    from mavtool.io.poses import pose_field, pose_sample
     from mavtool.io.trajsource import load_trajectory
 
     par = params or ObstacleParams()
@@ -282,11 +296,15 @@ def run_detection(
         truth_meta = truth_metadata(log, path)
         dtopic = pick_depth_topic(log, path, depth_topic)
         camera, cam_src = pick_camera(log, path, dtopic, truth_meta)
-        poses = pick_poses(
-            log, path, pose, camera_in_marker, truth_meta,
-            lambda p, t: read_pose_topic(p, t), lambda s: load_trajectory(s),
-        )
-        run = DetectionRun(str(path), dtopic, camera, cam_src, poses.description, par)
+        choice = pick_poses(log, path, pose, camera_in_marker, truth_meta, lambda s: load_trajectory(s))
+        poses: CameraPoses | StreamingCameraPoses
+        streamed: StreamingCameraPoses | None = None
+        if choice.topic is None:
+            poses = CameraPoses(choice.traj, choice.T_X_C, choice.description)
+        else:
+            poses = streamed = StreamingCameraPoses(choice.T_X_C, choice.description)
+            pose_attr = pose_field(log, choice.topic)
+        run = DetectionRun(str(path), dtopic, camera, cam_src, choice.description, par)
         if truth not in ("auto", "markers", "mocap", "none"):
             raise ValueError(f"unknown truth source {truth!r}")
         use_markers = TRUTH_OBSTACLES in log.topics and truth in ("auto", "markers")
@@ -295,15 +313,35 @@ def run_detection(
         bodies: dict[str, FloatArray] = {}
         if truth == "mocap" or (truth == "auto" and not use_markers):
             bodies = obstacle_bodies(log, path, obstacle_sizes, truth_meta, required=truth == "mocap")
-        topics = [dtopic] + ([TRUTH_OBSTACLES] if use_markers else [])
-        n_frames = log.topics[dtopic].count
+        topics = [dtopic] + ([TRUTH_OBSTACLES] if use_markers else []) + ([choice.topic] if choice.topic else [])
         tracker = Tracker(par.track)
         last_ns: int | None = None
+        # depth frames wait here until a pose at or after their stamp has been read
+        pending: deque[tuple[int, np.ndarray]] = deque()
+
+        def flush(until_s: float) -> None:
+            while pending and (pending[0][0] * 1e-9 <= until_s or len(pending) > MAX_PENDING_FRAMES):
+                s_ns, img = pending.popleft()
+                frame = _process(img, s_ns, camera, poses, tracker, par)
+                run.frames.append(frame)
+                if on_frame is not None:
+                    on_frame(frame, img)
+
         stream: Iterable[Any] = log.messages(topics)
         if progress is not None:
-            stream = progress(stream, n_frames + (log.topics[TRUTH_OBSTACLES].count if len(topics) > 1 else 0))
+            stream = progress(stream, sum(log.topics[t].count for t in topics))
         for m in stream:
             msg = m.decode()
+            if streamed is not None and m.topic == choice.topic:
+                sec, nsec, *v = pose_sample(msg, pose_attr)
+                if not np.isfinite(v).all() or not any(v[3:]):
+                    raise BadInput(path, f"NaN, infinite or zero-quaternion pose at {sec}.{nsec:09d} s", m.topic)
+                try:
+                    streamed.add(sec + nsec * 1e-9, se3(quat_wxyz_to_matrix(np.array(v[3:])), np.array(v[:3])))
+                except ValueError as exc:
+                    raise BadInput(path, str(exc), m.topic) from None
+                flush(streamed.last_t)
+                continue
             s_ns = stamp_ns(msg.header) if hasattr(msg, "header") else m.log_time_ns
             if m.topic == TRUTH_OBSTACLES:
                 stamps = {stamp_ns(mk.header) for mk in msg.markers} or {m.log_time_ns}
@@ -312,11 +350,9 @@ def run_detection(
             if last_ns is not None and s_ns < last_ns:
                 raise BadInput(path, f"depth stamps go backwards ({(last_ns - s_ns) * 1e-9:.6f} s)", dtopic)
             last_ns = s_ns
-            img = depth_image(msg, path, dtopic, camera)
-            frame = _process(img, s_ns, camera, poses, tracker, par)
-            run.frames.append(frame)
-            if on_frame is not None:
-                on_frame(frame, img)
+            pending.append((s_ns, depth_image(msg, path, dtopic, camera)))
+            flush(streamed.last_t if streamed is not None else np.inf)
+        flush(np.inf)
     if bodies:
         run.truth = mocap_truth(path, bodies, np.array([f.stamp_ns for f in run.frames], dtype=np.int64))
         run.truth_source = "mocap bodies " + ", ".join(bodies)
@@ -398,7 +434,8 @@ def mocap_truth(path: Path, bodies: dict[str, FloatArray], stamps_ns: np.ndarray
 
 
 def _process(
-    img: np.ndarray, s_ns: int, camera: PinholeCamera, poses: CameraPoses, tracker: Tracker, par: ObstacleParams
+    img: np.ndarray, s_ns: int, camera: PinholeCamera, poses: CameraPoses | StreamingCameraPoses, tracker: Tracker,
+    par: ObstacleParams,
 ) -> FrameResult:
     t = s_ns * 1e-9
     T_all, ok = poses.at(np.array([t]))

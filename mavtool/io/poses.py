@@ -122,19 +122,26 @@ def _split_tf_spec(log: Log, topic: str) -> tuple[str, str, str] | None:
     return tf_topic, parent, child
 
 
-def _read_pose_messages(log: Log, topic: str, name: str) -> Trajectory:
+def pose_field(log: Log, topic: str) -> str:
+    """The attribute path of the pose in messages of the pose topic ``topic``; BadInput otherwise."""
     if topic not in log.topics:
         raise BadInput(log.path, f"no such topic in the log (topics: {', '.join(log.topics) or 'none'})", topic)
     msgtype = log.topics[topic].msgtype
     if msgtype not in POSE_TYPES:
         supported = ", ".join(sorted(POSE_TYPES))
         raise BadInput(log.path, f"type {msgtype} is not a pose type ({supported}, or a TF chain topic:parent.child)", topic)
-    attr = POSE_TYPES[msgtype]
-    rows: list[tuple[int, int, float, float, float, float, float, float, float]] = []
-    for m in log.messages([topic]):
-        msg = m.decode()
-        pose = _get(msg, attr)
-        rows.append((*_stamp_parts(msg.header), *_position_xyz(pose), *_quat_wxyz(pose)))
+    return POSE_TYPES[msgtype]
+
+
+def pose_sample(msg: Any, attr: str) -> tuple[int, int, float, float, float, float, float, float, float]:
+    """(sec, nanosec, x, y, z, qw, qx, qy, qz) of a decoded pose message (header stamp)."""
+    pose = _get(msg, attr)
+    return (*_stamp_parts(msg.header), *_position_xyz(pose), *_quat_wxyz(pose))
+
+
+def _read_pose_messages(log: Log, topic: str, name: str) -> Trajectory:
+    attr = pose_field(log, topic)
+    rows = [pose_sample(m.decode(), attr) for m in log.messages([topic])]
     if not rows:
         raise BadInput(log.path, "topic has no messages", topic)
     sec = np.array([r[0] for r in rows], dtype=np.int64)
