@@ -143,7 +143,8 @@ def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | 
                 raise BadInput(path, f"unreadable camera_info: {exc}", beside[0]) from None
     if truth and "depth" in truth.get("cameras", {}):
         c = truth["cameras"]["depth"]
-        return PinholeCamera(c["fx"], c["fy"], c["cx"], c["cy"], int(c["width"]), int(c["height"])), "truth metadata"
+        cam = PinholeCamera(int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]), float(c["cx"]), float(c["cy"]))
+        return cam, "truth metadata"
     return D435I_DEPTH, "D435i defaults (Table A-2)"
 
 

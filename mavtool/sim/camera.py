@@ -72,6 +72,16 @@ class PinholeCamera:
         fx, fy, cx, cy, dist = _RIGHT
         return cls(424, 240, fx, fy, cx, cy, dist)
 
+    @classmethod
+    def from_camera_info(cls, msg: Any) -> PinholeCamera:
+        """From a decoded sensor_msgs/CameraInfo (ROS 2 ``k``/``d`` or ROS 1 ``K``/``D``); plumb_bob
+        distortion (k1, k2, p1, p2) is kept, other models are taken as undistorted."""
+        K = np.asarray(getattr(msg, "k", None) if hasattr(msg, "k") else msg.K, dtype=np.float64).reshape(3, 3)
+        D = np.asarray(getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", ()), dtype=np.float64).ravel()
+        model = str(getattr(msg, "distortion_model", ""))
+        dist = tuple(float(x) for x in D[:4]) if model in ("plumb_bob", "rational_polynomial") and len(D) >= 4 else (0.0,) * 4
+        return cls(int(msg.width), int(msg.height), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), dist)  # type: ignore[arg-type]
+
     @property
     def K(self) -> FloatArray:
         """3x3 intrinsic matrix (pixels)."""
