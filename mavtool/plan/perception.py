@@ -1,0 +1,160 @@
+"""Obstacle perception for the closed loop: truth plus estimation noise, or depth in the loop.
+
+- :class:`TruthPerception`: true centres and velocities plus an Ornstein-Uhlenbeck error
+  per obstacle (time constant ``obs_noise_tau``; stationary per-axis std from the mean
+  error norms of Table 5-1 via ``E|e| = sigma sqrt(8/pi)``) for obstacles whose surface is
+  within ``sense_range`` of the MAV; Sigma_o = sigma_p^2 I, Sigma_v = min(sigma_v, sigma_v_max)^2 I.
+- :class:`DepthPerception`: renders the D435i depth image of the scene at the true camera
+  pose (:func:`mavtool.sim.depth_sensor.measure_depth`), runs the U-depth detector
+  (:func:`mavtool.detect.detector.detect_frame`) with the *estimated* camera pose and the
+  tracker (:class:`mavtool.track.tracker.Tracker`), and hands the planner the tracker's
+  predictions (:func:`mavtool.track.tracker.predict`, Eq. 5-16..5-19) of the confirmed
+  tracks, closest first, as ellipsoids with semi-axes sqrt(3)/2 (l, w, h). It runs once
+  per control step (15 Hz), not at the camera's 60 Hz. Tracks of obstacles that left the
+  field of view coast at constant velocity for ``sim.depth_max_coast`` seconds (default
+  1 s, the detector's; 3 s was tried and made things worse: coasting tracks with poor
+  velocity estimates sent the MAV on evasive manoeuvres up to 3 m/s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from mavtool.geometry import FloatArray
+from mavtool.plan.ellipsoid_distance import point_ellipsoid_distance
+from mavtool.plan.fov import camera_pose_W
+from mavtool.plan.model import attitude_matrix
+from mavtool.plan.obstacles import ObstacleEstimate, ObstaclePrediction
+from mavtool.plan.params import PlanParams
+from mavtool.plan.scenarios import Scenario
+
+NORM_MEAN_3D = math.sqrt(8.0 / math.pi)
+SQRT3_2 = math.sqrt(3.0) / 2.0
+
+
+class _OuNoise:
+    """Per-obstacle Ornstein-Uhlenbeck errors with stationary std ``sigma`` (per axis)."""
+
+    def __init__(self, n: int, sigma: float, tau: float, dt: float, rng: np.random.Generator) -> None:
+        self.a = math.exp(-dt / tau)
+        self.sigma = sigma
+        self.rng = rng
+        self.e = rng.normal(0.0, sigma, (n, 3))
+
+    def step(self) -> FloatArray:
+        self.e = self.a * self.e + math.sqrt(1.0 - self.a**2) * self.sigma * self.rng.normal(size=self.e.shape)
+        return self.e
+
+
+class TruthPerception:
+    """Truth plus filtered estimation noise (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, params: PlanParams, rng: np.random.Generator) -> None:
+        sim = params.sim
+        self.scenario = scenario
+        self.sense_range = sim.sense_range
+        n = len(scenario.obstacles)
+        pos_err = scenario.obs_pos_err if scenario.obs_pos_err is not None else sim.obs_pos_err
+        vel_err = scenario.obs_vel_err if scenario.obs_vel_err is not None else sim.obs_vel_err
+        sig_p, sig_v = pos_err / NORM_MEAN_3D, vel_err / NORM_MEAN_3D
+        Tc = 1.0 / sim.control_rate_hz
+        self.noise_p = _OuNoise(n, sig_p, sim.obs_noise_tau, Tc, rng)
+        self.noise_v = _OuNoise(n, sig_v, sim.obs_noise_tau, Tc, rng)
+        self.Sigma_p = np.eye(3) * sig_p**2
+        self.Sigma_v = np.eye(3) * min(sig_v, sim.sigma_v_max) ** 2
+        self.axes = np.array([o.semi_axes for o in scenario.obstacles]).reshape(n, 3)
+        self.yaws = np.array([o.yaw for o in scenario.obstacles])
+
+    def observe(self, t: float, x_true: FloatArray, x_hat: FloatArray) -> list[ObstacleEstimate | ObstaclePrediction]:
+        e_p, e_v = self.noise_p.step(), self.noise_v.step()
+        if not self.scenario.obstacles:
+            return []
+        states = [o.state(np.array([t])) for o in self.scenario.obstacles]
+        P = np.array([s[0][0] for s in states])
+        V = np.array([s[1][0] for s in states])
+        d = point_ellipsoid_distance(np.broadcast_to(x_true[:3], P.shape), P, self.axes, self.yaws)
+        return [
+            ObstacleEstimate(o.obstacle_id, P[i] + e_p[i], V[i] + e_v[i], self.axes[i], float(self.yaws[i]), self.Sigma_p, self.Sigma_v)
+            for i, o in enumerate(self.scenario.obstacles)
+            if d[i] <= self.sense_range
+        ]
+
+
+class DepthPerception:
+    """Rendered depth -> U-depth detector -> tracker -> predictions (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, params: PlanParams, rng: np.random.Generator) -> None:
+        from mavtool.detect.params import ObstacleParams
+        from mavtool.sim.camera import PinholeCamera as SimCamera
+        from mavtool.track.tracker import Tracker
+
+        self.scenario = scenario
+        self.params = params
+        self.rng = rng
+        self.cam_sim = SimCamera.d435i_infra1()
+        self.cam_det = self.cam_sim  # one pinhole model for rendering and detection
+        base = ObstacleParams()
+        track = dataclasses.replace(base.track, max_coast=params.sim.depth_max_coast)
+        self.obstacle_params = dataclasses.replace(base, track=track)
+        self.tracker = Tracker(self.obstacle_params.track)
+        self.n_tracks_seen = 0
+
+    def _prims(self, t: float) -> list[Any]:
+        from mavtool.sim.shapes import Cylinder, Ellipsoid, Room
+
+        prims: list[Any] = [Room(size=(80.0, 80.0, 30.0), origin=(-30.0, -40.0, 0.0))]  # floor only in range
+        for o in self.scenario.obstacles:
+            p = o.state(np.array([t]))[0][0]
+            if o.semi_axes[2] > 10.0:  # "infinite" tree: a tall cylinder
+                prims.append(Cylinder((float(p[0]), float(p[1]), 4.0), float(o.semi_axes[0]), 8.0, o.obstacle_id))
+            else:
+                ax = (float(o.semi_axes[0]), float(o.semi_axes[1]), float(o.semi_axes[2]))
+                prims.append(Ellipsoid((float(p[0]), float(p[1]), float(p[2])), ax, float(o.yaw), o.obstacle_id))
+        return prims
+
+    def observe(self, t: float, x_true: FloatArray, x_hat: FloatArray) -> list[ObstacleEstimate | ObstaclePrediction]:
+        from mavtool.detect.detector import detect_frame
+        from mavtool.sim.depth_sensor import measure_depth
+
+        T_true = camera_pose_W(x_true[:3], attitude_matrix(x_true[6], x_true[7], x_true[8]))
+        T_est = camera_pose_W(x_hat[:3], attitude_matrix(x_hat[6], x_hat[7], x_hat[8]))
+        depth = measure_depth(self._prims(t), T_true, self.cam_sim, self.rng)
+        det = detect_frame(depth, self.cam_det, self.obstacle_params.detect, T_est)
+        c = det.cubes
+        self.tracker.step(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_est[:3, 3], cov_ps=c.cov_ps)
+        tracks = self.tracker.tracks(confirmed_only=True)
+        mpc = self.params.mpc
+        return list(tracks_to_predictions(tracks, x_hat[:3], mpc.n_steps, mpc.dt, self.obstacle_params.track.sigma_v_max))
+
+
+def tracks_to_predictions(
+    tracks: list[Any], p_mav: FloatArray, n_steps: int, dt: float, sigma_v_max: float
+) -> list[ObstaclePrediction]:
+    """Tracker predictions (Eq. 5-16..5-19) of ``tracks`` at stages 1..n_steps as ellipsoids
+    (semi-axes sqrt(3)/2 (l, w, h)), ordered by the distance of their surface to ``p_mav``."""
+    from mavtool.track.tracker import predict
+
+    if not tracks:
+        return []
+    preds = []
+    for tr in tracks:  # a handful of tracks
+        _, p, S = predict(tr, n_steps * dt, dt, sigma_v_max)
+        preds.append(ObstaclePrediction(tr.id, p[1:], S[1:], SQRT3_2 * np.abs(tr.size), tr.yaw))
+    centres = np.stack([q.p[0] for q in preds])
+    axes = np.stack([q.semi_axes for q in preds])
+    yaws = np.array([q.yaw for q in preds])
+    d = point_ellipsoid_distance(np.broadcast_to(p_mav, centres.shape), centres, np.maximum(axes, 1e-3), yaws)
+    return [preds[i] for i in np.argsort(d, kind="stable")]
+
+
+def make_perception(kind: str, scenario: Scenario, params: PlanParams, rng: np.random.Generator) -> TruthPerception | DepthPerception:
+    """'truth' or 'depth'."""
+    if kind == "truth":
+        return TruthPerception(scenario, params, rng)
+    if kind == "depth":
+        return DepthPerception(scenario, params, rng)
+    raise ValueError(f"unknown perception {kind!r} (truth or depth)")

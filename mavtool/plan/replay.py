@@ -1,0 +1,176 @@
+"""Offline re-planning over a recorded log (``mavtool plan replay``).
+
+The log's depth frames go through the detector and tracker
+(:func:`mavtool.detect.run.run_detection`, camera poses from the log as there). At the
+control rate (15 Hz, the on-board MPC rate) the MAV state is taken from the camera pose
+(the camera is treated as sitting at the body origin, looking along body x):
+position, attitude ``R_W_B = R_W_C R_B_C^T`` converted to the model's Z-X-Y Euler angles,
+velocity by central differences of the positions over all frames. The MPC is solved with
+the tracker's predictions of the confirmed tracks, warm-started from the previous step as
+on board. The goal is ``goal`` or, by default, the MAV's last position in the log.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mavtool.errors import BadInput
+from mavtool.geometry import FloatArray
+from mavtool.plan.fov import R_B_C
+from mavtool.plan.model import inputs_to_cmd_vel
+from mavtool.plan.obstacles import ObstaclePrediction
+from mavtool.plan.params import PlanParams
+from mavtool.plan.perception import tracks_to_predictions
+from mavtool.plan.planner import CcMpcPlanner
+
+
+def euler_zxy(R_W_B: FloatArray) -> FloatArray:
+    """(phi, theta, psi) (n, 3) of ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (n, 3, 3)."""
+    R = np.asarray(R_W_B, dtype=np.float64)
+    phi = np.arcsin(np.clip(R[..., 2, 1], -1.0, 1.0))
+    theta = np.arctan2(-R[..., 2, 0], R[..., 2, 2])
+    psi = np.arctan2(-R[..., 0, 1], R[..., 1, 1])
+    return np.stack([phi, theta, psi], axis=-1)
+
+
+def states_from_camera_poses(t: FloatArray, T_W_C: FloatArray) -> FloatArray:
+    """MAV states (n, 9) from camera poses (n, 4, 4) at times ``t`` (n,) s (yaw unwrapped)."""
+    p = T_W_C[:, :3, 3]
+    R_W_B = T_W_C[:, :3, :3] @ R_B_C.T
+    ang = euler_zxy(R_W_B)
+    ang[:, 2] = np.unwrap(ang[:, 2])
+    v = np.gradient(p, t, axis=0) if len(t) > 1 else np.zeros_like(p)
+    return np.concatenate([p, v, ang], axis=1)
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """Per control step: time (s), state (9), plan (N+1, 9), input, cmd_vel, probabilities, solve time."""
+
+    log: str
+    goal: FloatArray
+    solver: str
+    t: FloatArray
+    states: FloatArray
+    plans: FloatArray
+    u: FloatArray
+    cmd_vel: FloatArray
+    fallback: FloatArray
+    collision_prob: FloatArray
+    obstacle_ids: FloatArray
+    solve_ms: FloatArray
+    solver_failures: int
+    obstacles: list[list[ObstaclePrediction]]
+
+
+def replay_log(
+    log: str | PathLike[str],
+    params: PlanParams | None = None,
+    goal: FloatArray | None = None,
+    solver: str | None = None,
+    progress: Any = None,
+) -> ReplayResult:
+    """Re-solve the MPC along the log (see the module docstring)."""
+    from mavtool.detect.params import ObstacleParams
+    from mavtool.detect.run import run_detection
+
+    params = params or PlanParams()
+    obs_params = ObstacleParams()
+    run = run_detection(Path(log), obs_params, progress=progress)
+    frames = [f for f in run.frames if f.T_W_C is not None and not f.no_pose]
+    if len(frames) < 2:
+        raise BadInput(log, "fewer than two depth frames with a camera pose: nothing to replay")
+    t_all = np.array([f.t for f in frames])
+    X_all = states_from_camera_poses(t_all, np.stack([f.T_W_C for f in frames]))  # type: ignore[misc]
+    period = 1.0 / params.sim.control_rate_hz
+    keep = [0]
+    for i in range(1, len(frames)):  # pick frames at the control rate
+        if t_all[i] - t_all[keep[-1]] >= period - 1e-3:
+            keep.append(i)
+    goal_W = X_all[-1, :3].copy() if goal is None else np.asarray(goal, dtype=np.float64)
+    planner = CcMpcPlanner(params.mpc, params.model, solver)
+    mpc = params.mpc
+    rows: dict[str, list[Any]] = {k: [] for k in ("plans", "u", "fb", "prob", "ids", "ms", "obs")}
+    for i in keep:
+        x_hat = X_all[i]
+        preds = tracks_to_predictions(frames[i].tracks, x_hat[:3], mpc.n_steps, mpc.dt, obs_params.track.sigma_v_max)
+        step = planner.step(x_hat, goal_W, preds)
+        rows["plans"].append(step.result.xs)
+        rows["u"].append(step.u)
+        rows["fb"].append(step.fallback)
+        rows["prob"].append(step.collision_prob)
+        rows["ids"].append(step.obstacle_ids)
+        rows["ms"].append(step.result.solve_s * 1e3)
+        rows["obs"].append(preds[: mpc.n_obstacles])
+    u = np.array(rows["u"])
+    return ReplayResult(
+        str(log),
+        goal_W,
+        planner.mpc.solver_name,
+        t_all[keep],
+        X_all[keep],
+        np.array(rows["plans"]),
+        u,
+        inputs_to_cmd_vel(u, mpc.u_max),
+        np.array(rows["fb"], dtype=bool),
+        np.array(rows["prob"]),
+        np.array(rows["ids"]),
+        np.array(rows["ms"]),
+        planner.n_failures,
+        rows["obs"],
+    )
+
+
+def replay_to_json(r: ReplayResult) -> dict[str, Any]:
+    """The ``--json`` document of a replay."""
+    ms = r.solve_ms
+    return {
+        "log": r.log,
+        "goal": r.goal,
+        "solver": r.solver,
+        "summary": {
+            "steps": len(r.t),
+            "solver_failures": r.solver_failures,
+            "solve_ms": {"median": float(np.median(ms)), "p75": float(np.percentile(ms, 75)),
+                         "p95": float(np.percentile(ms, 95)), "max": float(np.max(ms))},
+            "max_collision_prob": float(np.nanmax(r.collision_prob)) if np.any(np.isfinite(r.collision_prob)) else None,
+            "steps_with_obstacles": int(np.sum(np.any(r.obstacle_ids >= 0, axis=1))),
+        },
+        "steps": [
+            {
+                "t": float(r.t[k]),
+                "state": r.states[k],
+                "u": r.u[k],
+                "cmd_vel": r.cmd_vel[k],
+                "fallback": bool(r.fallback[k]),
+                "solve_ms": float(r.solve_ms[k]),
+                "obstacle_ids": [int(i) for i in r.obstacle_ids[k]],
+                "collision_prob": r.collision_prob[k],
+                "plan": r.plans[k][:, :3],
+            }
+            for k in range(len(r.t))
+        ],
+    }
+
+
+def write_replay_mcap(path: str | PathLike[str], r: ReplayResult, dt: float) -> None:
+    """MAV poses, plans (nav_msgs/Path) and the obstacles fed to the MPC (MarkerArray) at the log's times."""
+    from mavtool.io.writer import LogWriter
+    from mavtool.plan.mcap_out import Msgs
+
+    m = Msgs()
+    with LogWriter(path, "mcap") as w:
+        w.add_topic("/mav/pose", "geometry_msgs/msg/PoseStamped")
+        w.add_topic("/mpc/plan", "nav_msgs/msg/Path")
+        w.add_topic("/mpc/obstacles", "visualization_msgs/msg/MarkerArray")
+        for k in range(len(r.t)):
+            t_ns = round(float(r.t[k]) * 1e9)
+            w.write("/mav/pose", t_ns, m.pose_stamped(t_ns, r.states[k, :3], float(r.states[k, 8])))
+            w.write("/mpc/plan", t_ns, m.path(t_ns, r.plans[k], dt))
+            markers = [m.ellipsoid(t_ns, q.obstacle_id, q.p[0], q.semi_axes, q.yaw) for q in r.obstacles[k]]
+            w.write("/mpc/obstacles", t_ns, m.T["visualization_msgs/msg/MarkerArray"](markers=markers))
