@@ -43,7 +43,7 @@ INPUT_NAMES = ("phi_d", "theta_d", "vz_d", "wz_d")
 DEFAULT_PARAMS = BebopParams()
 
 
-def _rhs_components(
+def rhs_components(
     x: Sequence[Any], u: Sequence[Any], p: BebopParams, sin: Callable[[Any], Any], cos: Callable[[Any], Any], tan: Callable[[Any], Any]
 ) -> list[Any]:
     """The 9 components of dx/dt from the 9 state and 4 input components."""
@@ -75,7 +75,7 @@ def f_continuous(x: FloatArray, u: FloatArray, p: BebopParams = DEFAULT_PARAMS) 
     u = np.asarray(u, dtype=np.float64)
     xs = [x[..., i] for i in range(NX)]
     us = [u[..., i] for i in range(NU)]
-    comps = _rhs_components(xs, us, p, np.sin, np.cos, np.tan)
+    comps = rhs_components(xs, us, p, np.sin, np.cos, np.tan)
     shape = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
     return np.stack([np.broadcast_to(c, shape) for c in comps], axis=-1)
 
@@ -108,7 +108,7 @@ def casadi_functions(p: BebopParams, dt: float) -> tuple[Any, Any, Any]:
 
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
-    rhs = ca.vertcat(*_rhs_components([x[i] for i in range(NX)], [u[i] for i in range(NU)], p, ca.sin, ca.cos, ca.tan))
+    rhs = ca.vertcat(*rhs_components([x[i] for i in range(NX)], [u[i] for i in range(NU)], p, ca.sin, ca.cos, ca.tan))
     f = ca.Function("f", [x, u], [rhs])
     k1 = f(x, u)
     k2 = f(x + 0.5 * dt * k1, u)

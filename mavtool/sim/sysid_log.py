@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from mavtool.geometry import FloatArray, se3
 from mavtool.io.output import to_jsonable, write_json
 from mavtool.io.writer import TYPESTORE, LogWriter
-from mavtool.plan.model import _rhs_components, attitude_matrix, inputs_to_cmd_vel
+from mavtool.plan.model import attitude_matrix, inputs_to_cmd_vel, rhs_components
 from mavtool.plan.params import BebopParams, MpcParams
 from mavtool.sim import mocap as mocap_model
 from mavtool.sim import truth as tr
@@ -72,7 +72,7 @@ def rk4_scalar(x: list[float], u: list[float], h: float, model: BebopParams) -> 
     """One RK4 step of the model on Python floats: the same right-hand side as
     :func:`mavtool.plan.model.rk4_step` (its component function), ~20x faster for one state."""
     def f(y: list[float]) -> list[float]:
-        out: list[float] = _rhs_components(y, u, model, math.sin, math.cos, math.tan)
+        out: list[float] = rhs_components(y, u, model, math.sin, math.cos, math.tan)
         return out
 
     k1 = f(x)
