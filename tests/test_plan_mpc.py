@@ -101,7 +101,7 @@ def test_cli_sim_json_schema_and_errors(tmp_path: Path, monkeypatch: pytest.Monk
     params = tmp_path / "p.yaml"
     params.write_text("sim:\n  time_limit: 0.7\n")
     out = tmp_path / "r.json"
-    r = CliRunner().invoke(plan, ["sim", "two-humans", "--runs", "2", "--seed", "4", "--params", str(params), "--json", str(out),
+    r = CliRunner().invoke(plan, ["sim", "two-humans", "--no-jit", "--runs", "2", "--seed", "4", "--params", str(params), "--json", str(out),
                                   "--out", str(tmp_path / "plots")])
     assert r.exit_code == 0, r.output
     assert "summary" in r.output and "min sep" in r.output
@@ -149,7 +149,7 @@ def test_replay_on_a_synthetic_log(tmp_path: Path) -> None:
     synthesize(get_scenario("pedestrians"), log, SynthOptions(duration_s=0.8, depth_rate_hz=15, show_progress=False))
     out = tmp_path / "replay.json"
     mc = tmp_path / "plans.mcap"
-    r = CliRunner().invoke(plan, ["replay", str(log), "--goal", "3,0,1.2", "--json", str(out), "--mcap-out", str(mc)])
+    r = CliRunner().invoke(plan, ["replay", str(log), "--no-jit", "--goal", "3,0,1.2", "--json", str(out), "--mcap-out", str(mc)])
     assert r.exit_code == 0, r.output
     doc = json.loads(out.read_text())
     steps = doc["steps"]

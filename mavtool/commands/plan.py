@@ -12,11 +12,14 @@ if TYPE_CHECKING:
 SCENARIO_NAMES = ("forest", "two-humans", "corridor")
 
 
-def with_jit(params: PlanParams, jit: bool) -> PlanParams:
-    """``params`` with ``mpc.jit`` switched on when asked."""
+def with_jit(params: PlanParams, jit: bool | None) -> PlanParams:
+    """``params`` with ``mpc.jit`` set: as asked, or (None) on when a C compiler is on PATH."""
     import dataclasses
+    import shutil
 
-    return dataclasses.replace(params, mpc=dataclasses.replace(params.mpc, jit=True)) if jit else params
+    if jit is None:
+        jit = shutil.which("gcc") is not None
+    return dataclasses.replace(params, mpc=dataclasses.replace(params.mpc, jit=jit)) if jit != params.mpc.jit else params
 
 
 @click.group("plan")
@@ -29,7 +32,9 @@ def plan() -> None:
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True, help="Number of runs (seeds S, S+1, ...).")
 @click.option("--seed", type=int, default=0, show_default=True, help="First seed.")
 @click.option("--solver", type=click.Choice(["fatrop", "ipopt"]), default=None, help="NLP solver [default: fatrop].")
-@click.option("--jit", is_flag=True, help="Compile the MPC to machine code (gcc; cached in ~/.cache/mavtool, first build slow).")
+@click.option("--jit/--no-jit", default=None,
+              help="Compile the MPC to machine code with gcc (about 2.5x faster solves; the first build per parameter set "
+                   "takes about a minute, then it is cached in ~/.cache/mavtool).  [default: on when gcc is on PATH]")
 @click.option("--perception", type=click.Choice(["truth", "depth"]), default="truth", show_default=True,
               help="Obstacle estimates: truth plus Table 5-1 noise, or detector+tracker on rendered depth.")
 @click.option("--params", "params_path", type=click.Path(exists=True, dir_okay=False, path_type=str),
@@ -43,7 +48,7 @@ def sim(
     runs: int,
     seed: int,
     solver: str | None,
-    jit: bool,
+    jit: bool | None,
     perception: str,
     params_path: str | None,
     out_dir: str | None,
@@ -127,13 +132,15 @@ def sim(
 @click.argument("log", type=click.Path(exists=True, path_type=str))
 @click.option("--goal", type=str, default=None, help="Goal X,Y,Z in the world frame (m) [default: the MAV's last position].")
 @click.option("--solver", type=click.Choice(["fatrop", "ipopt"]), default=None, help="NLP solver [default: fatrop].")
-@click.option("--jit", is_flag=True, help="Compile the MPC to machine code (gcc; cached in ~/.cache/mavtool, first build slow).")
+@click.option("--jit/--no-jit", default=None,
+              help="Compile the MPC to machine code with gcc (about 2.5x faster solves; the first build per parameter set "
+                   "takes about a minute, then it is cached in ~/.cache/mavtool).  [default: on when gcc is on PATH]")
 @click.option("--params", "params_path", type=click.Path(exists=True, dir_okay=False, path_type=str),
               help="YAML with sections model / mpc / sim.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=str), help="Write the results as JSON here.")
 @click.option("--mcap-out", "mcap_path", type=click.Path(dir_okay=False, path_type=str),
               help="Write MAV poses, plans (nav_msgs/Path) and the obstacles fed to the MPC to this MCAP file.")
-def replay(log: str, goal: str | None, solver: str | None, jit: bool, params_path: str | None, json_path: str | None,
+def replay(log: str, goal: str | None, solver: str | None, jit: bool | None, params_path: str | None, json_path: str | None,
            mcap_path: str | None) -> None:
     """Re-solve the MPC at each MAV state of LOG (15 Hz) with the obstacles the detector/tracker finds in it.
 

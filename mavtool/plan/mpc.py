@@ -29,6 +29,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -359,7 +360,13 @@ def _jit_cached(nlp: dict[str, Any], opts: dict[str, Any], solver: str, prm: Mpc
             path.unlink(missing_ok=True)
     jit_opts = dict(opts)
     jit_opts.update({"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_options": {"flags": ["-O1"], "verbose": False}})
-    s = ca.nlpsol("ccmpc", solver, nlp, jit_opts)
+    print(f"mavtool: compiling the {solver} MPC with gcc (once for these parameters, about a minute; cached in {path.parent})",
+          file=sys.stderr, flush=True)
+    try:
+        s = ca.nlpsol("ccmpc", solver, nlp, jit_opts)
+    except RuntimeError as exc:  # no working compiler: solve without machine code
+        print(f"mavtool: compiling failed ({str(exc).splitlines()[0][:120]}); solving without JIT", file=sys.stderr)
+        return ca.nlpsol("ccmpc", solver, nlp, opts)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
     s.save(str(tmp))
