@@ -15,7 +15,7 @@ densities as in thesis Table A-1 and Kalibr; the discrete-time sigmas at rate f 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ from mavtool.calib.imu_stream import (
     remove_duplicates,
 )
 from mavtool.errors import BadInput
+from mavtool.params import load_yaml, params_from_document, params_from_mapping
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -93,24 +94,13 @@ class AllanParams:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> AllanParams:
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"unknown allan parameters: {sorted(unknown)}")
-        kw = dict(d)
-        if "fit" in kw:
-            kw["fit"] = FitParams.from_dict(dict(kw["fit"] or {}))
-        return cls(**kw)
+        return params_from_mapping(cls, d)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> AllanParams:
-        import yaml
-
-        with open(path) as fh:
-            data = yaml.safe_load(fh) or {}
-        if not isinstance(data, dict):
-            raise ValueError(f"{path}: parameters must be a mapping")
-        return cls.from_dict(data.get("allan", data))
+        """From a YAML file: the parameters, or an ``allan`` section holding them."""
+        doc = load_yaml(path)
+        return params_from_document(cls, doc["allan"] if isinstance(doc, dict) and "allan" in doc else doc, path)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -26,13 +26,14 @@ quadrature with the weighted residual scatter of the points about the line, time
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.calib.allan_ci import AdevInterval
+from mavtool.params import params_from_mapping
 
 FloatArray = NDArray[np.float64]
 
@@ -51,11 +52,7 @@ class FitParams:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> FitParams:
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"unknown fit parameters: {sorted(unknown)}")
-        return cls(**d)
+        return params_from_mapping(cls, d)
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, se3
 from mavtool.io.extrinsics import parse_transform, read_transform
 from mavtool.lie import interpolate_poses
+from mavtool.params import params_from_yaml
 
 CALIB_META = "mavtool.calib_target"
 """MCAP metadata record (key ``json``) a calibration log may carry: pattern, T_L_P, topics."""
@@ -78,16 +79,7 @@ class CalibMocapParams:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> CalibMocapParams:
-        import yaml
-
-        try:
-            data = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise BadInput(path, f"cannot read parameters: {exc}".splitlines()[0]) from None
-        names = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or set(data) - names:
-            raise BadInput(path, f"unknown calib-mocap parameter(s): {sorted(set(data) - names) if isinstance(data, dict) else data}")
-        return cls(**data)
+        return params_from_yaml(cls, path)
 
 
 @dataclass(frozen=True)

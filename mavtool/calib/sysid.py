@@ -39,6 +39,7 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
+from mavtool.params import params_from_yaml
 from mavtool.plan.params import BebopParams, MpcParams
 
 TABLE_NAMES = ("K_vz", "K_phi", "K_theta", "tau_vz", "tau_phi", "tau_theta", "A_x", "A_y")
@@ -64,16 +65,7 @@ class SysidParams:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> SysidParams:
-        import yaml
-
-        try:
-            data = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise BadInput(path, f"cannot read parameters: {exc}".splitlines()[0]) from None
-        names = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or set(data) - names:
-            raise BadInput(path, "unknown sysid parameter(s)")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})  # type: ignore[arg-type]
+        return params_from_yaml(cls, path)
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,6 @@ scale error over K = 10 sub-trajectories (Eq. 4-4), association by nearest stamp
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -19,6 +18,7 @@ from mavtool.metrics.ate import AteSeries, ate
 from mavtool.metrics.rpe import RpeSeries, RpeUnit, pairs, rpe
 from mavtool.metrics.scale import ScaleError, scale_error
 from mavtool.metrics.stats import summarize
+from mavtool.params import params_from_yaml
 from mavtool.trajectory import Trajectory
 
 
@@ -38,15 +38,7 @@ class EvalParams:
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike[str]) -> EvalParams:
-        import yaml
-
-        with open(path) as fh:
-            data = yaml.safe_load(fh) or {}
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ValueError(f"{path}: unknown evaluation parameters {sorted(unknown)}")
-        return cls(**data)
+        return params_from_yaml(cls, path)
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,10 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from os import PathLike
-from typing import Any, TypeVar
+from typing import Any
 
 from mavtool.errors import BadInput
+from mavtool.params import load_yaml, params_from_mapping
 
 
 @dataclass(frozen=True)
@@ -156,46 +157,21 @@ class PlanParams:
     sim: SimParams = field(default_factory=SimParams)
 
 
-T = TypeVar("T")
-
-
-def _build(cls: type[T], data: dict[str, Any], source: str | None, section: str) -> T:
-    if not isinstance(data, dict):
-        raise BadInput(source, f"section '{section}' must be a mapping")
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = set(data) - set(fields)
-    if unknown:
-        raise BadInput(source, f"unknown {section} parameter(s): {', '.join(sorted(unknown))}")
-    clean = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()}
-    return cls(**clean)
-
-
 def plan_params_from_dict(data: dict[str, Any], source: str | None = None) -> PlanParams:
     """Build from ``{"model": {...}, "mpc": {...}, "sim": {...}}``; unknown keys are errors."""
     if not isinstance(data, dict):
         raise BadInput(source, "parameters must be a mapping with sections model/mpc/sim")
-    unknown = set(data) - {"model", "mpc", "sim"}
-    if unknown:
-        raise BadInput(source, f"unknown parameter section(s): {', '.join(sorted(unknown))}")
-    return PlanParams(
-        _build(BebopParams, data.get("model") or {}, source, "model"),
-        _build(MpcParams, data.get("mpc") or {}, source, "mpc"),
-        _build(SimParams, data.get("sim") or {}, source, "sim"),
-    )
+    try:
+        return params_from_mapping(PlanParams, data)
+    except ValueError as exc:
+        raise BadInput(source, str(exc)) from None
 
 
 def load_plan_params(path: str | PathLike[str] | None) -> PlanParams:
     """Parameters from a YAML file (missing keys keep the defaults); defaults for ``None``."""
     if path is None:
         return PlanParams()
-    import yaml
-
-    try:
-        with open(path) as fh:
-            data = yaml.safe_load(fh) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise BadInput(path, f"cannot read parameters: {exc}".splitlines()[0]) from None
-    return plan_params_from_dict(data, str(path))
+    return plan_params_from_dict(load_yaml(path) or {}, str(path))
 
 
 def plan_params_to_dict(params: PlanParams) -> dict[str, Any]:

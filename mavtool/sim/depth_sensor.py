@@ -41,9 +41,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.params import params_from_mapping, params_from_yaml
 from mavtool.sim.camera import D435I_BASELINE_M, PinholeCamera
 from mavtool.sim.render import RenderResult, intersect, rect_pixels, render, screen_rect, standard_normal16
-from mavtool.sim.shapes import Primitive, Room, aabb_corners_W, params_from_mapping, params_from_yaml
+from mavtool.sim.shapes import Primitive, Room, aabb_corners_W
 
 FloatArray = NDArray[np.floating[Any]]
 

@@ -69,6 +69,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.params import params_from_mapping, params_from_yaml
 from mavtool.sim.camera import PinholeCamera
 from mavtool.sim.shapes import (
     T_MIN,
@@ -76,8 +77,6 @@ from mavtool.sim.shapes import (
     Room,
     aabb_corners_W,
     intersect,
-    params_from_mapping,
-    params_from_yaml,
     room_exit,
     solid_normal_W,
 )

@@ -27,36 +27,14 @@ roots; both quadratics in float64). Surface normals from hit points:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-from pathlib import Path
-from typing import Any, TypeVar
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 Vec3 = tuple[float, float, float]
 FloatArray = NDArray[np.floating[Any]]
-P = TypeVar("P")
-
-
-def params_from_mapping(cls: type[P], m: dict[str, Any] | None) -> P:
-    """Build a frozen parameter dataclass from a mapping (e.g. a YAML section): missing keys
-    keep their defaults, unknown keys raise ValueError, lists become tuples."""
-    m = dict(m or {})
-    names = {f.name for f in fields(cls)}  # type: ignore[arg-type]
-    unknown = set(m) - names
-    if unknown:
-        raise ValueError(f"unknown {cls.__name__} keys: {sorted(unknown)}")
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in m.items()})
-
-
-def params_from_yaml(cls: type[P], path: str | Path, section: str | None = None) -> P:
-    """:func:`params_from_mapping` on a YAML file (or one top-level ``section`` of it)."""
-    import yaml
-
-    with open(path, encoding="utf-8") as f:
-        doc = yaml.safe_load(f) or {}
-    return params_from_mapping(cls, doc.get(section, {}) if section else doc)
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.sim.shapes import Cylinder, Primitive, Room, local_frame, params_from_mapping, params_from_yaml
+from mavtool.params import params_from_mapping, params_from_yaml
+from mavtool.sim.shapes import Cylinder, Primitive, Room, local_frame
 
 FloatArray = NDArray[np.floating[Any]]
 
