@@ -82,7 +82,9 @@ def two_walkers(t: float) -> np.ndarray:
 
 def test_crossing_targets_keep_their_ids() -> None:
     rng = np.random.default_rng(5)
-    tr = Tracker()
+    # low process noise: the final single-instant velocity check (0.3 m/s per axis) is
+    # tighter than the default walker psd's steady-state velocity noise at this R
+    tr = Tracker(TrackParams(accel_psd=1.0))
     cov = 0.05**2 * np.eye(3)
     for k in range(240):
         t = k / 60.0
@@ -153,3 +155,105 @@ def test_prediction_uses_bounded_velocity_covariance() -> None:
                          SIZE[None], cov[None], cov[None])
     _, p, _ = predict(tracks[0], 1.0, 0.1, 0.5)
     assert np.allclose(p[-1] - p[0], tracks[0].v * 1.0)
+
+
+NONE = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3, 3)))
+
+
+def test_target_recovered_with_its_id_after_a_one_second_occlusion() -> None:
+    # constant velocity 1.2 m/s along y, occluded (no detection) for 1.0 s: the coasted
+    # prediction p + v t is exact, so the target is re-associated to the same id
+    par = TrackParams()
+    tr = Tracker(par)
+    cov = 0.03**2 * np.eye(3)
+    p0, v = np.array([3.0, -1.0, 0.9]), np.array([0.0, 1.2, 0.0])
+    for k in range(240):
+        t = k / 60.0
+        occluded = 1.0 <= t < 2.0
+        if occluded:
+            tr.step(t, *NONE)
+            reported = tr.tracks(confirmed_only=True)
+            # reported while coasting at most report_coast s, then withheld (not deleted)
+            coast = t - 59 / 60.0
+            if abs(coast - par.report_coast) > 1e-6:
+                assert (len(reported) == 1) == (coast < par.report_coast)
+            assert len(tr) == 1
+        else:
+            tr.step(t, (p0 + v * t)[None], SIZE[None], cov[None], cov[None])
+    tracks = tr.tracks(confirmed_only=True)
+    assert [tk.id for tk in tracks] == [0]
+    assert np.allclose(tracks[0].v, v, atol=0.1)
+
+
+def test_crossing_targets_keep_ids_when_the_far_one_is_hidden() -> None:
+    # two walkers cross in the image: the far one (x = 4.5) is hidden behind the near one
+    # (x = 3) for 0.6 s around the crossing at t = 2 s and must come back with its id
+    rng = np.random.default_rng(3)
+    tr = Tracker()
+    cov = 0.05**2 * np.eye(3)
+
+    def truth(t: float) -> np.ndarray:
+        return np.array([[3.0, -2.4 + 1.2 * t, 0.9], [4.5, 2.4 - 1.2 * t, 0.9]])
+
+    for k in range(300):
+        t = k / 60.0
+        z = truth(t) + rng.normal(0, 0.03, (2, 3))
+        keep = [0] if 1.7 <= t < 2.3 else [0, 1]
+        tr.step(t, z[keep], np.tile(SIZE, (len(keep), 1)), np.tile(cov, (len(keep), 1, 1)),
+                np.tile(cov, (len(keep), 1, 1)))
+        if k == 10:
+            ids0 = {tk.id: int(np.argmin(np.linalg.norm(truth(t) - tk.p, axis=1))) for tk in tr.tracks()}
+    final = {tk.id: int(np.argmin(np.linalg.norm(truth(t) - tk.p, axis=1))) for tk in tr.tracks()}
+    assert final == ids0 and len(final) == 2
+
+
+def test_fragments_do_not_spawn_tracks_and_duplicates_are_merged() -> None:
+    tr = Tracker()
+    cov = 0.03**2 * np.eye(3)
+    for k in range(30):
+        tr.step(k / 60.0, np.array([[3.0, 0.0, 0.9]]), SIZE[None], cov[None], cov[None])
+    # the track's detection plus a fragment 0.2 m away (inside half its 0.5 m width)
+    tracks = tr.step(30 / 60.0, np.array([[3.0, 0.0, 0.9], [3.0, 0.2, 0.9]]), np.tile(SIZE, (2, 1)),
+                     np.tile(cov, (2, 1, 1)), np.tile(cov, (2, 1, 1)))
+    assert [tk.id for tk in tracks] == [0]
+    # with merging off the fragment starts a second track
+    tr2 = Tracker(TrackParams(merge=False))
+    for k in range(30):
+        tr2.step(k / 60.0, np.array([[3.0, 0.0, 0.9]]), SIZE[None], cov[None], cov[None])
+    tracks2 = tr2.step(30 / 60.0, np.array([[3.0, 0.0, 0.9], [3.0, 0.2, 0.9]]), np.tile(SIZE, (2, 1)),
+                       np.tile(cov, (2, 1, 1)), np.tile(cov, (2, 1, 1)))
+    assert len(tracks2) == 2
+
+
+def test_duplicates_closed_form() -> None:
+    from mavtool.track.tracker import duplicates, inside_any
+
+    c = np.array([[0.0, 0.0], [0.1, 0.0], [2.0, 0.0]])
+    size = np.array([[0.8, 0.8], [0.8, 0.8], [0.8, 0.8]])
+    # track 1 is 0.1 m from track 0 (< 0.4 m) and has fewer hits: the duplicate
+    assert duplicates(c, size, np.array([10, 3, 1])).tolist() == [False, True, False]
+    assert duplicates(c, size, np.array([3, 10, 1])).tolist() == [True, False, False]
+    assert inside_any(np.array([[0.39, 0.0], [0.41, 0.0]]), c[:1], size[:1]).tolist() == [True, False]
+
+
+def test_stale_velocity_is_forgotten_on_reassociation() -> None:
+    # after coasting longer than report_coast the velocity covariance is reset and
+    # decorrelated, so the first update moves the position but leaves the velocity as is
+    # (K_v = P_vp S^-1 = 0); a shorter gap updates the velocity as usual
+    cov = 0.03**2 * np.eye(3)
+    v = np.array([0.0, 1.2, 0.0])
+    for gap, short, same_v in ((0.5, 0.3, True), (0.1, 0.05, False)):
+        tr = Tracker(TrackParams(report_coast=0.3))
+        for k in range(60):
+            tr.step(k / 60.0, (np.array([3.0, 0.0, 0.9]) + v * k / 60.0)[None], SIZE[None], cov[None], cov[None])
+        t = 59 / 60.0 + gap
+        tr.step(t - 1e-3, *NONE)
+        v_coast = tr.tracks()[0].v.copy()
+        # the walker slowed down while unseen: found short of the prediction
+        z = np.array([3.0, 0.0, 0.9]) + v * t - np.array([0.0, short, 0.0])
+        tracks = tr.step(t, z[None], SIZE[None], cov[None], cov[None])
+        assert len(tracks) == 1
+        after = tracks[0]
+        assert after.id == 0 and after.last_seen == t
+        assert np.allclose(after.v, v_coast, atol=1e-9) == same_v
+        assert abs(after.p[1] - z[1]) < 0.05

@@ -251,3 +251,56 @@ def to_world(
     cov_s_H = np.einsum("ij,njk,lk->nil", R_H_B, cov_s, R_H_B)
     cov_ps_W = np.einsum("ij,njk,lk->nil", R_W_B, cov_ps_B, R_H_B)
     return p_W, cov_W, cov_s_H, cov_ps_W, yaw
+
+
+def truncated_edges(px: FloatArray, d_near: FloatArray, camera: PinholeCamera, gap_px: float = 2.0) -> NDArray[np.bool_]:
+    """(n, 4) flags: the left, right, top, bottom edge of each box may not be the obstacle's.
+
+    An edge is truncated when it lies on the image border (within ``gap_px``) or, for the
+    left and right edges, next to (within ``gap_px`` of) the box of a nearer obstacle
+    that overlaps it in rows and may hide the rest (occlusion). ``px`` are the pixel
+    edges u_l, u_r, h_t, h_b (:class:`Cubes`), ``d_near`` the near depths d_t, m.
+    """
+    u_l, u_r, h_t, h_b = px[:, 0], px[:, 1], px[:, 2], px[:, 3]
+    out = np.stack([
+        u_l <= -0.5 + gap_px, u_r >= camera.width - 0.5 - gap_px,
+        h_t <= -0.5 + gap_px, h_b >= camera.height - 0.5 - gap_px,
+    ], axis=1)
+    if len(px) > 1:
+        nearer = d_near[None, :] < d_near[:, None] - 1e-9  # [i, j]: j is nearer than i
+        rows = (h_t[None, :] < h_b[:, None]) & (h_b[None, :] > h_t[:, None])
+        left = np.abs(u_r[None, :] - u_l[:, None]) <= gap_px  # j ends where i starts
+        right = np.abs(u_l[None, :] - u_r[:, None]) <= gap_px
+        inside_l = (u_l[None, :] < u_l[:, None]) & (u_r[None, :] > u_l[:, None])  # j covers i's left edge
+        inside_r = (u_l[None, :] < u_r[:, None]) & (u_r[None, :] > u_r[:, None])
+        out[:, 0] |= np.any(nearer & rows & (left | inside_l), axis=1)
+        out[:, 1] |= np.any(nearer & rows & (right | inside_r), axis=1)
+    return out
+
+
+def inflate_truncated(
+    cov_p_B: FloatArray, cov_s: FloatArray, cov_ps: FloatArray, truncated: NDArray[np.bool_], params: DetectParams
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Covariances (in B; sizes along B's axes) of boxes with truncated edges (:func:`truncated_edges`).
+
+    A truncated edge only bounds the obstacle: it may extend a hidden length a beyond it,
+    modelled as zero-mean with std ``edge_sigma`` (SPEC §4.5 has no model for partial
+    visibility). Hidden behind the left edge (image left = body +y): y = y_vis + a/2 and
+    w = w_vis + a, so var y += e^2/4, var w += e^2 and cov(y, w) += e^2/2; behind the right
+    edge the covariance term is -e^2/2; top (+z) and bottom likewise for z and h. The
+    position-size correlation lets the tracker, which knows the obstacle's width from
+    earlier full views, place the centre of a partly visible obstacle from its visible
+    edge instead of following the centre of the visible part (which moves at half the
+    speed while a walker enters the image or emerges from behind another).
+    """
+    e2 = params.edge_sigma**2
+    tr = truncated.astype(np.float64)
+    cov_p = cov_p_B.copy()
+    cov_sz = cov_s.copy()
+    cps = cov_ps.copy()
+    for ax, lo, hi in ((1, 0, 1), (2, 2, 3)):  # (y, w) from left/right, (z, h) from top/bottom
+        n = tr[:, lo] + tr[:, hi]
+        cov_p[:, ax, ax] += n * e2 / 4.0
+        cov_sz[:, ax, ax] += n * e2
+        cps[:, ax, ax] += (tr[:, lo] - tr[:, hi]) * e2 / 2.0
+    return cov_p, cov_sz, cps

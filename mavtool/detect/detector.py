@@ -8,9 +8,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.detect.camera import PinholeCamera
-from mavtool.detect.cubes import Cubes, body_covariances, body_cubes, box_rows, to_world
+from mavtool.detect.cubes import (
+    Cubes,
+    body_covariances,
+    body_cubes,
+    box_rows,
+    inflate_truncated,
+    to_world,
+    truncated_edges,
+)
 from mavtool.detect.params import DetectParams
-from mavtool.detect.segments import UBoxes, ubox_from_counts
+from mavtool.detect.segments import (
+    UBoxes,
+    bin_centres,
+    long_runs,
+    poi_mask,
+    poi_runs,
+    segment_clusters,
+    ubox_from_counts,
+)
 from mavtool.detect.udepth import udepth_map
 from mavtool.geometry import FloatArray
 
@@ -40,6 +56,46 @@ def check_depth(depth: NDArray[np.generic], camera: PinholeCamera) -> None:
         )
 
 
+def uboxes(counts: NDArray[np.integer], fx: float, params: DetectParams) -> UBoxes:
+    """U-map boxes of one U-depth map: :func:`~mavtool.detect.segments.ubox_from_counts`,
+    and with ``seed_span`` also the clusters seen corner-on.
+
+    Deviation from SPEC §4.2 (with ``seed_span``, the default): a cluster of POI runs that
+    holds no line segment is still an obstacle when its column span exceeds
+    T_LINE = f T_w / d at its nearest bin. A box seen corner-on (a walker walking
+    diagonally to the view) leaves a diagonal streak in the U-map, a few columns per
+    depth bin, that no single bin row makes longer than T_LINE: SPEC's rule loses it
+    for seconds while it is in full view. The near edge d_t is then the nearest run of
+    the streak (its corner).
+    """
+    if not (params.seed_span and params.grow_clusters):
+        return ubox_from_counts(counts, fx, params)
+    runs = poi_runs(poi_mask(counts, fx, params), params)
+    if len(runs) == 0:
+        return ubox_from_counts(counts, fx, params)
+    long = long_runs(runs, fx, params)
+    lab = segment_clusters(runs, params, (counts.shape[0], counts.shape[1]))
+    m = int(lab.max()) + 1
+    big = np.iinfo(np.int64).max
+    k_all = np.full(m, big)
+    k_seed = np.full(m, big)
+    k_far = np.full(m, -1)
+    c_left = np.full(m, big)
+    c_right = np.full(m, -1)
+    np.minimum.at(k_all, lab, runs.row)
+    np.minimum.at(k_seed, lab[long], runs.row[long])
+    np.maximum.at(k_far, lab, runs.row)
+    np.minimum.at(c_left, lab, runs.start)
+    np.maximum.at(c_right, lab, runs.end)
+    t_line = fx * params.t_w / bin_centres(params)
+    has_seed = k_seed < big
+    spans = ~has_seed & (c_right - c_left + 1 > t_line[k_all])
+    keep = has_seed | spans
+    # near edge: of the line segments when the cluster has any (as cluster_boxes), else of all runs
+    k_near = np.where(has_seed, k_seed, k_all)
+    return UBoxes(k_near[keep], k_far[keep], c_left[keep], c_right[keep])
+
+
 def detect_frame(
     depth: NDArray[np.generic],
     camera: PinholeCamera,
@@ -55,13 +111,15 @@ def detect_frame(
         T_W_C: 4x4 pose of the optical frame in the world; without it the world
             quantities equal the body-frame ones (yaw 0) and no floor is removed.
     Returns:
-        the cubes; a frame without any valid pixel is flagged ``empty``.
+        the cubes; a frame without any valid pixel is flagged ``empty``. Boxes cut by the
+        image border or by a nearer obstacle get a larger lateral covariance
+        (:func:`~mavtool.detect.cubes.inflate_truncated`, ``edge_sigma``).
     """
     check_depth(depth, camera)
     ud = udepth_map(depth, params)
     if ud.n_valid == 0:
         return FrameDetections(Cubes.empty(), True, 0)
-    boxes = ubox_from_counts(ud.counts, camera.fx, params)
+    boxes = uboxes(ud.counts, camera.fx, params)
     if len(boxes) == 0:
         return FrameDetections(Cubes.empty(), False, ud.n_valid)
     r0, r1 = box_rows(ud.scaled, boxes, camera, params, T_W_C)
@@ -69,6 +127,8 @@ def detect_frame(
     boxes = UBoxes(boxes.k_near[ok], boxes.k_far[ok], boxes.c_left[ok], boxes.c_right[ok])
     p_B, size, px, d_t, d_b = body_cubes(boxes, r0[ok], r1[ok], camera, params)
     cov_p_B, cov_s, cov_ps = body_covariances(p_B, size, camera, params)
+    if params.edge_sigma > 0:
+        cov_p_B, cov_s, cov_ps = inflate_truncated(cov_p_B, cov_s, cov_ps, truncated_edges(px, d_t, camera), params)
     if T_W_C is None:
         p_W, cov_W, cov_s_H, yaw = p_B, cov_p_B + params.sigma_mav**2 * np.eye(3), cov_s, 0.0
     else:

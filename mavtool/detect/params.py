@@ -40,6 +40,9 @@ class DetectParams:
         segment_gap: columns of missing POIs tolerated inside one line segment.
         grow_clusters: a cluster also takes the shorter POI runs connected to its
             segments (an obstacle's oblique sides); False groups only the segments.
+        seed_span: with ``grow_clusters``, a cluster without a line segment is kept when
+            its column span exceeds T_LINE (obstacles seen corner-on; see
+            :func:`mavtool.detect.detector.uboxes`).
         cluster_bin_gap: segments up to this many depth bins apart are grouped.
         row_min_fraction: a depth-image row belongs to the obstacle when at least this
             fraction of the box's columns has a pixel in the depth band (drops flying
@@ -64,6 +67,9 @@ class DetectParams:
         centre_sigma: extra std of the far edge d_b (hence of x_B and l), m: the back of
             the obstacle is unseen, its centre is assumed half its length behind the front.
         sigma_mav: std of the camera position from the pose source, m (Sigma_MAV).
+        edge_sigma: how far an obstacle may extend beyond a box edge that is cut by the
+            image border or by a nearer obstacle (1 std, m; see
+            :func:`mavtool.detect.cubes.inflate_truncated`); 0 disables.
     """
 
     bin_size: float = 0.05
@@ -75,6 +81,7 @@ class DetectParams:
     segment_gap: int = 2
     cluster_bin_gap: int = 1
     grow_clusters: bool = True
+    seed_span: bool = True
     row_min_fraction: float = 0.1
     row_gap: int = 3
     remove_floor: bool = True
@@ -87,6 +94,7 @@ class DetectParams:
     baseline: float = 0.05
     centre_sigma: float = 0.2
     sigma_mav: float = 0.01
+    edge_sigma: float = 1.0
 
     @property
     def n_bins(self) -> int:
@@ -99,7 +107,10 @@ class TrackParams:
     """Constant-velocity Kalman tracker (SPEC §5).
 
     Attributes:
-        accel_psd: white-acceleration process noise spectral density, m^2/s^3.
+        accel_psd: white-acceleration process noise spectral density, m^2/s^3. Walking people:
+            a walker reversing (Delta v ~ 2.4 m/s) within ~2 s gives q ~ Delta v^2 / T ~ 3;
+            1 made the velocity lag turns by ~1 s, much more (>= 5) made it noisy and let
+            tracks swap between crossing walkers on the synthetic pedestrians logs.
         size_psd: random-walk spectral density of the size, m^2/s.
         init_sigma_v: std of the velocity of a new track (v = 0), m/s.
         gate_prob: chi-square probability of the Mahalanobis gate on (p, s), 6 dof.
@@ -109,9 +120,18 @@ class TrackParams:
         reacquire: second association stage on position only for tracks that missed
             at least one frame (obstacles reappearing partly visible after occlusion).
         sigma_v_max: bound on the velocity std used for prediction (Eq. 5-18), m/s.
+        merge: a detection inside an existing track's footprint, or within the 99 % position
+            gate of a track seen in the same frame, does not start a new track (a fragment
+            of a partly hidden obstacle), and of two tracks whose centres are within half
+            the smaller footprint of each other the younger is deleted.
+        report_coast: a confirmed track is reported (to the evaluation and the planner)
+            while it was seen within this time, s; older coasting tracks are kept (for
+            re-association up to ``max_coast``) but not reported: their constant-velocity
+            prediction is no better than the prior once a walker may have turned. A track
+            found again after coasting longer than this has its velocity covariance reset.
     """
 
-    accel_psd: float = 1.0
+    accel_psd: float = 3.0
     size_psd: float = 0.05
     init_sigma_v: float = 1.5
     gate_prob: float = 0.999
@@ -120,6 +140,8 @@ class TrackParams:
     min_hits: int = 3
     reacquire: bool = True
     sigma_v_max: float = 0.5
+    report_coast: float = 0.3
+    merge: bool = True
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,23 @@
 
 All quantities in the world frame W: positions m, velocities m/s, sizes m (l, w, h
 along the obstacle's heading frame), times s.
+
+Beyond SPEC §5 (which gives the filter, the association and coasting), for partly hidden
+and fragmented obstacles (two walkers crossing, a far walker broken up by depth noise):
+
+* fragments: an unassociated detection does not start a track when it lies inside an
+  existing track's footprint or within the 99 % position gate of a track updated in the
+  same frame (it is a second piece of that obstacle); of two tracks whose centres are
+  within half the smaller footprint the younger is deleted (``merge``).
+* reporting: :meth:`Tracker.tracks` with ``confirmed_only`` (what the evaluation and the
+  planner get) leaves out tracks unseen for more than ``report_coast`` s; they are kept
+  (and re-associated) up to ``max_coast``.
+* stale velocity: a track re-associated after coasting longer than ``report_coast`` has
+  its velocity covariance reset (:meth:`Tracker._forget_stale_velocity`).
+
+Partial visibility itself is modelled by the detector's covariances (a truncated edge
+correlates centre and extent: :func:`mavtool.detect.cubes.inflate_truncated`), so the
+Kalman update places a partly visible obstacle from its visible edge and its known size.
 """
 
 from __future__ import annotations
@@ -88,12 +105,36 @@ def predict(
     return t, p, Sigma
 
 
+def inside_any(q: FloatArray, c: FloatArray, size: FloatArray) -> np.ndarray:
+    """(n,) whether each horizontal point q (n, 2) lies within half the smaller horizontal
+    size (l, w) of any track (centres c (m, 2), sizes (m, 2)), m: a fragment of that obstacle."""
+    r = 0.5 * np.min(size, axis=1)
+    d = np.linalg.norm(q[:, None, :] - c[None, :, :], axis=-1)
+    out: np.ndarray = np.any(d < r[None, :], axis=1)
+    return out
+
+
+def duplicates(c: FloatArray, size: FloatArray, hits: np.ndarray) -> np.ndarray:
+    """(m,) tracks that duplicate an older one: horizontal centre c (m, 2) within half the
+    smaller horizontal size of both tracks of a track with more hits (ties: the lower index
+    stays). Two obstacles are never that close unless they overlap in space."""
+    m = len(c)
+    r = 0.5 * np.min(size, axis=1)
+    d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
+    close = d < np.minimum(r[:, None], r[None, :])
+    idx = np.arange(m)
+    older = (hits[None, :] > hits[:, None]) | ((hits[None, :] == hits[:, None]) & (idx[None, :] < idx[:, None]))
+    out: np.ndarray = np.any(close & older, axis=1)
+    return out
+
+
 class Tracker:
     """Tracks obstacles over frames; call :meth:`step` once per depth frame."""
 
     def __init__(self, params: TrackParams | None = None) -> None:
         self.params = params or TrackParams()
         self.gate = gate_threshold(self.params.gate_prob, 6)
+        self.fragment_gate = gate_threshold(0.99, 3)
         self.x = np.zeros((0, 9))
         self.P = np.zeros((0, 9, 9))
         self.ids = np.zeros(0, dtype=np.int64)
@@ -152,22 +193,23 @@ class Tracker:
             pairs = self._reacquire(pairs, t, z, R)
         if len(pairs):
             ti, di = pairs[:, 0], pairs[:, 1]
+            self._forget_stale_velocity(ti[t - self.last_seen[ti] > par.report_coast])
             self.x[ti], self.P[ti] = kalman.update_many(self.x[ti], self.P[ti], z[di], R[di])
             self.hits[ti] += 1
             self.last_seen[ti] = t
             self.yaw[ti] = yaw_d[di]
-        # new tracks from unassociated detections, v = 0
+        # new tracks from unassociated detections, v = 0 (not from fragments of a tracked obstacle)
         new = np.setdiff1d(np.arange(n_det), pairs[:, 1])
+        if par.merge and len(new) and len(self):
+            frag = inside_any(z[new, :2], self.x[:, :2], self.x[:, 6:8])
+            upd = pairs[:, 0]  # tracks seen this frame: a second detection in their gate is a piece
+            if len(upd):
+                y = z[new][None, :, :3] - self.x[upd][:, None, :3]
+                S = self.P[upd][:, None, :3, :3] + R[new][None, :, :3, :3]
+                frag |= np.any(kalman.mahalanobis2(y, S) < self.fragment_gate, axis=0)
+            new = new[~frag]
         if len(new):
-            x0 = np.zeros((len(new), 9))
-            x0[:, :3] = z[new, :3]
-            x0[:, 6:] = z[new, 3:]
-            P0 = np.zeros((len(new), 9, 9))
-            P0[:, :3, :3] = R[new, :3, :3]
-            P0[:, 3:6, 3:6] = par.init_sigma_v**2 * np.eye(3)
-            P0[:, 6:, 6:] = R[new, 3:, 3:]
-            P0[:, :3, 6:] = R[new, :3, 3:]
-            P0[:, 6:, :3] = R[new, 3:, :3]
+            x0, P0 = self._initial(z[new], R[new])
             ids = np.arange(self._next_id, self._next_id + len(new))
             self._next_id += len(new)
             self.x = np.concatenate([self.x, x0])
@@ -176,14 +218,47 @@ class Tracker:
             self.yaw = np.concatenate([self.yaw, yaw_d[new]])
             self.hits = np.concatenate([self.hits, np.ones(len(new), dtype=np.int64)])
             self.last_seen = np.concatenate([self.last_seen, np.full(len(new), t)])
-        # deletion: unseen too long, or too far from the camera
+        # deletion: unseen too long, too far from the camera, or a duplicate
         keep = t - self.last_seen <= par.max_coast
+        if par.merge and len(self) > 1:
+            keep &= ~duplicates(self.x[:, :2], self.x[:, 6:8], self.hits)
         if p_W_cam is not None and len(self):
             keep &= np.linalg.norm(self.x[:, :3] - np.asarray(p_W_cam, float), axis=1) <= par.max_distance
         if not keep.all():
             self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
             self.yaw, self.hits, self.last_seen = self.yaw[keep], self.hits[keep], self.last_seen[keep]
         return self.tracks()
+
+    def _forget_stale_velocity(self, ti: np.ndarray) -> None:
+        """Tracks ``ti`` re-associated after coasting longer than ``report_coast``: their
+        velocity covariance is reset to the prior ``init_sigma_v``^2 I and decorrelated from
+        position and size before the update.
+
+        While coasting, the constant-velocity prediction correlates position and velocity;
+        when a walker that turned round out of sight is found again far from the prediction,
+        that correlation turns the whole position innovation into a velocity jump. After the
+        reset the innovation corrects the position, and the velocity is re-learnt from the
+        next detections (the coasted value is kept as the mean, with the prior's doubt).
+        """
+        if len(ti) == 0:
+            return
+        self.P[ti, 3:6, :] = 0.0
+        self.P[ti, :, 3:6] = 0.0
+        self.P[ti, 3:6, 3:6] = self.params.init_sigma_v**2 * np.eye(3)
+
+    def _initial(self, z: FloatArray, R: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """States (m, 9) and covariances (m, 9, 9) of new tracks from z, R: v = 0."""
+        m = len(z)
+        x0 = np.zeros((m, 9))
+        x0[:, :3] = z[:, :3]
+        x0[:, 6:] = z[:, 3:]
+        P0 = np.zeros((m, 9, 9))
+        P0[:, :3, :3] = R[:, :3, :3]
+        P0[:, 3:6, 3:6] = self.params.init_sigma_v**2 * np.eye(3)
+        P0[:, 6:, 6:] = R[:, 3:, 3:]
+        P0[:, :3, 6:] = R[:, :3, 3:]
+        P0[:, 6:, :3] = R[:, 3:, :3]
+        return x0, P0
 
     def _reacquire(self, pairs: np.ndarray, t: float, z: FloatArray, R: FloatArray) -> np.ndarray:
         """Second association stage: tracks unseen for a while (coasting through an
@@ -209,11 +284,13 @@ class Tracker:
         return np.concatenate([pairs, extra]).astype(np.int64)
 
     def tracks(self, confirmed_only: bool = False) -> list[Track]:
-        """Current tracks (only those with at least ``min_hits`` hits if ``confirmed_only``)."""
+        """Current tracks; with ``confirmed_only`` those reported: at least ``min_hits`` hits
+        and seen within ``report_coast`` s."""
         t = float(self.t) if self.t is not None else 0.0
+        par = self.params
         return [
             Track(int(self.ids[i]), self.x[i].copy(), self.P[i].copy(), float(self.yaw[i]), int(self.hits[i]),
                   float(self.last_seen[i]), t)
             for i in range(len(self))
-            if not confirmed_only or self.hits[i] >= self.params.min_hits
+            if not confirmed_only or (self.hits[i] >= par.min_hits and t - self.last_seen[i] <= par.report_coast)
         ]
