@@ -79,12 +79,14 @@ def print_tables(run: Any) -> None:
     if run.has_truth and run.tracking is not None:
         trows: list[list[object]] = [
             [oid, s["position_error"], s["velocity_error"], s["frames"], s["position_error_seen"],
-             s["velocity_error_seen"], s["frames_seen"], s["id_switches"], " ".join(map(str, s["track_ids"]))]
+             s["velocity_error_seen"], s["frames_seen"], s["tracked_fraction"], s["misses"], s["id_switches"],
+             " ".join(map(str, s["track_ids"]))]
             for oid, s in run.tracking.summary().items()
         ]
         click.echo()
         click.echo(render_table(["obstacle", "avg position error m", "avg velocity error m/s", "frames",
-                                 "seen: pos m", "seen: vel m/s", "seen frames", "id switches", "track ids"], trows,
+                                 "seen: pos m", "seen: vel m/s", "seen frames", "tracked", "misses", "id switches",
+                                 "track ids"], trows,
                                 title="tracking errors (Table 5-1; 'seen' = track updated by a detection that frame)"))
     rt = run.runtime_ms()
     rrows: list[list[object]] = [
@@ -99,13 +101,14 @@ def check_gates(run: Any, max_facade: float | None, max_position: float | None, 
     if max_facade is not None and run.facades is not None:
         for oid, s in run.facades.summary().items():
             for name in ("front", "left", "right", "top"):
-                if s[name]["mean_abs"] > max_facade:
+                if not s[name]["mean_abs"] <= max_facade:
                     bad.append(f"obstacle {oid} {name} facade {s[name]['mean_abs']:.3f} m > {max_facade} m")
     if run.tracking is not None:
         for oid, s in run.tracking.summary().items():
-            if max_position is not None and s["position_error"] > max_position:
+            # 'not <=' also fails a NaN error: an obstacle that was never tracked
+            if max_position is not None and not s["position_error"] <= max_position:
                 bad.append(f"obstacle {oid} position error {s['position_error']:.3f} m > {max_position} m")
-            if max_velocity is not None and s["velocity_error"] > max_velocity:
+            if max_velocity is not None and not s["velocity_error"] <= max_velocity:
                 bad.append(f"obstacle {oid} velocity error {s['velocity_error']:.3f} m/s > {max_velocity} m/s")
     if (max_facade is not None or max_position is not None or max_velocity is not None) and not run.has_truth:
         bad.append("no obstacle ground truth in the log to check the gates against")

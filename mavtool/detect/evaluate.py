@@ -252,10 +252,14 @@ class TrackingErrors:
 
 
 class _FrameLike(Protocol):
-    t: float
-    stamp_ns: int
-    no_pose: bool
-    tracks: Sequence[Any]
+    @property
+    def t(self) -> float: ...
+    @property
+    def stamp_ns(self) -> int: ...
+    @property
+    def no_pose(self) -> bool: ...
+    @property
+    def tracks(self) -> Sequence[Any]: ...
 
 
 def evaluate_tracking(

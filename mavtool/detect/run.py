@@ -22,7 +22,7 @@ import numpy as np
 from mavtool.detect.camera import D435I_DEPTH, PinholeCamera
 from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, check_depth, detect_frame
-from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes
+from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes, evaluate_tracking
 from mavtool.detect.params import ObstacleParams
 from mavtool.detect.poses import CameraPoses, StreamingCameraPoses, read_camera_extrinsic
 from mavtool.errors import BadInput
@@ -458,19 +458,14 @@ def _process(
 
 
 def evaluate(run: DetectionRun, max_dist: float = 1.0) -> None:
-    """Facade errors of the detections and tracking errors of the reported tracks vs truth."""
+    """Facade errors of the detections and tracking errors of the reported tracks vs truth
+    (frames without a reported track count as misses of the obstacles present)."""
     fe = FacadeErrors()
-    te = TrackingErrors(max_dist=max_dist)
     for f in run.frames:
         tb = run.truth.get(f.stamp_ns)
         if tb is None or f.no_pose or f.p_W_cam is None:
             continue
         if len(f.cubes):
             fe.add_frame(f.t, f.cubes.p_W, f.cubes.size, f.yaw_cam, f.p_W_cam, tb, max_dist)
-        if f.tracks:
-            te.add_frame(
-                f.t, [tk.id for tk in f.tracks], np.array([tk.p for tk in f.tracks]),
-                np.array([tk.v for tk in f.tracks]), tb, [tk.last_seen == f.t for tk in f.tracks],
-            )
     run.facades = fe
-    run.tracking = te
+    run.tracking = evaluate_tracking(run.frames, run.truth, max_dist)
