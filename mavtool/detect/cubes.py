@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from mavtool.detect.camera import R_C_B, PinholeCamera
 from mavtool.detect.params import DetectParams
 from mavtool.detect.segments import UBoxes
+from mavtool.detect.udepth import depth_units
 from mavtool.geometry import FloatArray
 
 
@@ -81,7 +82,7 @@ class Cubes:
 
 
 def box_rows(
-    scaled: NDArray[np.float32],
+    depth: NDArray[np.generic],
     boxes: UBoxes,
     camera: PinholeCamera,
     params: DetectParams,
@@ -91,13 +92,17 @@ def box_rows(
 
     For box i the pixels of columns [c_left, c_right] whose depth bin lies in
     [k_near, k_near + 2 (k_far + 1 - k_near)), i.e. depth in [d_t, d_t + l), are kept
-    (``scaled`` is the depth in bin units of :class:`~mavtool.detect.udepth.UDepth`);
-    with ``T_W_C`` and ``remove_floor`` the floor pixels are dropped first: a pixel at
-    depth d = s b on the ray with world direction r keeps when
+    (``depth`` is the image of :func:`~mavtool.detect.udepth.udepth_map`, taken in bin
+    units s = d / b as in :func:`~mavtool.detect.udepth.depth_scaled`, on the box's columns
+    only); with ``T_W_C`` and ``remove_floor`` the floor pixels are dropped first: a pixel
+    at depth d = s b on the ray with world direction r keeps when
     z_W = t_z + d r_z >= floor_z + floor_margin, i.e. s (b r_z) >= floor_z + margin - t_z.
+    Rows whose rays all point level or up keep every pixel when the camera is above
+    ``floor_z + floor_margin`` (b r_z >= 0 >= the right side), so the test runs on the
+    other rows only.
     """
     n_box = len(boxes)
-    h = scaled.shape[0]
+    h = depth.shape[0]
     per_row = np.zeros((n_box, h), dtype=np.int64)
     floor = params.remove_floor and T_W_C is not None
     if floor:
@@ -106,20 +111,26 @@ def box_rows(
         b = params.bin_size
         rhs = np.float32(params.floor_z + params.floor_margin - t_W_C[2])
         yn = (np.arange(h, dtype=np.float64) - camera.cy) / camera.fy
-        g_row = (b * (R_W_C[2, 1] * yn + R_W_C[2, 2])).astype(np.float32)[:, None]
+        g_row = (b * (R_W_C[2, 1] * yn + R_W_C[2, 2])).astype(np.float32)
+        xn = (np.arange(depth.shape[1], dtype=np.float64) - camera.cx) / camera.fx
+        g_col_all = (b * R_W_C[2, 0] * xn).astype(np.float32)  # b r_z = g_row + g_col per pixel
     for i in range(n_box):  # one iteration per obstacle, vectorised over its pixels
         c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
         k0 = int(boxes.k_near[i])
         k1 = min(k0 + 2 * (int(boxes.k_far[i]) + 1 - k0), params.n_bins)
-        sub = scaled[:, c0:c1]
+        sub = depth_units(depth[:, c0:c1], params)
         band = sub >= np.float32(k0)
         band &= sub < np.float32(k1)
         if floor:
-            xn = (np.arange(c0, c1, dtype=np.float64) - camera.cx) / camera.fx
-            g = g_row + (b * R_W_C[2, 0] * xn).astype(np.float32)[None, :]  # b r_z per pixel
-            g *= sub
-            band &= g >= rhs
-        per_row[i] = np.count_nonzero(band, axis=1)
+            g_col = g_col_all[c0:c1]
+            # float32 rounding is monotone: the row's smallest b r_z is g_row + min(g_col)
+            low = np.flatnonzero(g_row + g_col.min() < 0) if rhs <= 0 else np.arange(h)
+            if len(low):
+                r0, r1 = int(low[0]), int(low[-1]) + 1
+                g = g_row[r0:r1, None] + g_col[None, :]
+                g *= sub[r0:r1]
+                band[r0:r1] &= g >= rhs
+        per_row[i] = np.add.reduce(band.view(np.uint8), axis=1, dtype=np.int32)  # faster than count_nonzero
     need = np.maximum(1, np.ceil(params.row_min_fraction * (boxes.c_right - boxes.c_left + 1))).astype(np.int64)
     return main_row_runs(per_row, need, params.row_gap)
 
@@ -142,24 +153,26 @@ def main_row_runs(
     """:func:`main_row_run` for n boxes at once: per_row (n, H), need (n,) -> first, last (n,)
     (-1 where no row qualifies)."""
     n, h = per_row.shape
-    if n == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    ok = per_row >= need[:, None]
-    idx = np.arange(h)
-    # index of the previous qualifying row (before r), -inf-like when none
-    last_ok = np.maximum.accumulate(np.where(ok, idx, -(h + gap + 2)), axis=1)
-    prev = np.concatenate([np.full((n, 1), -(h + gap + 2)), last_ok[:, :-1]], axis=1)
-    starts = ok & (idx - prev > gap + 1)
-    run = np.cumsum(starts, axis=1)  # run number (1, 2, ...) of each qualifying row
-    weight = np.bincount((np.arange(n)[:, None] * (h + 1) + run * ok).ravel(),
-                         weights=(per_row * ok).ravel(), minlength=n * (h + 1)).reshape(n, h + 1)
-    weight[:, 0] = -1.0  # run 0 = not qualifying
-    best = np.argmax(weight, axis=1)
-    in_best = ok & (run == best[:, None])
-    any_row = in_best.any(axis=1)
-    first = np.where(any_row, np.argmax(in_best, axis=1), -1)
-    last = np.where(any_row, h - 1 - np.argmax(in_best[:, ::-1], axis=1), -1)
-    return first.astype(np.int64), last.astype(np.int64)
+    first = np.full(n, -1, dtype=np.int64)
+    last = np.full(n, -1, dtype=np.int64)
+    idx = np.flatnonzero(np.asarray(per_row) >= np.asarray(need)[:, None])  # qualifying rows, box-major
+    if len(idx) == 0:
+        return first, last
+    box, row = np.divmod(idx, h)
+    start = np.ones(len(idx), dtype=bool)  # a run starts at a new box or after more than gap rows
+    start[1:] = (box[1:] != box[:-1]) | (row[1:] - row[:-1] > gap + 1)
+    run_first = np.flatnonzero(start)
+    run_last = np.append(run_first[1:], len(idx)) - 1
+    weight = np.add.reduceat(np.asarray(per_row).ravel()[idx], run_first)  # band pixels per run
+    run_box = box[run_first]
+    # each box's heaviest run, the first of equal ones: sort by box, -weight, run order
+    order = np.lexsort((np.arange(len(run_first)), -weight, run_box))
+    head = np.ones(len(order), dtype=bool)
+    head[1:] = run_box[order[1:]] != run_box[order[:-1]]
+    best = order[head]
+    first[run_box[best]] = row[run_first[best]]
+    last[run_box[best]] = row[run_last[best]]
+    return first, last
 
 
 def body_cubes(
@@ -171,25 +184,30 @@ def body_cubes(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Cube centres p_B (n, 3), sizes (n, 3), pixel edges (n, 4), d_t (n,), d_b (n,)."""
     b = params.bin_size
+    n = len(boxes)
     d_t = boxes.k_near * b
     d_b = (boxes.k_far + 1) * b
-    u_l = boxes.c_left - 0.5
-    u_r = boxes.c_right + 0.5
-    h_t = r_first - 0.5
-    h_b = r_last + 0.5
+    px = np.empty((n, 4))
+    px[:, 0] = boxes.c_left - 0.5
+    px[:, 1] = boxes.c_right + 0.5
+    px[:, 2] = r_first - 0.5
+    px[:, 3] = r_last + 0.5
+    u_l, u_r, h_t, h_b = px[:, 0], px[:, 1], px[:, 2], px[:, 3]
     w = (u_r - u_l) * d_b / camera.fx
     length = 2.0 * (d_b - d_t)
     x = d_b
     if params.length_model == "width":
         length = np.maximum(length, w)
         x = d_t + 0.5 * length
-    p_B = np.stack(
-        [x, -(0.5 * (u_l + u_r) - camera.cx) * d_b / camera.fx, -(0.5 * (h_t + h_b) - camera.cy) * d_b / camera.fy],
-        axis=-1,
-    )
-    size = np.stack([length, w, (h_b - h_t) * d_b / camera.fy], axis=-1)
-    px = np.stack([u_l, u_r, h_t, h_b], axis=-1).astype(np.float64)
-    return p_B.astype(np.float64), size.astype(np.float64), px, d_t.astype(np.float64), d_b.astype(np.float64)
+    p_B = np.empty((n, 3))
+    p_B[:, 0] = x
+    p_B[:, 1] = -(0.5 * (u_l + u_r) - camera.cx) * d_b / camera.fx
+    p_B[:, 2] = -(0.5 * (h_t + h_b) - camera.cy) * d_b / camera.fy
+    size = np.empty((n, 3))
+    size[:, 0] = length
+    size[:, 1] = w
+    size[:, 2] = (h_b - h_t) * d_b / camera.fy
+    return p_B, size, px, np.asarray(d_t, dtype=np.float64), np.asarray(d_b, dtype=np.float64)
 
 
 def body_covariances(
@@ -215,16 +233,19 @@ def body_covariances(
     var_b = var_t + params.centre_sigma**2
     # y, z are the middles of two box edges whose errors also make the width/height errors:
     # var(centre) = var(extent) / 4 for independent edges of equal variance
-    var_p = np.stack(
-        [var_b, s0**2 + (sq * p_B[:, 1] / d) ** 2 + ss**2 / 4, s0**2 + (sq * p_B[:, 2] / d) ** 2 + ss**2 / 4], axis=-1
-    )
-    var_s = np.stack(
-        [4.0 * (var_b + var_t), ss**2 + (sq * size[:, 1] / d) ** 2, ss**2 + (sq * size[:, 2] / d) ** 2], axis=-1
-    )
-    eye = np.eye(3)
-    cov_ps = np.zeros((len(d), 3, 3))
+    n = len(d)
+    cov_p = np.zeros((n, 3, 3))
+    cov_sz = np.zeros((n, 3, 3))
+    cov_ps = np.zeros((n, 3, 3))
+    diag_p, diag_s = cov_p.reshape(n, 9)[:, ::4], cov_sz.reshape(n, 9)[:, ::4]  # views of the diagonals
+    diag_p[:, 0] = var_b
+    diag_p[:, 1] = s0**2 + (sq * p_B[:, 1] / d) ** 2 + ss**2 / 4
+    diag_p[:, 2] = s0**2 + (sq * p_B[:, 2] / d) ** 2 + ss**2 / 4
+    diag_s[:, 0] = 4.0 * (var_b + var_t)
+    diag_s[:, 1] = ss**2 + (sq * size[:, 1] / d) ** 2
+    diag_s[:, 2] = ss**2 + (sq * size[:, 2] / d) ** 2
     cov_ps[:, 0, 0] = 2.0 * var_b
-    return var_p[:, :, None] * eye, var_s[:, :, None] * eye, cov_ps
+    return cov_p, cov_sz, cov_ps
 
 
 def heading_yaw(R_W_B: FloatArray) -> float:
@@ -243,13 +264,13 @@ def to_world(
     """
     R_W_B = T_W_C[:3, :3] @ R_C_B
     p_W = p_B @ R_W_B.T + T_W_C[:3, 3]
-    cov_W = np.einsum("ij,njk,lk->nil", R_W_B, cov_p_B, R_W_B) + params.sigma_mav**2 * np.eye(3)
+    cov_W = R_W_B @ cov_p_B @ R_W_B.T + params.sigma_mav**2 * np.eye(3)
     yaw = heading_yaw(R_W_B)
     c, s = np.cos(yaw), np.sin(yaw)
     R_W_H = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     R_H_B = R_W_H.T @ R_W_B
-    cov_s_H = np.einsum("ij,njk,lk->nil", R_H_B, cov_s, R_H_B)
-    cov_ps_W = np.einsum("ij,njk,lk->nil", R_W_B, cov_ps_B, R_H_B)
+    cov_s_H = R_H_B @ cov_s @ R_H_B.T
+    cov_ps_W = R_W_B @ cov_ps_B @ R_H_B.T
     return p_W, cov_W, cov_s_H, cov_ps_W, yaw
 
 

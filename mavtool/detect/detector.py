@@ -122,7 +122,7 @@ def detect_frame(
     boxes = uboxes(ud.counts, camera.fx, params)
     if len(boxes) == 0:
         return FrameDetections(Cubes.empty(), False, ud.n_valid)
-    r0, r1 = box_rows(ud.scaled, boxes, camera, params, T_W_C)
+    r0, r1 = box_rows(depth, boxes, camera, params, T_W_C)
     ok = r0 >= 0
     boxes = UBoxes(boxes.k_near[ok], boxes.k_far[ok], boxes.c_left[ok], boxes.c_right[ok])
     p_B, size, px, d_t, d_b = body_cubes(boxes, r0[ok], r1[ok], camera, params)

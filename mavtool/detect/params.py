@@ -129,6 +129,18 @@ class TrackParams:
             re-association up to ``max_coast``) but not reported: their constant-velocity
             prediction is no better than the prior once a walker may have turned. A track
             found again after coasting longer than this has its velocity covariance reset.
+        imm: estimate (p, v, s) with the two-model IMM of :mod:`mavtool.track.velocity`
+            (quiet and manoeuvring CV models) instead of the single CV filter with
+            ``accel_psd``; F and H are SPEC §5's in both models. Off by default: on the
+            synthetic pedestrians logs (seeds 0-4) it did not lower the velocity error (walker 1
+            0.38-0.41 m/s against 0.36-0.38 with the CV filter): at 60 Hz with these detections
+            one frame's innovation hardly tells the models apart, so the manoeuvre model rarely
+            takes over at a turnaround.
+        imm_q_low: white-acceleration density of the quiet model, m^2/s^3 (walking straight).
+        imm_q_high: density of the manoeuvre model, m^2/s^3 (a walker reversing 2.4 m/s within
+            ~0.4 s: q ~ Delta v^2 / T ~ 15).
+        imm_straight_s: mean time in the quiet model, s (straight stretches of a few s).
+        imm_turn_s: mean time in the manoeuvre model, s (a turn takes ~0.5 s).
     """
 
     accel_psd: float = 3.0
@@ -142,6 +154,11 @@ class TrackParams:
     sigma_v_max: float = 0.5
     report_coast: float = 0.3
     merge: bool = True
+    imm: bool = False
+    imm_q_low: float = 0.5
+    imm_q_high: float = 15.0
+    imm_straight_s: float = 2.0
+    imm_turn_s: float = 0.5
 
 
 @dataclass(frozen=True)

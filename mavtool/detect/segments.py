@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from mavtool.detect.params import DetectParams
 
@@ -61,18 +60,22 @@ def bin_centres(params: DetectParams) -> NDArray[np.float64]:
 def poi_mask(counts: NDArray[np.integer], fx: float, params: DetectParams) -> NDArray[np.bool_]:
     """(n_bins, W) True where the U-map count exceeds T_POI = f T_h / d_bin."""
     t_poi = fx * params.t_h / bin_centres(params)
-    mask: NDArray[np.bool_] = counts > t_poi[:, None]
+    # integer counts: count > t iff count > floor(t), an integer comparison (cheaper)
+    if counts.dtype.kind in "iu":
+        mask: NDArray[np.bool_] = counts > np.floor(t_poi).astype(np.int64)[:, None]
+    else:
+        mask = counts > t_poi[:, None]
     return mask
 
 
 def poi_runs(poi: NDArray[np.bool_], params: DetectParams) -> Segments:
     """All horizontal runs of POIs of each bin row (gaps of ``segment_gap`` bridged)."""
     n, w = poi.shape
-    padded = np.zeros((n, w + 2), dtype=np.int8)
+    padded = np.zeros((n, w + 2), dtype=bool)
     padded[:, 1:-1] = poi
-    edges = np.diff(padded, axis=1).ravel()
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1)  # one past the run, in the (w + 1)-wide diff rows
+    # changes between neighbouring cells; in each row they alternate run start, one past its end
+    flips = np.flatnonzero(padded[:, 1:] != padded[:, :-1])
+    starts, ends = flips[0::2], flips[1::2]  # in the (w + 1)-wide rows of changes
     row = starts // (w + 1)
     start = starts % (w + 1)
     end = ends % (w + 1) - 1
@@ -110,30 +113,84 @@ def segment_mask(seg: Segments, shape: tuple[int, int]) -> NDArray[np.bool_]:
     return mask
 
 
+def neighbour_pairs(seg: Segments, gap: int) -> tuple[IntArray, IntArray]:
+    """All pairs (i, j), i < j, of segments whose bins differ by 1..``gap`` and whose column
+    ranges touch or overlap (start_j <= end_i + 1 and start_i <= end_j + 1).
+
+    Segments must be sorted by (row, start) and not overlap within a row (as from
+    :func:`poi_runs`); then the ends of one row are sorted too and the partners of segment
+    i in a given row are one contiguous range, found by two ``searchsorted`` calls.
+    """
+    m = len(seg)
+    key_s = seg.row * (1 << 20) + seg.start  # (row, start) and (row, end) as sortable keys
+    key_e = seg.row * (1 << 20) + seg.end
+    ii: list[IntArray] = []
+    jj: list[IntArray] = []
+    idx = np.arange(m, dtype=np.int64)
+    for dr in range(1, gap + 1):
+        row = seg.row + dr
+        # partners j in bin row + dr: end_j >= start_i - 1 and start_j <= end_i + 1
+        lo = np.searchsorted(key_e, row * (1 << 20) + seg.start - 1, side="left")
+        hi = np.searchsorted(key_s, row * (1 << 20) + seg.end + 1, side="right")
+        n = np.maximum(hi - lo, 0)
+        if not n.any():
+            continue
+        i = np.repeat(idx, n)
+        offs = np.arange(int(n.sum()), dtype=np.int64) - np.repeat(np.cumsum(n) - n, n)
+        ii.append(i)
+        jj.append(lo[i] + offs)
+    if not ii:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(ii), np.concatenate(jj)
+
+
+def components(m: int, i: IntArray, j: IntArray) -> IntArray:
+    """Connected components of the graph on m nodes with edges (i, j): the label of each
+    node is the smallest node of its component (min-label propagation with pointer jumping)."""
+    lab = np.arange(m, dtype=np.int64)
+    if len(i) == 0:
+        return lab
+    while True:
+        new = lab.copy()
+        np.minimum.at(new, lab[i], lab[j])
+        np.minimum.at(new, lab[j], lab[i])
+        while True:  # pointer jumping: follow labels to their roots
+            nxt = new[new]
+            if np.array_equal(nxt, new):
+                break
+            new = nxt
+        if np.array_equal(new, lab):
+            return lab
+        lab = new
+
+
 def segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int] | None = None) -> NDArray[np.int64]:
     """Cluster label (0..m-1) of every segment.
 
     Segments are neighbours when their bins differ by at most ``cluster_bin_gap`` and
-    their column ranges touch or overlap (8-connectivity in the U-map). The segments are
-    painted into the map and labelled with ``scipy.ndimage.label``; each segment takes
-    the label under its first cell.
+    their column ranges touch or overlap (8-connectivity in the U-map; segments of one bin
+    row never touch, runs being separated by empty columns). Clusters are the connected
+    components of that graph, numbered in the order of their first segment in (bin, column)
+    order: the labels ``scipy.ndimage.label`` gives the painted map (first cell of each
+    segment), without painting it. ``shape`` is accepted for compatibility and unused.
     """
     m = len(seg)
     if m == 0:
         return np.zeros(0, dtype=np.int64)
-    if shape is None:
-        shape = (int(seg.row.max()) + 1, int(seg.end.max()) + 1)
-    mask = segment_mask(seg, shape)
-    gap = max(int(params.cluster_bin_gap), 1)
-    if gap > 1:  # bridge up to gap - 1 empty bin rows between overlapping segments
-        grown = mask.copy()
-        for i in range(1, gap):
-            grown[i:] |= mask[:-i]
-        mask = grown
-    labels, _ = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
-    lab = labels[seg.row, seg.start]
-    _, dense = np.unique(lab, return_inverse=True)
-    return dense.astype(np.int64)
+    key = seg.row * (1 << 20) + seg.start
+    sorted_ = bool(np.all(key[1:] > key[:-1]))  # as poi_runs makes them
+    order = np.arange(m) if sorted_ else np.lexsort((seg.start, seg.row))
+    s = seg if sorted_ else Segments(seg.row[order], seg.start[order], seg.end[order])
+    i, j = neighbour_pairs(s, max(int(params.cluster_bin_gap), 1))
+    root = components(m, i, j)
+    # dense labels in the order of the roots (each component's first segment)
+    is_root = root == np.arange(m)
+    dense = (np.cumsum(is_root) - 1)[root].astype(np.int64)
+    if sorted_:
+        return dense
+    out = np.empty(m, dtype=np.int64)
+    out[order] = dense
+    return out
 
 
 def cluster_boxes(

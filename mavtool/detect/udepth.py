@@ -4,11 +4,17 @@ Rows of the map are depth bins (bin k covers [k b, (k+1) b) metres, b = bin size
 columns are image columns. The whole map is one ``np.bincount`` over the fused index
 ``bin * W + column``; invalid pixels (0, NaN, negative, beyond range) land in bin 0 or in
 a discard bin ``n_bins`` and are not counted.
+
+For 16UC1 input whose bin holds a whole number q of depth units (5 cm / 1 mm = 50), the
+bin of every pixel is ``min(d // q, n_bins)`` in uint16 arithmetic; this equals the
+integer part of :func:`depth_scaled` for every one of the 65536 values (checked once per
+parameter set, else the float path is used), so both paths give the same map.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,19 +26,27 @@ IntArray = NDArray[np.intp]
 
 @dataclass(frozen=True)
 class UDepth:
-    """A U-depth map and the per-pixel U-map cell it came from.
+    """A U-depth map of one depth image.
 
     Attributes:
         counts: (n_bins, W) int, number of pixels of column u with depth in bin k.
             Rows below ``min_depth`` are zero.
-        scaled: (H, W) float32 depth in bin units, d / b, clipped to [0, n_bins] (see
-            :func:`depth_scaled`): pixel (r, u) is in bin k iff k <= scaled[r, u] < k + 1.
+        depth: the (H, W) input image (uint16 units or float metres), not copied; the
+            depth of any columns in bin units comes from :func:`depth_scaled`.
         n_valid: number of pixels with a valid depth.
+        params: the parameters the map was made with.
     """
 
     counts: IntArray
-    scaled: NDArray[np.float32]
+    depth: NDArray[np.generic]
     n_valid: int
+    params: DetectParams
+
+    @property
+    def scaled(self) -> NDArray[np.float32]:
+        """(H, W) float32 depth in bin units (:func:`depth_scaled`) of the whole image:
+        pixel (r, u) is in bin k iff k <= scaled[r, u] < k + 1."""
+        return depth_scaled(self.depth, self.params)
 
 
 def depth_bins(depth: NDArray[np.generic], params: DetectParams) -> IntArray:
@@ -45,7 +59,7 @@ def depth_scaled(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np
 
     Args:
         depth: (H, W) uint16 in units of ``params.depth_scale`` metres (0 = no data), or
-            float32/float64 metres (0 or NaN = no data).
+            float32/float64 metres (0 or NaN = no data). Any column slice works.
     Returns:
         (H, W) float32 in [0, n_bins]. Pixels in bins below ``k_min`` (no data, or nearer
         than ``min_depth``) or in bin ``n_bins`` (at or beyond ``max_depth``) are invalid.
@@ -67,6 +81,34 @@ def depth_scaled(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np
     return x
 
 
+def depth_units(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np.float32]:
+    """:func:`depth_scaled` without its clipping to [0, n_bins]: equal to it wherever
+    0 <= d / b <= n_bins, so the same for every test of a bin range inside [0, n_bins]
+    (NaN, negative and far pixels fail such tests either way)."""
+    if depth.dtype == np.uint16:
+        x = depth.astype(np.float32)
+        x += np.float32(0.5)
+        x *= np.float32(params.depth_scale / params.bin_size)
+        return x
+    return np.multiply(depth, np.float32(1.0 / params.bin_size), dtype=np.float32)
+
+
+@lru_cache(maxsize=16)
+def units_per_bin(depth_scale: float, bin_size: float, n_bins: int) -> int | None:
+    """q when a bin holds exactly q 16UC1 units and ``min(d // q, n_bins)`` equals the bin of
+    :func:`depth_scaled` for all 65536 values d (checked exhaustively), else None."""
+    q = round(bin_size / depth_scale)
+    if q < 1 or q > 65535 or abs(q * depth_scale - bin_size) > 1e-12 * bin_size:
+        return None
+    d = np.arange(65536, dtype=np.uint16)
+    par = DetectParams(bin_size=bin_size, max_depth=n_bins * bin_size, depth_scale=depth_scale)
+    if par.n_bins != n_bins:
+        return None
+    ref = depth_scaled(d[None, :], par).astype(np.intp)[0]
+    fast = np.minimum(d // np.uint16(q), np.uint16(n_bins))
+    return q if np.array_equal(ref, fast) else None
+
+
 def k_min(params: DetectParams) -> int:
     """First valid depth bin (bins below it are nearer than ``min_depth``; bin 0 = no data)."""
     return max(1, int(np.floor(params.min_depth / params.bin_size + 1e-9)))
@@ -76,13 +118,23 @@ def udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:
     """U-depth map of one depth image (see :func:`depth_bins` for the input)."""
     w = depth.shape[1]
     n = params.n_bins
-    x = depth_scaled(depth, params)
-    # the fused index is built in intp: bincount would otherwise copy it to intp
-    b = x.astype(np.intp)
-    b *= w  # in place: the fused index of every pixel, bin * W + column
-    b += np.arange(w, dtype=np.intp)
+    q = units_per_bin(params.depth_scale, params.bin_size, n) if depth.dtype == np.uint16 else None
+    if q is not None and (n + 1) * w <= 65536:
+        # 16UC1: bin = min(d // q, n) and the fused index bin * W + column, all in uint16
+        # (a scalar divisor: numpy divides by a constant fast; an array cap for np.minimum:
+        # its Python-scalar path is several times slower)
+        b16 = np.floor_divide(depth, np.uint16(q))
+        np.minimum(b16, np.full(w, n, dtype=np.uint16), out=b16)
+        b16 *= np.full(w, w, dtype=np.uint16)
+        b16 += np.arange(w, dtype=np.uint16)
+        b = b16.astype(np.intp)  # bincount would otherwise copy it to intp itself
+    else:
+        # the fused index is built in intp: bincount would otherwise copy it to intp
+        b = depth_scaled(depth, params).astype(np.intp)
+        b *= w  # in place: the fused index of every pixel, bin * W + column
+        b += np.arange(w, dtype=np.intp)
     counts = np.bincount(b.ravel(), minlength=(n + 1) * w).reshape(n + 1, w)[:n]
     k0 = k_min(params)
     valid = int(counts[k0:].sum())
     counts[:k0] = 0
-    return UDepth(counts, x, valid)
+    return UDepth(counts, depth, valid, params)

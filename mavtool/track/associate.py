@@ -11,6 +11,8 @@ taking the first match.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
@@ -19,8 +21,10 @@ from scipy.stats import chi2
 from mavtool.geometry import FloatArray
 
 
+@lru_cache(maxsize=64)
 def gate_threshold(prob: float, dof: int = 6) -> float:
-    """Mahalanobis-squared gate keeping ``prob`` of true associations (chi-square)."""
+    """Mahalanobis-squared gate keeping ``prob`` of true associations (chi-square);
+    cached (``chi2.ppf`` costs ~0.1 ms and the tracker asks every frame)."""
     return float(chi2.ppf(prob, dof))
 
 

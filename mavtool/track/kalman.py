@@ -73,6 +73,16 @@ def log_det(S: FloatArray) -> FloatArray:
     return ld
 
 
+def mahalanobis2_log_det(y: FloatArray, S: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`mahalanobis2` and :func:`log_det` together, from one Cholesky factor of S
+    (the same values as the two calls)."""
+    L = np.linalg.cholesky(S)
+    w = np.linalg.solve(L, y[..., None])[..., 0]
+    d2: FloatArray = np.sum(w * w, axis=-1)
+    ld: FloatArray = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    return d2, ld
+
+
 def update(x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Kalman update of one state (9,), (9, 9) with measurement z (6,), R (6, 6)."""
     x_new, P_new = update_many(x[None], P[None], z[None], R[None])

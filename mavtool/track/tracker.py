@@ -31,6 +31,7 @@ from mavtool.detect.params import TrackParams
 from mavtool.geometry import FloatArray
 from mavtool.track import kalman
 from mavtool.track.associate import assign, gate_threshold
+from mavtool.track.velocity import ImmBank, two_model
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,18 @@ def duplicates(c: FloatArray, size: FloatArray, hits: np.ndarray) -> np.ndarray:
     return out
 
 
+def _unused_mask(n: int, used: np.ndarray) -> np.ndarray:
+    """(n,) True for the indices 0..n-1 not in ``used``."""
+    mask = np.ones(n, dtype=bool)
+    mask[used] = False
+    return mask
+
+
+def _unused(n: int, used: np.ndarray) -> np.ndarray:
+    """Sorted indices 0..n-1 not in ``used`` (``np.setdiff1d(np.arange(n), used)``, cheaper)."""
+    return np.flatnonzero(_unused_mask(n, used))
+
+
 class Tracker:
     """Tracks obstacles over frames; call :meth:`step` once per depth frame."""
 
@@ -143,6 +156,11 @@ class Tracker:
         self.last_seen = np.zeros(0)
         self.t: float | None = None
         self._next_id = 0
+        par = self.params
+        self.imm = (
+            ImmBank(two_model(par.imm_q_low, par.imm_q_high, par.imm_straight_s, par.imm_turn_s, par.size_psd))
+            if par.imm else None
+        )
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -175,7 +193,10 @@ class Tracker:
             if dt < 0:
                 raise ValueError(f"time went backwards by {-dt:.6f} s")
             if len(self) and dt > 0:
-                self.x, self.P = kalman.predict(self.x, self.P, dt, par.accel_psd, par.size_psd)
+                if self.imm is not None:
+                    self.x, self.P = self.imm.predict(dt)
+                else:
+                    self.x, self.P = kalman.predict(self.x, self.P, dt, par.accel_psd, par.size_psd)
         self.t = t
         z = np.concatenate([np.asarray(p_W, float).reshape(-1, 3), np.asarray(size, float).reshape(-1, 3)], axis=1)
         R = np.zeros((n_det, 6, 6))
@@ -188,18 +209,21 @@ class Tracker:
         pairs = np.zeros((0, 2), dtype=np.int64)
         if len(self) and n_det:
             y, S = kalman.innovation(self.x, self.P, z, R)
-            pairs = assign(kalman.mahalanobis2(y, S), kalman.log_det(S), self.gate)
+            pairs = assign(*kalman.mahalanobis2_log_det(y, S), self.gate)  # one Cholesky of S
         if par.reacquire and len(self) and n_det:
             pairs = self._reacquire(pairs, t, z, R)
         if len(pairs):
             ti, di = pairs[:, 0], pairs[:, 1]
             self._forget_stale_velocity(ti[t - self.last_seen[ti] > par.report_coast])
-            self.x[ti], self.P[ti] = kalman.update_many(self.x[ti], self.P[ti], z[di], R[di])
+            if self.imm is not None:
+                self.x[ti], self.P[ti] = self.imm.update(ti, z[di], R[di])
+            else:
+                self.x[ti], self.P[ti] = kalman.update_many(self.x[ti], self.P[ti], z[di], R[di])
             self.hits[ti] += 1
             self.last_seen[ti] = t
             self.yaw[ti] = yaw_d[di]
         # new tracks from unassociated detections, v = 0 (not from fragments of a tracked obstacle)
-        new = np.setdiff1d(np.arange(n_det), pairs[:, 1])
+        new = _unused(n_det, pairs[:, 1])
         if par.merge and len(new) and len(self):
             frag = inside_any(z[new, :2], self.x[:, :2], self.x[:, 6:8])
             upd = pairs[:, 0]  # tracks seen this frame: a second detection in their gate is a piece
@@ -210,6 +234,8 @@ class Tracker:
             new = new[~frag]
         if len(new):
             x0, P0 = self._initial(z[new], R[new])
+            if self.imm is not None:
+                self.imm.spawn(x0, P0)
             ids = np.arange(self._next_id, self._next_id + len(new))
             self._next_id += len(new)
             self.x = np.concatenate([self.x, x0])
@@ -225,6 +251,8 @@ class Tracker:
         if p_W_cam is not None and len(self):
             keep &= np.linalg.norm(self.x[:, :3] - np.asarray(p_W_cam, float), axis=1) <= par.max_distance
         if not keep.all():
+            if self.imm is not None:
+                self.imm.keep(keep)
             self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
             self.yaw, self.hits, self.last_seen = self.yaw[keep], self.hits[keep], self.last_seen[keep]
         return self.tracks()
@@ -241,6 +269,9 @@ class Tracker:
         next detections (the coasted value is kept as the mean, with the prior's doubt).
         """
         if len(ti) == 0:
+            return
+        if self.imm is not None:
+            self.x[ti], self.P[ti] = self.imm.reset_velocity(ti, self.params.init_sigma_v)
             return
         self.P[ti, 3:6, :] = 0.0
         self.P[ti, :, 3:6] = 0.0
@@ -268,16 +299,16 @@ class Tracker:
         its size disagrees with the track's; its position decides (chi-square gate,
         3 dof, same probability).
         """
-        free_t = np.setdiff1d(np.flatnonzero(t - self.last_seen > 0), pairs[:, 0])
-        free_d = np.setdiff1d(np.arange(len(z)), pairs[:, 1])
+        free_t = np.flatnonzero((t - self.last_seen > 0) & _unused_mask(len(self), pairs[:, 0]))
+        free_d = _unused(len(z), pairs[:, 1])
         if len(free_t) == 0 or len(free_d) == 0:
             return pairs
         x = self.x[free_t]
         P = self.P[free_t]
         y = z[None, free_d, :3] - x[:, None, :3]
         S = P[:, None, :3, :3] + R[None, free_d, :3, :3]
-        d2 = kalman.mahalanobis2(y, S)
-        more = assign(d2, kalman.log_det(S), gate_threshold(self.params.gate_prob, 3))
+        d2, ld = kalman.mahalanobis2_log_det(y, S)
+        more = assign(d2, ld, gate_threshold(self.params.gate_prob, 3))
         if len(more) == 0:
             return pairs
         extra = np.stack([free_t[more[:, 0]], free_d[more[:, 1]]], axis=1)

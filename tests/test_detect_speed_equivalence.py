@@ -1,0 +1,410 @@
+"""The fast detection path gives exactly the results of the straightforward one (issue 5).
+
+The references below are the slow, obvious implementations the fast code replaced: a
+full-image float U-map, ``scipy.ndimage.label`` on the painted segment map, an int8
+difference for the POI runs, one loop per box over full-height slices of the full-image
+bin-unit depth for the rows, a full-grid search of each box's main run of rows, and
+``np.stack`` / ``einsum`` cube geometry, covariances and world transform. Detection with
+them patched in must give the same cubes as the shipped code, on synthetic scene frames
+(several poses, parameter sets, 16UC1 and 32FC1) and on rendered logs through the whole
+``run_detection`` (cubes, reported tracks and tracking evaluation); the tracker likewise
+with its set differences, Cholesky factors and gates computed the plain way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.stats import chi2
+
+from mavtool.detect import D435I_DEPTH, R_B_C, DetectParams, detect_frame
+from mavtool.detect import detector as detector_mod
+from mavtool.detect import segments as segments_mod
+from mavtool.detect.camera import R_C_B, PinholeCamera
+from mavtool.detect.cubes import main_row_runs
+from mavtool.detect.segments import Segments, UBoxes, poi_mask, segment_mask
+from mavtool.detect.udepth import UDepth, depth_scaled, k_min, udepth_map, units_per_bin
+from mavtool.geometry import se3, yaw_matrix
+from mavtool.track import kalman
+from mavtool.track import tracker as tracker_mod
+from mavtool.track.associate import gate_threshold
+
+CAM = D435I_DEPTH
+
+
+# ---------------------------------------------------------------- slow references
+
+
+def ref_udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:
+    """Float bins of every pixel (depth_scaled) and one bincount, as before the integer path."""
+    w = depth.shape[1]
+    n = params.n_bins
+    b = depth_scaled(depth, params).astype(np.intp) * w + np.arange(w)
+    counts = np.bincount(b.ravel(), minlength=(n + 1) * w).reshape(n + 1, w)[:n].copy()
+    k0 = k_min(params)
+    counts[:k0] = 0
+    return UDepth(counts, depth, int(counts.sum()), params)
+
+
+def ref_poi_mask(counts: NDArray[np.integer], fx: float, params: DetectParams) -> NDArray[np.bool_]:
+    mask: NDArray[np.bool_] = counts > (fx * params.t_h / ((np.arange(params.n_bins) + 0.5) * params.bin_size))[:, None]
+    return mask
+
+
+def ref_poi_runs(poi: NDArray[np.bool_], params: DetectParams) -> Segments:
+    n, w = poi.shape
+    padded = np.zeros((n, w + 2), dtype=np.int8)
+    padded[:, 1:-1] = poi
+    edges = np.diff(padded, axis=1).ravel()
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1)
+    row, start, end = starts // (w + 1), starts % (w + 1), ends % (w + 1) - 1
+    if len(row) and params.segment_gap > 0:
+        bridged = (row[1:] == row[:-1]) & (start[1:] - end[:-1] - 1 <= params.segment_gap)
+        first = np.concatenate([[True], ~bridged])
+        last = np.concatenate([~bridged, [True]])
+        row, start, end = row[first], start[first], end[last]
+    return Segments(row, start, end)
+
+
+def ref_segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int] | None = None) -> NDArray[np.int64]:
+    """Paint the segments, grow them by cluster_bin_gap - 1 rows, label 8-connected."""
+    if len(seg) == 0:
+        return np.zeros(0, dtype=np.int64)
+    if shape is None:
+        shape = (int(seg.row.max()) + 1, int(seg.end.max()) + 1)
+    mask = segment_mask(seg, shape)
+    gap = max(int(params.cluster_bin_gap), 1)
+    grown = mask.copy()
+    for i in range(1, gap):
+        grown[i:] |= mask[:-i]
+    labels, _ = ndimage.label(grown, structure=np.ones((3, 3), dtype=bool))
+    return np.unique(labels[seg.row, seg.start], return_inverse=True)[1].astype(np.int64)
+
+
+def ref_main_row_runs(
+    per_row: NDArray[np.integer], need: NDArray[np.integer], gap: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Runs of qualifying rows on the full (boxes, rows) grid: accumulate, cumsum, bincount."""
+    n, h = per_row.shape
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    ok = per_row >= need[:, None]
+    idx = np.arange(h)
+    last_ok = np.maximum.accumulate(np.where(ok, idx, -(h + gap + 2)), axis=1)
+    prev = np.concatenate([np.full((n, 1), -(h + gap + 2)), last_ok[:, :-1]], axis=1)
+    run = np.cumsum(ok & (idx - prev > gap + 1), axis=1)
+    weight = np.bincount((np.arange(n)[:, None] * (h + 1) + run * ok).ravel(),
+                         weights=(per_row * ok).ravel(), minlength=n * (h + 1)).reshape(n, h + 1)
+    weight[:, 0] = -1.0
+    in_best = ok & (run == np.argmax(weight, axis=1)[:, None])
+    any_row = in_best.any(axis=1)
+    first = np.where(any_row, np.argmax(in_best, axis=1), -1)
+    last = np.where(any_row, h - 1 - np.argmax(in_best[:, ::-1], axis=1), -1)
+    return first.astype(np.int64), last.astype(np.int64)
+
+
+def ref_box_rows(
+    depth: NDArray[np.generic], boxes: UBoxes, camera: PinholeCamera, params: DetectParams,
+    T_W_C: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """One box at a time over full-height slices of the full-image bin-unit depth."""
+    scaled = depth_scaled(depth, params)
+    h = scaled.shape[0]
+    per_row = np.zeros((len(boxes), h), dtype=np.int64)
+    for i in range(len(boxes)):
+        c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
+        k0 = int(boxes.k_near[i])
+        k1 = min(k0 + 2 * (int(boxes.k_far[i]) + 1 - k0), params.n_bins)
+        sub = scaled[:, c0:c1]
+        band = (sub >= np.float32(k0)) & (sub < np.float32(k1))
+        if params.remove_floor and T_W_C is not None:
+            R = T_W_C[:3, :3]
+            b = params.bin_size
+            yn = (np.arange(h, dtype=np.float64) - camera.cy) / camera.fy
+            xn = (np.arange(c0, c1, dtype=np.float64) - camera.cx) / camera.fx
+            g = (b * (R[2, 1] * yn + R[2, 2])).astype(np.float32)[:, None] + (b * R[2, 0] * xn).astype(np.float32)
+            band &= g * sub >= np.float32(params.floor_z + params.floor_margin - T_W_C[2, 3])
+        per_row[i] = band.sum(axis=1)
+    need = np.maximum(1, np.ceil(params.row_min_fraction * (boxes.c_right - boxes.c_left + 1))).astype(np.int64)
+    return ref_main_row_runs(per_row, need, params.row_gap)
+
+
+def ref_body_cubes(
+    boxes: UBoxes, r_first: NDArray[np.int64], r_last: NDArray[np.int64], camera: PinholeCamera, params: DetectParams
+) -> tuple[NDArray[np.float64], ...]:
+    b = params.bin_size
+    d_t, d_b = boxes.k_near * b, (boxes.k_far + 1) * b
+    u_l, u_r, h_t, h_b = boxes.c_left - 0.5, boxes.c_right + 0.5, r_first - 0.5, r_last + 0.5
+    w = (u_r - u_l) * d_b / camera.fx
+    length, x = 2.0 * (d_b - d_t), d_b
+    if params.length_model == "width":
+        length = np.maximum(length, w)
+        x = d_t + 0.5 * length
+    y = -(0.5 * (u_l + u_r) - camera.cx) * d_b / camera.fx
+    z = -(0.5 * (h_t + h_b) - camera.cy) * d_b / camera.fy
+    size = np.stack([length, w, (h_b - h_t) * d_b / camera.fy], axis=-1)
+    return np.stack([x, y, z], axis=-1), size, np.stack([u_l, u_r, h_t, h_b], axis=-1), d_t, d_b
+
+
+def ref_body_covariances(
+    p_B: NDArray[np.float64], size: NDArray[np.float64], camera: PinholeCamera, params: DetectParams
+) -> tuple[NDArray[np.float64], ...]:
+    d = np.maximum(p_B[:, 0], params.bin_size)
+    sq = d**2 * params.disparity_sigma_px / (camera.fx * params.baseline)
+    s0, ss = params.sigma_p0, params.sigma_s0
+    var_t = s0**2 + sq**2
+    var_b = var_t + params.centre_sigma**2
+    var_p = np.stack([var_b, s0**2 + (sq * p_B[:, 1] / d) ** 2 + ss**2 / 4,
+                      s0**2 + (sq * p_B[:, 2] / d) ** 2 + ss**2 / 4], axis=-1)
+    var_s = np.stack([4.0 * (var_b + var_t), ss**2 + (sq * size[:, 1] / d) ** 2,
+                      ss**2 + (sq * size[:, 2] / d) ** 2], axis=-1)
+    cov_ps = np.zeros((len(d), 3, 3))
+    cov_ps[:, 0, 0] = 2.0 * var_b
+    return var_p[:, :, None] * np.eye(3), var_s[:, :, None] * np.eye(3), cov_ps
+
+
+def ref_to_world(
+    p_B: NDArray[np.float64], cov_p_B: NDArray[np.float64], cov_s: NDArray[np.float64],
+    cov_ps_B: NDArray[np.float64], T_W_C: NDArray[np.float64], params: DetectParams,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
+    R_W_B = T_W_C[:3, :3] @ R_C_B
+    yaw = float(np.arctan2(R_W_B[1, 0], R_W_B[0, 0]))
+    R_H_B = yaw_matrix(yaw).T @ R_W_B
+    cov_W = np.einsum("ij,njk,lk->nil", R_W_B, cov_p_B, R_W_B) + params.sigma_mav**2 * np.eye(3)
+    return (p_B @ R_W_B.T + T_W_C[:3, 3], cov_W, np.einsum("ij,njk,lk->nil", R_H_B, cov_s, R_H_B),
+            np.einsum("ij,njk,lk->nil", R_W_B, cov_ps_B, R_H_B), yaw)
+
+
+def use_references(mp: pytest.MonkeyPatch) -> None:
+    mp.setattr(detector_mod, "udepth_map", ref_udepth_map)
+    mp.setattr(detector_mod, "box_rows", ref_box_rows)
+    mp.setattr(detector_mod, "body_cubes", ref_body_cubes)
+    mp.setattr(detector_mod, "body_covariances", ref_body_covariances)
+    mp.setattr(detector_mod, "to_world", ref_to_world)
+    for mod in (detector_mod, segments_mod):
+        mp.setattr(mod, "poi_runs", ref_poi_runs)
+        mp.setattr(mod, "poi_mask", ref_poi_mask)
+        mp.setattr(mod, "segment_clusters", ref_segment_clusters)
+    use_tracker_references(mp)
+
+
+def use_tracker_references(mp: pytest.MonkeyPatch) -> None:
+    """The tracker's set differences, separate Cholesky factors and uncached gates."""
+    mp.setattr(tracker_mod, "_unused", lambda n, used: np.setdiff1d(np.arange(n), used))
+    mp.setattr(tracker_mod, "_unused_mask", lambda n, used: ~np.isin(np.arange(n), used))
+    mp.setattr(kalman, "mahalanobis2_log_det", lambda y, S: (kalman.mahalanobis2(y, S), kalman.log_det(S)))
+    mp.setattr(tracker_mod, "gate_threshold", lambda prob, dof=6: float(chi2.ppf(prob, dof)))
+
+
+# ---------------------------------------------------------------- inputs
+
+
+def scene_frame(seed: int, h_cam: float = 1.2) -> NDArray[np.uint16]:
+    """Floor, back wall at 4.6 m, two boxes, depth noise growing with d^2, 3 % holes."""
+    rng = np.random.default_rng(seed)
+    v = np.arange(CAM.height)[:, None] - CAM.cy + np.zeros((1, CAM.width))
+    u = np.arange(CAM.width)[None, :] - CAM.cx + np.zeros((CAM.height, 1))
+    with np.errstate(divide="ignore"):
+        z = np.where(v > 0, h_cam * CAM.fy / v, np.inf)
+    z = np.minimum(z, 4.6)
+    for zf, y0, y1, top in ((rng.uniform(1.0, 2.5), -0.5, 0.3, 1.5), (rng.uniform(2.8, 4.2), 0.6, 1.4, 1.8)):
+        cols = (-(u * zf / CAM.fx) >= y0) & (-(u * zf / CAM.fx) <= y1)
+        rows = (h_cam - v * zf / CAM.fy >= 0.0) & (h_cam - v * zf / CAM.fy <= top)
+        z = np.where(cols & rows & (zf < z), zf, z)
+    z = z + rng.normal(size=z.shape) * z**2 * 0.08 / (CAM.fx * 0.05)
+    mm = np.clip(np.round(z * 1000), 0, 65535).astype(np.uint16)
+    mm[rng.random(mm.shape) < 0.03] = 0
+    return mm
+
+
+def pose(seed: int) -> NDArray[np.float64]:
+    """A yawed, pitched and rolled camera pose T_W_C 1.0-1.5 m above the floor."""
+    rng = np.random.default_rng(100 + seed)
+    pitch, roll = rng.uniform(-0.3, 0.3, 2)
+    c, s = np.cos(pitch), np.sin(pitch)
+    R_pitch = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    c, s = np.cos(roll), np.sin(roll)
+    R_roll = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    R_W_B = yaw_matrix(rng.uniform(-np.pi, np.pi)) @ R_pitch @ R_roll
+    return np.asarray(se3(R_W_B @ R_B_C, np.array([*rng.uniform(-2, 2, 2), rng.uniform(1.0, 1.5)])))
+
+
+PARAMS = [
+    DetectParams(),
+    DetectParams(cluster_bin_gap=2, segment_gap=0),
+    DetectParams(cluster_bin_gap=3, segment_gap=1, floor_margin=0.2),
+    DetectParams(grow_clusters=False),
+    DetectParams(length_model="width", seed_span=False, edge_sigma=0.0),
+    DetectParams(bin_size=0.1, max_depth=6.0, min_depth=0.3, t_h=0.2),
+    DetectParams(bin_size=0.04, max_depth=4.0),
+]
+
+
+def assert_same_cubes(a: object, b: object) -> None:
+    assert type(a) is type(b)
+    for f in dataclasses.fields(a):  # type: ignore[arg-type]
+        x, y = np.asarray(getattr(a, f.name)), np.asarray(getattr(b, f.name))
+        assert x.shape == y.shape, f.name
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-9, err_msg=f.name)
+
+
+def assert_same_summary(a: object, b: object) -> None:
+    """Nested dicts/lists equal, numbers to 1e-9 (NaN equals NaN)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and sorted(a) == sorted(b)
+        for k in a:
+            assert_same_summary(a[k], b[k])
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            assert_same_summary(x, y)
+    else:
+        np.testing.assert_allclose(float(a), float(b), rtol=1e-9, atol=1e-12)  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------- tests
+
+
+@pytest.mark.parametrize("par", PARAMS, ids=range(len(PARAMS)))
+def test_detect_frame_equals_reference(par: DetectParams, monkeypatch: pytest.MonkeyPatch) -> None:
+    frames = [(scene_frame(s), pose(s)) for s in range(4)]
+    inputs: list[tuple[NDArray[np.generic], NDArray[np.float64] | None]] = []
+    for mm, T in frames:
+        metres = mm.astype(np.float32) / np.float32(1000.0)
+        metres[mm == 0] = np.nan
+        inputs += [(mm, T), (mm, None), (metres, T)]
+    fast = [detect_frame(d, CAM, par, T) for d, T in inputs]
+    with monkeypatch.context() as mp:
+        use_references(mp)
+        slow = [detect_frame(d, CAM, par, T) for d, T in inputs]
+    assert sum(len(f.cubes) for f in fast) > 0
+    for a, b in zip(fast, slow, strict=True):
+        assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
+        assert_same_cubes(a.cubes, b.cubes)
+
+
+def test_integer_umap_equals_float_bins_for_every_value() -> None:
+    d = np.arange(65536, dtype=np.uint16).reshape(256, 256)
+    for par in PARAMS:
+        assert np.array_equal(udepth_map(d, par).counts, ref_udepth_map(d, par).counts)
+    assert units_per_bin(0.001, 0.05, 100) == 50
+    assert units_per_bin(0.001, 0.0505, 100) is None  # not a whole number of millimetres
+
+
+def test_main_row_runs_equal_reference() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(500):
+        n, h = int(rng.integers(0, 6)), int(rng.integers(1, 40))
+        per_row = rng.integers(0, 6, (n, h))
+        per_row[rng.random((n, h)) < 0.4] = 0
+        need, gap = rng.integers(1, 5, n), int(rng.integers(0, 4))
+        got, ref = main_row_runs(per_row, need, gap), ref_main_row_runs(per_row, need, gap)
+        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+
+
+def test_segment_clusters_equal_ndimage_label() -> None:
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        shape = (int(rng.integers(3, 40)), int(rng.integers(5, 80)))
+        poi = rng.random(shape) < rng.uniform(0.05, 0.6)
+        for gap in (1, 2, 3):
+            par = DetectParams(cluster_bin_gap=gap, segment_gap=int(rng.integers(0, 3)))
+            seg = segments_mod.poi_runs(poi, par)
+            ref = ref_poi_runs(poi, par)
+            assert all(np.array_equal(getattr(seg, k), getattr(ref, k)) for k in ("row", "start", "end"))
+            lab = segments_mod.segment_clusters(seg, par, shape)
+            assert np.array_equal(lab, ref_segment_clusters(seg, par, shape)), (trial, gap)
+    # unsorted input gets the same labels as sorted
+    par = DetectParams()
+    seg = segments_mod.poi_runs(rng.random((30, 60)) < 0.4, par)
+    perm = rng.permutation(len(seg))
+    shuffled = Segments(seg.row[perm], seg.start[perm], seg.end[perm])
+    assert np.array_equal(segments_mod.segment_clusters(shuffled, par, (30, 60)),
+                          ref_segment_clusters(shuffled, par, (30, 60)))
+
+
+def test_poi_mask_and_tracker_helpers_exact() -> None:
+    counts = ref_udepth_map(scene_frame(0), DetectParams()).counts
+    assert poi_mask(counts, CAM.fx, DetectParams()).any()
+    for par in PARAMS:
+        counts = ref_udepth_map(scene_frame(0), par).counts
+        for c in (counts, np.random.default_rng(1).integers(0, 200, counts.shape)):
+            assert np.array_equal(poi_mask(c, CAM.fx, par), ref_poi_mask(c, CAM.fx, par))
+        assert np.array_equal(poi_mask(counts + 0.5, CAM.fx, par), ref_poi_mask(counts + 0.5, CAM.fx, par))
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(4, 5, 6, 6))
+    S = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(6)
+    y = rng.normal(size=(4, 5, 6))
+    d2, ld = kalman.mahalanobis2_log_det(y, S)
+    assert np.array_equal(d2, kalman.mahalanobis2(y, S)) and np.array_equal(ld, kalman.log_det(S))
+    np.testing.assert_allclose(d2, np.einsum("...i,...ij,...j->...", y, np.linalg.inv(S), y), rtol=1e-9)
+    np.testing.assert_allclose(ld, np.linalg.slogdet(S)[1], rtol=1e-9)
+    assert gate_threshold(0.999, 3) == float(chi2.ppf(0.999, 3))
+
+
+def test_tracker_equals_reference(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ten walkers, detections that drop out, fragments and a late newcomer."""
+    rng = np.random.default_rng(4)
+    n, frames = 10, 150
+    p0 = rng.uniform([1, -3, 0.9], [6, 3, 0.9], size=(n, 3))
+    v = rng.uniform(-1.2, 1.2, size=(n, 3)) * [1, 1, 0]
+    size = np.tile([0.6, 0.6, 1.8], (n, 1))
+    cov = np.tile(0.05**2 * np.eye(3), (n, 1, 1))
+    steps = []
+    for k in range(frames):
+        seen = rng.random(n) > 0.25
+        p = p0 + v * k / 30 + rng.normal(0, 0.03, p0.shape)
+        if k % 7 == 0:  # a fragment beside walker 0
+            p, seen = np.vstack([p, p[:1] + [0.1, 0.1, 0.0]]), np.append(seen, True)
+        m = int(seen.sum())
+        steps.append((k / 30, p[seen], np.resize(size, (m, 3)), np.resize(cov, (m, 3, 3))))
+
+    def run() -> list[list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]]:
+        tr = tracker_mod.Tracker()
+        out = []
+        for t, p, s, c in steps:
+            tr.step(t, p, s, c, c, np.zeros(len(p)), p_W_cam=np.zeros(3), cov_ps=0.1 * c)
+            out.append([(trk.id, trk.x, trk.P) for trk in tr.tracks(confirmed_only=True)])
+        return out
+
+    fast = run()
+    with monkeypatch.context() as mp:
+        use_tracker_references(mp)
+        slow = run()
+    assert sum(len(f) for f in fast) > frames
+    for a, b in zip(fast, slow, strict=True):
+        assert [x[0] for x in a] == [x[0] for x in b]
+        for (_, xa, Pa), (_, xb, Pb) in zip(a, b, strict=True):
+            assert np.array_equal(xa, xb) and np.array_equal(Pa, Pb)
+
+
+@pytest.mark.parametrize("scenario", ["static-obstacles", "pedestrians"])
+def test_run_detection_equals_reference(scenario: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from mavtool.detect.run import run_detection
+    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.scenarios import get_scenario
+
+    scene = get_scenario(scenario)
+    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+    log = tmp_path / "s.mcap"
+    synthesize(scene, log, SynthOptions(duration_s=1.5, seed=1, depth_rate_hz=20.0, show_progress=False))
+    fast = run_detection(log)
+    with monkeypatch.context() as mp:
+        use_references(mp)
+        slow = run_detection(log)
+    assert len(fast.frames) == len(slow.frames) > 20
+    assert sum(len(f.cubes) for f in fast.frames) > 0
+    for a, b in zip(fast.frames, slow.frames, strict=True):
+        assert_same_cubes(a.cubes, b.cubes)
+        assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
+        for ta, tb in zip(a.tracks, b.tracks, strict=True):
+            np.testing.assert_allclose(ta.x, tb.x, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(ta.P, tb.P, rtol=0, atol=1e-9)
+    assert fast.tracking is not None and slow.tracking is not None
+    assert_same_summary(fast.tracking.summary(), slow.tracking.summary())
