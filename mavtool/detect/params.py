@@ -24,6 +24,7 @@ from typing import Any
 import yaml
 
 from mavtool.errors import BadInput
+from mavtool.params import load_yaml
 
 
 @dataclass(frozen=True)
@@ -183,12 +184,7 @@ class ObstacleParams:
     @classmethod
     def from_yaml(cls, path: str | PathLike[str]) -> ObstacleParams:
         """Load from a YAML file (missing keys keep their defaults)."""
-        try:
-            with open(path) as fh:
-                data = yaml.safe_load(fh) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise BadInput(path, f"cannot read parameters: {exc}".splitlines()[0]) from None
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(load_yaml(path) or {}, str(path))
 
     def with_overrides(self, items: list[str] | tuple[str, ...]) -> ObstacleParams:
         """Apply ``section.name=value`` overrides (values parsed as YAML scalars)."""
