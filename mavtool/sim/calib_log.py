@@ -228,8 +228,7 @@ def write_calib_mocap_log(
     def ns(t: FloatArray) -> NDArray[np.int64]:
         return EPOCH_NS + np.rint(np.asarray(t) * 1e9).astype(np.int64)
 
-    writer = LogWriter(out, fmt)  # type: ignore[arg-type]
-    try:
+    with LogWriter(out, fmt) as writer:  # type: ignore[arg-type]
         for topic, mtype in [(IMAGE, "sensor_msgs/msg/Image"), (INFO, "sensor_msgs/msg/CameraInfo"), (DEPTH, "sensor_msgs/msg/Image"),
                              (DEPTH_INFO, "sensor_msgs/msg/CameraInfo"), (MAV, "geometry_msgs/msg/PoseStamped"),
                              *[(m, "geometry_msgs/msg/PoseStamped") for m in MARKERS]]:
@@ -256,10 +255,6 @@ def write_calib_mocap_log(
                 depth = depth_from_render(rr, prims, T_W_C, cam, rng_depth)
                 writer.write(DEPTH, stamp, image_message(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
                 writer.write(DEPTH_INFO, stamp, camera_info_message(stamp, tr.DEPTH_FRAME, cam))
-        writer.close()
-    except BaseException:
-        writer.abort()
-        raise
     write_json(Path(str(out) + ".truth.json"), truth_json)
     out_truth: dict[str, Any] = truth_json
     return out_truth

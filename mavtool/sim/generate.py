@@ -285,8 +285,7 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
     window = 1.0 if frames_ns.size else 30.0
     n_windows = max(math.ceil(duration / window), 1)
     tp = _Topics
-    writer = LogWriter(out, opts.fmt, opts.compression)
-    try:
+    with LogWriter(out, opts.fmt, opts.compression) as writer:
         # ---- topics
         writer.add_topic(tp.TF_STATIC, "tf2_msgs/msg/TFMessage")
         if ir_ns:
@@ -416,10 +415,6 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                         writer.write(tp.INFO2, stamp, camera_info_message(stamp, tr.INFRA2_FRAME, cam2, D435I_BASELINE_M))
             writer.flush()
         topics = {k: (writer.topics[k], writer.counts[k]) for k in writer.topics}
-        writer.close()
-    except BaseException:
-        writer.abort()
-        raise
     truth_path = Path(str(out) + ".truth.json")
     write_json(truth_path, truth)
     size = sum(p.stat().st_size for p in out.rglob("*")) if out.is_dir() else out.stat().st_size

@@ -178,8 +178,7 @@ def write_sysid_log(
         return EPOCH_NS + np.rint(np.asarray(t) * 1e9).astype(np.int64)
 
     Twist, Vector3 = TYPESTORE.types["geometry_msgs/msg/Twist"], TYPESTORE.types["geometry_msgs/msg/Vector3"]
-    writer = LogWriter(out, fmt)  # type: ignore[arg-type]
-    try:
+    with LogWriter(out, fmt) as writer:  # type: ignore[arg-type]
         writer.add_topic(CMD, "geometry_msgs/msg/Twist")
         writer.add_topic(BODY, "geometry_msgs/msg/PoseStamped")
         writer.add_metadata("mavtool.truth", {"json": json.dumps(truth_json, sort_keys=True)})
@@ -188,10 +187,6 @@ def write_sysid_log(
         for t_ns, c in zip(ns(sim["t_cmd"]).tolist(), cmd.tolist(), strict=True):  # one message object each
             msg = Twist(linear=Vector3(x=c[0], y=c[1], z=c[2]), angular=Vector3(x=0.0, y=0.0, z=c[3]))
             writer.write(CMD, int(t_ns), msg)
-        writer.close()
-    except BaseException:
-        writer.abort()
-        raise
     write_json(Path(str(out) + ".truth.json"), truth_json)
     out_truth: dict[str, Any] = truth_json
     return out_truth
