@@ -44,11 +44,12 @@ def ref_udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:
     """Float bins of every pixel (depth_scaled) and one bincount, as before the integer path."""
     w = depth.shape[1]
     n = params.n_bins
-    b = depth_scaled(depth, params).astype(np.intp) * w + np.arange(w)
+    bins = depth_scaled(depth, params).astype(np.intp)
+    b = bins * w + np.arange(w)
     counts = np.bincount(b.ravel(), minlength=(n + 1) * w).reshape(n + 1, w)[:n].copy()
     k0 = k_min(params)
     counts[:k0] = 0
-    return UDepth(counts, depth, int(counts.sum()), params)
+    return UDepth(counts, depth, int(counts.sum()), params, bins.astype(np.uint16))
 
 
 def ref_poi_mask(counts: NDArray[np.integer], fx: float, params: DetectParams) -> NDArray[np.bool_]:
@@ -72,13 +73,21 @@ def ref_poi_runs(poi: NDArray[np.bool_], params: DetectParams) -> Segments:
     return Segments(row, start, end)
 
 
+def ref_segment_mask(seg: Segments, shape: tuple[int, int]) -> NDArray[np.bool_]:
+    """One segment at a time."""
+    mask = np.zeros(shape, dtype=bool)
+    for r, a, b in zip(seg.row, seg.start, seg.end, strict=True):
+        mask[r, a:b + 1] = True
+    return mask
+
+
 def ref_segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int] | None = None) -> NDArray[np.int64]:
     """Paint the segments, grow them by cluster_bin_gap - 1 rows, label 8-connected."""
     if len(seg) == 0:
         return np.zeros(0, dtype=np.int64)
     if shape is None:
         shape = (int(seg.row.max()) + 1, int(seg.end.max()) + 1)
-    mask = segment_mask(seg, shape)
+    mask = ref_segment_mask(seg, shape)
     gap = max(int(params.cluster_bin_gap), 1)
     grown = mask.copy()
     for i in range(1, gap):
@@ -110,11 +119,11 @@ def ref_main_row_runs(
 
 
 def ref_box_rows(
-    depth: NDArray[np.generic], boxes: UBoxes, camera: PinholeCamera, params: DetectParams,
+    ud: UDepth, boxes: UBoxes, camera: PinholeCamera, params: DetectParams,
     T_W_C: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """One box at a time over full-height slices of the full-image bin-unit depth."""
-    scaled = depth_scaled(depth, params)
+    scaled = depth_scaled(ud.depth, params)
     h = scaled.shape[0]
     per_row = np.zeros((len(boxes), h), dtype=np.int64)
     for i in range(len(boxes)):
@@ -181,12 +190,46 @@ def ref_to_world(
             np.einsum("ij,njk,lk->nil", R_W_B, cov_ps_B, R_H_B), yaw)
 
 
+def ref_truncated_edges(
+    px: NDArray[np.float64], d_near: NDArray[np.float64], camera: PinholeCamera, gap_px: float = 2.0
+) -> NDArray[np.bool_]:
+    """Edge by edge, pair by pair."""
+    n = len(px)
+    out = np.zeros((n, 4), dtype=bool)
+    for i in range(n):
+        u_l, u_r, h_t, h_b = px[i]
+        out[i] = [u_l <= -0.5 + gap_px, u_r >= camera.width - 0.5 - gap_px,
+                  h_t <= -0.5 + gap_px, h_b >= camera.height - 0.5 - gap_px]
+        for j in range(n):
+            if not (d_near[j] < d_near[i] - 1e-9 and px[j, 2] < h_b and px[j, 3] > h_t):
+                continue
+            out[i, 0] |= abs(px[j, 1] - u_l) <= gap_px or px[j, 0] < u_l < px[j, 1]
+            out[i, 1] |= abs(px[j, 0] - u_r) <= gap_px or px[j, 0] < u_r < px[j, 1]
+    return out
+
+
+def ref_inflate_truncated(
+    cov_p_B: NDArray[np.float64], cov_s: NDArray[np.float64], cov_ps: NDArray[np.float64],
+    truncated: NDArray[np.bool_], params: DetectParams,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    e2 = params.edge_sigma**2
+    cov_p, cov_sz, cps = cov_p_B.copy(), cov_s.copy(), cov_ps.copy()
+    for i, (left, right, top, bottom) in enumerate(truncated.astype(float)):
+        for ax, lo, hi in ((1, left, right), (2, top, bottom)):
+            cov_p[i, ax, ax] += (lo + hi) * e2 / 4.0
+            cov_sz[i, ax, ax] += (lo + hi) * e2
+            cps[i, ax, ax] += (lo - hi) * e2 / 2.0
+    return cov_p, cov_sz, cps
+
+
 def use_references(mp: pytest.MonkeyPatch) -> None:
     mp.setattr(detector_mod, "udepth_map", ref_udepth_map)
     mp.setattr(detector_mod, "box_rows", ref_box_rows)
     mp.setattr(detector_mod, "body_cubes", ref_body_cubes)
     mp.setattr(detector_mod, "body_covariances", ref_body_covariances)
     mp.setattr(detector_mod, "to_world", ref_to_world)
+    mp.setattr(detector_mod, "truncated_edges", ref_truncated_edges)
+    mp.setattr(detector_mod, "inflate_truncated", ref_inflate_truncated)
     for mod in (detector_mod, segments_mod):
         mp.setattr(mod, "poi_runs", ref_poi_runs)
         mp.setattr(mod, "poi_mask", ref_poi_mask)
@@ -318,6 +361,7 @@ def test_segment_clusters_equal_ndimage_label() -> None:
             seg = segments_mod.poi_runs(poi, par)
             ref = ref_poi_runs(poi, par)
             assert all(np.array_equal(getattr(seg, k), getattr(ref, k)) for k in ("row", "start", "end"))
+            assert np.array_equal(segment_mask(seg, shape), ref_segment_mask(seg, shape))
             lab = segments_mod.segment_clusters(seg, par, shape)
             assert np.array_equal(lab, ref_segment_clusters(seg, par, shape)), (trial, gap)
     # unsorted input gets the same labels as sorted
@@ -408,3 +452,29 @@ def test_run_detection_equals_reference(scenario: str, tmp_path: Path, monkeypat
             np.testing.assert_allclose(ta.P, tb.P, rtol=0, atol=1e-9)
     assert fast.tracking is not None and slow.tracking is not None
     assert_same_summary(fast.tracking.summary(), slow.tracking.summary())
+
+
+def test_truncated_edges_and_inflation_equal_reference() -> None:
+    """Random boxes (many touching and overlapping), compared edge by edge."""
+    from mavtool.detect.cubes import inflate_truncated, truncated_edges
+
+    rng = np.random.default_rng(9)
+    par = DetectParams()
+    for _ in range(300):
+        n = int(rng.integers(0, 7))
+        c0 = rng.integers(0, CAM.width - 1, n)
+        c1 = np.minimum(c0 + rng.integers(0, 120, n), CAM.width - 1)
+        r0 = rng.integers(0, CAM.height - 1, n)
+        r1 = np.minimum(r0 + rng.integers(0, 150, n), CAM.height - 1)
+        # snap some left edges to others' right edges (touching boxes)
+        touch = rng.random(n) < 0.4
+        if n > 1:
+            c0[touch] = np.minimum(c1[rng.integers(0, n, int(touch.sum()))] + rng.integers(0, 4, int(touch.sum())), c1[touch])
+        px = np.stack([c0 - 0.5, c1 + 0.5, r0 - 0.5, r1 + 0.5], axis=1)
+        d_near = rng.choice([1.0, 1.5, 2.0, 3.0], n)
+        got, ref = truncated_edges(px, d_near, CAM), ref_truncated_edges(px, d_near, CAM)
+        assert np.array_equal(got, ref)
+        A = rng.normal(size=(n, 3, 3))
+        covs = [A @ np.swapaxes(A, -1, -2) for _ in range(3)]
+        for x, y in zip(inflate_truncated(*covs, got, par), ref_inflate_truncated(*covs, ref, par), strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-15)

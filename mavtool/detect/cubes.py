@@ -29,6 +29,7 @@ the obstacle's depth but separated from it in the image does not stretch the box
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +37,7 @@ from numpy.typing import NDArray
 from mavtool.detect.camera import R_C_B, PinholeCamera
 from mavtool.detect.params import DetectParams
 from mavtool.detect.segments import UBoxes
-from mavtool.detect.udepth import depth_units
+from mavtool.detect.udepth import UDepth, depth_units
 from mavtool.geometry import FloatArray
 
 
@@ -81,8 +82,65 @@ class Cubes:
         return cls(z3, z3, z33, z33, z33, z3, z33, z, np.zeros((0, 4)), z, z)
 
 
+#: signs turning the border tests of u_l, u_r, h_t, h_b into "<=" tests
+_BORDER_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
+
+#: offsets from the first/last pixel centres of a box to its edges u_l, u_r, h_t, h_b
+_HALF_PIXEL = np.array([-0.5, 0.5, -0.5, 0.5])
+
+
+@lru_cache(maxsize=8)
+def pixel_rays(camera: PinholeCamera) -> tuple[FloatArray, FloatArray]:
+    """Normalised pinhole coordinates of the pixel centres: x_n (W,) = (u - c_x) / f_x and
+    y_n (H,) = (v - c_y) / f_y (read-only, cached per camera)."""
+    xn = (np.arange(camera.width, dtype=np.float64) - camera.cx) / camera.fx
+    yn = (np.arange(camera.height, dtype=np.float64) - camera.cy) / camera.fy
+    xn.setflags(write=False)
+    yn.setflags(write=False)
+    return xn, yn
+
+
+def floor_free_bins(
+    ud: UDepth, camera: PinholeCamera, params: DetectParams, T_W_C: FloatArray | None = None
+) -> NDArray[np.uint16]:
+    """The pixel bins of ``ud`` with the floor pixels moved to bins >= ``n_bins`` (discarded).
+
+    With ``T_W_C`` and ``remove_floor`` a pixel at depth d = s b (s in bin units, as
+    :func:`~mavtool.detect.udepth.depth_units`) on the ray with world direction r is floor
+    when z_W = t_z + d r_z < floor_z + floor_margin, i.e. s (b r_z) < floor_z + margin - t_z
+    (float32, b r_z = g_row + g_col per pixel). Rows whose rays all point level or up
+    (g_row + min g_col >= 0) hold no floor pixel when the camera is above
+    ``floor_z + floor_margin`` (the right side is then <= 0), so only the other rows are
+    tested. Pixels without data (bin 0) may be marked either way: no band holds bin 0.
+    Without a pose (or with ``remove_floor`` off) the bins are returned unchanged.
+    """
+    if not params.remove_floor or T_W_C is None:
+        return ud.bins
+    depth = ud.depth
+    R_W_C, t_W_C = T_W_C[:3, :3], T_W_C[:3, 3]
+    b = params.bin_size
+    rhs = np.float32(params.floor_z + params.floor_margin - t_W_C[2])
+    xn, yn = pixel_rays(camera)
+    g_row = (b * (R_W_C[2, 1] * yn + R_W_C[2, 2])).astype(np.float32)
+    g_col = (b * R_W_C[2, 0] * xn).astype(np.float32)
+    # float32 rounding is monotone: the row's smallest b r_z is g_row + min(g_col)
+    low = np.flatnonzero(g_row + g_col.min() < 0) if rhs <= 0 else np.arange(len(g_row))
+    if len(low) == 0:
+        return ud.bins
+    import cv2  # the masked move in one pass (np.copyto with where= is several times slower)
+
+    r0, r1 = int(low[0]), int(low[-1]) + 1
+    g = g_row[r0:r1, None] + g_col[None, :]
+    g *= depth_units(depth[r0:r1], params)
+    out = ud.bins.copy()
+    rows = out[r0:r1]
+    # floor pixels: bin + n_bins >= n_bins (uint16, saturating), outside every band
+    cv2.add(rows, float(params.n_bins), dst=rows, mask=cv2.compare(g, float(rhs), cv2.CMP_LT))  # type: ignore[call-overload]
+    return out
+
+
 def box_rows(
-    depth: NDArray[np.generic],
+    ud: UDepth,
     boxes: UBoxes,
     camera: PinholeCamera,
     params: DetectParams,
@@ -91,46 +149,20 @@ def box_rows(
     """First and last depth-image row of each box (-1, -1 when none is left).
 
     For box i the pixels of columns [c_left, c_right] whose depth bin lies in
-    [k_near, k_near + 2 (k_far + 1 - k_near)), i.e. depth in [d_t, d_t + l), are kept
-    (``depth`` is the image of :func:`~mavtool.detect.udepth.udepth_map`, taken in bin
-    units s = d / b as in :func:`~mavtool.detect.udepth.depth_scaled`, on the box's columns
-    only); with ``T_W_C`` and ``remove_floor`` the floor pixels are dropped first: a pixel
-    at depth d = s b on the ray with world direction r keeps when
-    z_W = t_z + d r_z >= floor_z + floor_margin, i.e. s (b r_z) >= floor_z + margin - t_z.
-    Rows whose rays all point level or up keep every pixel when the camera is above
-    ``floor_z + floor_margin`` (b r_z >= 0 >= the right side), so the test runs on the
-    other rows only.
+    [k_near, k_near + 2 (k_far + 1 - k_near)), i.e. depth in [d_t, d_t + l), are kept,
+    with ``T_W_C`` and ``remove_floor`` after the floor pixels are dropped
+    (:func:`floor_free_bins`); the rows are those of :func:`main_row_runs`.
     """
+    import cv2  # a band test and a row sum per box in one pass each over its columns
+
+    bins = floor_free_bins(ud, camera, params, T_W_C)
     n_box = len(boxes)
-    h = depth.shape[0]
-    per_row = np.zeros((n_box, h), dtype=np.int64)
-    floor = params.remove_floor and T_W_C is not None
-    if floor:
-        assert T_W_C is not None
-        R_W_C, t_W_C = T_W_C[:3, :3], T_W_C[:3, 3]
-        b = params.bin_size
-        rhs = np.float32(params.floor_z + params.floor_margin - t_W_C[2])
-        yn = (np.arange(h, dtype=np.float64) - camera.cy) / camera.fy
-        g_row = (b * (R_W_C[2, 1] * yn + R_W_C[2, 2])).astype(np.float32)
-        xn = (np.arange(depth.shape[1], dtype=np.float64) - camera.cx) / camera.fx
-        g_col_all = (b * R_W_C[2, 0] * xn).astype(np.float32)  # b r_z = g_row + g_col per pixel
+    per_row = np.zeros((n_box, bins.shape[0]), dtype=np.int64)
+    band_end = np.minimum(boxes.k_near + 2 * (boxes.k_far + 1 - boxes.k_near), params.n_bins)
     for i in range(n_box):  # one iteration per obstacle, vectorised over its pixels
-        c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
-        k0 = int(boxes.k_near[i])
-        k1 = min(k0 + 2 * (int(boxes.k_far[i]) + 1 - k0), params.n_bins)
-        sub = depth_units(depth[:, c0:c1], params)
-        band = sub >= np.float32(k0)
-        band &= sub < np.float32(k1)
-        if floor:
-            g_col = g_col_all[c0:c1]
-            # float32 rounding is monotone: the row's smallest b r_z is g_row + min(g_col)
-            low = np.flatnonzero(g_row + g_col.min() < 0) if rhs <= 0 else np.arange(h)
-            if len(low):
-                r0, r1 = int(low[0]), int(low[-1]) + 1
-                g = g_row[r0:r1, None] + g_col[None, :]
-                g *= sub[r0:r1]
-                band[r0:r1] &= g >= rhs
-        per_row[i] = np.add.reduce(band.view(np.uint8), axis=1, dtype=np.int32)  # faster than count_nonzero
+        band = cv2.inRange(bins[:, boxes.c_left[i]:boxes.c_right[i] + 1], int(boxes.k_near[i]), int(band_end[i]) - 1)
+        per_row[i] = cv2.reduce(band, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[:, 0]
+    per_row //= 255  # inRange marks band pixels 255
     need = np.maximum(1, np.ceil(params.row_min_fraction * (boxes.c_right - boxes.c_left + 1))).astype(np.int64)
     return main_row_runs(per_row, need, params.row_gap)
 
@@ -184,30 +216,25 @@ def body_cubes(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Cube centres p_B (n, 3), sizes (n, 3), pixel edges (n, 4), d_t (n,), d_b (n,)."""
     b = params.bin_size
-    n = len(boxes)
     d_t = boxes.k_near * b
     d_b = (boxes.k_far + 1) * b
-    px = np.empty((n, 4))
-    px[:, 0] = boxes.c_left - 0.5
-    px[:, 1] = boxes.c_right + 0.5
-    px[:, 2] = r_first - 0.5
-    px[:, 3] = r_last + 0.5
-    u_l, u_r, h_t, h_b = px[:, 0], px[:, 1], px[:, 2], px[:, 3]
-    w = (u_r - u_l) * d_b / camera.fx
+    px = np.stack([boxes.c_left, boxes.c_right, r_first, r_last], axis=1) + _HALF_PIXEL  # u_l, u_r, h_t, h_b
+    # (u, h) centre and extent of the box in pixels, then metric at depth d_b
+    centre = 0.5 * (px[:, 0::2] + px[:, 1::2])
+    extent = px[:, 1::2] - px[:, 0::2]
+    scale = d_b[:, None] / np.array([camera.fx, camera.fy])
+    p_B = np.empty((len(d_b), 3))
+    size = np.empty((len(d_b), 3))
+    p_B[:, 1:] = (np.array([camera.cx, camera.cy]) - centre) * scale  # image right/down -> body left/up
+    size[:, 1:] = extent * scale
     length = 2.0 * (d_b - d_t)
-    x = d_b
     if params.length_model == "width":
-        length = np.maximum(length, w)
-        x = d_t + 0.5 * length
-    p_B = np.empty((n, 3))
-    p_B[:, 0] = x
-    p_B[:, 1] = -(0.5 * (u_l + u_r) - camera.cx) * d_b / camera.fx
-    p_B[:, 2] = -(0.5 * (h_t + h_b) - camera.cy) * d_b / camera.fy
-    size = np.empty((n, 3))
+        length = np.maximum(length, size[:, 1])
+        p_B[:, 0] = d_t + 0.5 * length
+    else:
+        p_B[:, 0] = d_b
     size[:, 0] = length
-    size[:, 1] = w
-    size[:, 2] = (h_b - h_t) * d_b / camera.fy
-    return p_B, size, px, np.asarray(d_t, dtype=np.float64), np.asarray(d_b, dtype=np.float64)
+    return p_B, size, px, d_t.astype(np.float64), d_b.astype(np.float64)
 
 
 def body_covariances(
@@ -231,21 +258,19 @@ def body_covariances(
     s0, ss = params.sigma_p0, params.sigma_s0
     var_t = s0**2 + sq**2
     var_b = var_t + params.centre_sigma**2
+    n = len(d)
     # y, z are the middles of two box edges whose errors also make the width/height errors:
     # var(centre) = var(extent) / 4 for independent edges of equal variance
-    n = len(d)
-    cov_p = np.zeros((n, 3, 3))
-    cov_sz = np.zeros((n, 3, 3))
-    cov_ps = np.zeros((n, 3, 3))
-    diag_p, diag_s = cov_p.reshape(n, 9)[:, ::4], cov_sz.reshape(n, 9)[:, ::4]  # views of the diagonals
-    diag_p[:, 0] = var_b
-    diag_p[:, 1] = s0**2 + (sq * p_B[:, 1] / d) ** 2 + ss**2 / 4
-    diag_p[:, 2] = s0**2 + (sq * p_B[:, 2] / d) ** 2 + ss**2 / 4
-    diag_s[:, 0] = 4.0 * (var_b + var_t)
-    diag_s[:, 1] = ss**2 + (sq * size[:, 1] / d) ** 2
-    diag_s[:, 2] = ss**2 + (sq * size[:, 2] / d) ** 2
-    cov_ps[:, 0, 0] = 2.0 * var_b
-    return cov_p, cov_sz, cov_ps
+    rel = (sq / d)[:, None]
+    cov_p = np.zeros((n, 9))
+    cov_sz = np.zeros((n, 9))
+    cov_ps = np.zeros((n, 9))
+    cov_p[:, 0] = var_b
+    cov_p[:, 4::4] = (rel * p_B[:, 1:]) ** 2 + (s0**2 + ss**2 / 4)
+    cov_sz[:, 0] = 4.0 * (var_b + var_t)
+    cov_sz[:, 4::4] = (rel * size[:, 1:]) ** 2 + ss**2
+    cov_ps[:, 0] = 2.0 * var_b
+    return cov_p.reshape(n, 3, 3), cov_sz.reshape(n, 3, 3), cov_ps.reshape(n, 3, 3)
 
 
 def heading_yaw(R_W_B: FloatArray) -> float:
@@ -282,20 +307,18 @@ def truncated_edges(px: FloatArray, d_near: FloatArray, camera: PinholeCamera, g
     that overlaps it in rows and may hide the rest (occlusion). ``px`` are the pixel
     edges u_l, u_r, h_t, h_b (:class:`Cubes`), ``d_near`` the near depths d_t, m.
     """
-    u_l, u_r, h_t, h_b = px[:, 0], px[:, 1], px[:, 2], px[:, 3]
-    out = np.stack([
-        u_l <= -0.5 + gap_px, u_r >= camera.width - 0.5 - gap_px,
-        h_t <= -0.5 + gap_px, h_b >= camera.height - 0.5 - gap_px,
-    ], axis=1)
+    # on the border: u_l, h_t within gap of -1/2, u_r within gap of W - 1/2, h_b of H - 1/2
+    limit = np.array([-0.5 + gap_px, -(camera.width - 0.5 - gap_px), -0.5 + gap_px, -(camera.height - 0.5 - gap_px)])
+    out: NDArray[np.bool_] = px * _BORDER_SIGN <= limit
     if len(px) > 1:
-        nearer = d_near[None, :] < d_near[:, None] - 1e-9  # [i, j]: j is nearer than i
-        rows = (h_t[None, :] < h_b[:, None]) & (h_b[None, :] > h_t[:, None])
-        left = np.abs(u_r[None, :] - u_l[:, None]) <= gap_px  # j ends where i starts
-        right = np.abs(u_l[None, :] - u_r[:, None]) <= gap_px
-        inside_l = (u_l[None, :] < u_l[:, None]) & (u_r[None, :] > u_l[:, None])  # j covers i's left edge
-        inside_r = (u_l[None, :] < u_r[:, None]) & (u_r[None, :] > u_r[:, None])
-        out[:, 0] |= np.any(nearer & rows & (left | inside_l), axis=1)
-        out[:, 1] |= np.any(nearer & rows & (right | inside_r), axis=1)
+        h_t, h_b = px[:, 2], px[:, 3]
+        # [i, j]: j is nearer than i and overlaps it in rows
+        hides = (d_near[None, :] < d_near[:, None] - 1e-9) & (h_t[None, :] < h_b[:, None]) & (h_b[None, :] > h_t[:, None])
+        edge = px[:, None, :2]  # [i, ., e]: i's left (e = 0) and right (e = 1) edge
+        # j's opposite edge (its right for i's left) within gap, or j spanning i's edge
+        touch = np.abs(px[None, :, 1::-1] - edge) <= gap_px
+        touch |= (px[None, :, :1] < edge) & (px[None, :, 1:2] > edge)
+        out[:, :2] |= np.any(touch & hides[:, :, None], axis=1)
     return out
 
 
@@ -315,13 +338,14 @@ def inflate_truncated(
     speed while a walker enters the image or emerges from behind another).
     """
     e2 = params.edge_sigma**2
+    n = len(truncated)
     tr = truncated.astype(np.float64)
-    cov_p = cov_p_B.copy()
-    cov_sz = cov_s.copy()
-    cps = cov_ps.copy()
-    for ax, lo, hi in ((1, 0, 1), (2, 2, 3)):  # (y, w) from left/right, (z, h) from top/bottom
-        n = tr[:, lo] + tr[:, hi]
-        cov_p[:, ax, ax] += n * e2 / 4.0
-        cov_sz[:, ax, ax] += n * e2
-        cps[:, ax, ax] += (tr[:, lo] - tr[:, hi]) * e2 / 2.0
-    return cov_p, cov_sz, cps
+    lo, hi = tr[:, 0::2], tr[:, 1::2]  # (left, top), (right, bottom) for the axes (y, z) / (w, h)
+    cov_p = cov_p_B.reshape(n, 9).copy()
+    cov_sz = cov_s.reshape(n, 9).copy()
+    cps = cov_ps.reshape(n, 9).copy()
+    both = lo + hi
+    cov_p[:, 4::4] += both * (e2 / 4.0)
+    cov_sz[:, 4::4] += both * e2
+    cps[:, 4::4] += (lo - hi) * (e2 / 2.0)
+    return cov_p.reshape(n, 3, 3), cov_sz.reshape(n, 3, 3), cps.reshape(n, 3, 3)

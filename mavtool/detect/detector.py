@@ -20,11 +20,11 @@ from mavtool.detect.cubes import (
 from mavtool.detect.params import DetectParams
 from mavtool.detect.segments import (
     UBoxes,
-    bin_centres,
     long_runs,
     poi_mask,
     poi_runs,
     segment_clusters,
+    thresholds,
     ubox_from_counts,
 )
 from mavtool.detect.udepth import udepth_map
@@ -87,7 +87,7 @@ def uboxes(counts: NDArray[np.integer], fx: float, params: DetectParams) -> UBox
     np.maximum.at(k_far, lab, runs.row)
     np.minimum.at(c_left, lab, runs.start)
     np.maximum.at(c_right, lab, runs.end)
-    t_line = fx * params.t_w / bin_centres(params)
+    t_line = thresholds(fx, params).t_line
     has_seed = k_seed < big
     spans = ~has_seed & (c_right - c_left + 1 > t_line[k_all])
     keep = has_seed | spans
@@ -122,7 +122,7 @@ def detect_frame(
     boxes = uboxes(ud.counts, camera.fx, params)
     if len(boxes) == 0:
         return FrameDetections(Cubes.empty(), False, ud.n_valid)
-    r0, r1 = box_rows(depth, boxes, camera, params, T_W_C)
+    r0, r1 = box_rows(ud, boxes, camera, params, T_W_C)
     ok = r0 >= 0
     boxes = UBoxes(boxes.k_near[ok], boxes.k_far[ok], boxes.c_left[ok], boxes.c_right[ok])
     p_B, size, px, d_t, d_b = body_cubes(boxes, r0[ok], r1[ok], camera, params)

@@ -12,6 +12,7 @@ whose bounding rectangle is a U-map box.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,14 +58,36 @@ def bin_centres(params: DetectParams) -> NDArray[np.float64]:
     return centres
 
 
+@dataclass(frozen=True)
+class Thresholds:
+    """Per-bin thresholds of a focal length and parameter set (read-only arrays, cached).
+
+    Attributes:
+        t_poi: (n_bins, 1) T_POI = f T_h / d_k, pixels; t_poi_int: its floor, int64
+            (an integer count exceeds t iff it exceeds floor(t)).
+        t_line: (n_bins,) T_LINE = f T_w / d_k, columns.
+    """
+
+    t_poi: NDArray[np.float64]
+    t_poi_int: NDArray[np.int64]
+    t_line: NDArray[np.float64]
+
+
+@lru_cache(maxsize=32)
+def thresholds(fx: float, params: DetectParams) -> Thresholds:
+    """:class:`Thresholds` at the bin centres d_k (:func:`bin_centres`)."""
+    d = bin_centres(params)
+    t_poi = (fx * params.t_h / d)[:, None]
+    out = Thresholds(t_poi, np.floor(t_poi).astype(np.int64), fx * params.t_w / d)
+    for a in (out.t_poi, out.t_poi_int, out.t_line):
+        a.setflags(write=False)
+    return out
+
+
 def poi_mask(counts: NDArray[np.integer], fx: float, params: DetectParams) -> NDArray[np.bool_]:
     """(n_bins, W) True where the U-map count exceeds T_POI = f T_h / d_bin."""
-    t_poi = fx * params.t_h / bin_centres(params)
-    # integer counts: count > t iff count > floor(t), an integer comparison (cheaper)
-    if counts.dtype.kind in "iu":
-        mask: NDArray[np.bool_] = counts > np.floor(t_poi).astype(np.int64)[:, None]
-    else:
-        mask = counts > t_poi[:, None]
+    th = thresholds(fx, params)
+    mask: NDArray[np.bool_] = counts > (th.t_poi_int if counts.dtype.kind in "iu" else th.t_poi)
     return mask
 
 
@@ -90,8 +113,7 @@ def poi_runs(poi: NDArray[np.bool_], params: DetectParams) -> Segments:
 
 def long_runs(runs: Segments, fx: float, params: DetectParams) -> NDArray[np.bool_]:
     """Which runs are line segments: longer than T_LINE = f T_w / d_bin columns."""
-    t_line = fx * params.t_w / bin_centres(params)
-    keep: NDArray[np.bool_] = (runs.end - runs.start + 1) > t_line[runs.row]
+    keep: NDArray[np.bool_] = (runs.end - runs.start + 1) > thresholds(fx, params).t_line[runs.row]
     return keep
 
 
@@ -103,65 +125,17 @@ def line_segments(poi: NDArray[np.bool_], fx: float, params: DetectParams) -> Se
 
 
 def segment_mask(seg: Segments, shape: tuple[int, int]) -> NDArray[np.bool_]:
-    """Paint the segments into an (n_bins, W) boolean map (difference array + cumsum)."""
+    """Paint the segments into an (n_bins, W) boolean map (the flat index of every cell of
+    every segment: one ``np.repeat`` of the segment starts plus a running offset)."""
     n, w = shape
-    diff = np.zeros((n, w + 1), dtype=np.int16)
-    # runs of one row are separated by at least one empty column: all positions differ
-    diff[seg.row, seg.start] = 1
-    diff[seg.row, seg.end + 1] = -1
-    mask: NDArray[np.bool_] = np.cumsum(diff, axis=1, dtype=np.int16)[:, :w] > 0
-    return mask
-
-
-def neighbour_pairs(seg: Segments, gap: int) -> tuple[IntArray, IntArray]:
-    """All pairs (i, j), i < j, of segments whose bins differ by 1..``gap`` and whose column
-    ranges touch or overlap (start_j <= end_i + 1 and start_i <= end_j + 1).
-
-    Segments must be sorted by (row, start) and not overlap within a row (as from
-    :func:`poi_runs`); then the ends of one row are sorted too and the partners of segment
-    i in a given row are one contiguous range, found by two ``searchsorted`` calls.
-    """
-    m = len(seg)
-    key_s = seg.row * (1 << 20) + seg.start  # (row, start) and (row, end) as sortable keys
-    key_e = seg.row * (1 << 20) + seg.end
-    ii: list[IntArray] = []
-    jj: list[IntArray] = []
-    idx = np.arange(m, dtype=np.int64)
-    for dr in range(1, gap + 1):
-        row = seg.row + dr
-        # partners j in bin row + dr: end_j >= start_i - 1 and start_j <= end_i + 1
-        lo = np.searchsorted(key_e, row * (1 << 20) + seg.start - 1, side="left")
-        hi = np.searchsorted(key_s, row * (1 << 20) + seg.end + 1, side="right")
-        n = np.maximum(hi - lo, 0)
-        if not n.any():
-            continue
-        i = np.repeat(idx, n)
-        offs = np.arange(int(n.sum()), dtype=np.int64) - np.repeat(np.cumsum(n) - n, n)
-        ii.append(i)
-        jj.append(lo[i] + offs)
-    if not ii:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    return np.concatenate(ii), np.concatenate(jj)
-
-
-def components(m: int, i: IntArray, j: IntArray) -> IntArray:
-    """Connected components of the graph on m nodes with edges (i, j): the label of each
-    node is the smallest node of its component (min-label propagation with pointer jumping)."""
-    lab = np.arange(m, dtype=np.int64)
-    if len(i) == 0:
-        return lab
-    while True:
-        new = lab.copy()
-        np.minimum.at(new, lab[i], lab[j])
-        np.minimum.at(new, lab[j], lab[i])
-        while True:  # pointer jumping: follow labels to their roots
-            nxt = new[new]
-            if np.array_equal(nxt, new):
-                break
-            new = nxt
-        if np.array_equal(new, lab):
-            return lab
-        lab = new
+    length = seg.end - seg.start + 1
+    first = seg.row * w + seg.start
+    # cell j of the concatenated segments lies at first[i] + (j - offset[i]) of its segment i
+    offset = np.cumsum(length) - length
+    cells = np.repeat(first - offset, length) + np.arange(int(length.sum()))
+    mask = np.zeros(n * w, dtype=bool)
+    mask[cells] = True
+    return mask.reshape(n, w)
 
 
 def segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int] | None = None) -> NDArray[np.int64]:
@@ -169,27 +143,38 @@ def segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int]
 
     Segments are neighbours when their bins differ by at most ``cluster_bin_gap`` and
     their column ranges touch or overlap (8-connectivity in the U-map; segments of one bin
-    row never touch, runs being separated by empty columns). Clusters are the connected
-    components of that graph, numbered in the order of their first segment in (bin, column)
-    order: the labels ``scipy.ndimage.label`` gives the painted map (first cell of each
-    segment), without painting it. ``shape`` is accepted for compatibility and unused.
+    row never touch, runs being separated by empty columns). The segments are painted
+    into the (n_bins, W) map ``shape`` (default: just large enough), each grown by
+    ``cluster_bin_gap - 1`` bins towards the far side, and the 8-connected components of
+    that map are the clusters, numbered in the order of their first segment in
+    (bin, column) order (growing only goes to later rows, so that segment holds each
+    component's first pixel in raster order).
     """
+    import cv2  # connected components of a small binary map, in C
+
     m = len(seg)
     if m == 0:
         return np.zeros(0, dtype=np.int64)
+    if shape is None:
+        shape = (int(seg.row.max()) + 1, int(seg.end.max()) + 1)
+    mask = segment_mask(seg, shape)
+    grown = mask.copy() if params.cluster_bin_gap > 1 else mask
+    for i in range(1, int(params.cluster_bin_gap)):
+        grown[i:] |= mask[:-i]
+    n_lab, labels = cv2.connectedComponents(grown.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    lab = np.asarray(labels)[seg.row, seg.start].astype(np.intp)  # 1..n_lab-1: every component holds a segment's first cell
+    # dense labels in the order of each component's first segment in (bin, column) order
     key = seg.row * (1 << 20) + seg.start
-    sorted_ = bool(np.all(key[1:] > key[:-1]))  # as poi_runs makes them
-    order = np.arange(m) if sorted_ else np.lexsort((seg.start, seg.row))
-    s = seg if sorted_ else Segments(seg.row[order], seg.start[order], seg.end[order])
-    i, j = neighbour_pairs(s, max(int(params.cluster_bin_gap), 1))
-    root = components(m, i, j)
-    # dense labels in the order of the roots (each component's first segment)
-    is_root = root == np.arange(m)
-    dense = (np.cumsum(is_root) - 1)[root].astype(np.int64)
-    if sorted_:
-        return dense
-    out = np.empty(m, dtype=np.int64)
-    out[order] = dense
+    if np.all(key[1:] > key[:-1]):  # sorted, as poi_runs makes them
+        pos = np.arange(m)
+    else:
+        pos = np.empty(m, dtype=np.int64)
+        pos[np.argsort(key, kind="stable")] = np.arange(m)
+    first = np.full(n_lab, m)  # label 0 (background) holds no segment and sorts last
+    np.minimum.at(first, lab, pos)
+    rank = np.empty(n_lab, dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(n_lab)
+    out: NDArray[np.int64] = rank[lab]
     return out
 
 

@@ -35,23 +35,15 @@ class UDepth:
             depth of any columns in bin units comes from :func:`depth_scaled`.
         n_valid: number of pixels with a valid depth.
         params: the parameters the map was made with.
+        bins: (H, W) uint16 bin of every pixel, the integer part of :func:`depth_scaled`
+            (0 = no data, ``n_bins`` = at or beyond ``max_depth``).
     """
 
     counts: IntArray
     depth: NDArray[np.generic]
     n_valid: int
     params: DetectParams
-
-    @property
-    def scaled(self) -> NDArray[np.float32]:
-        """(H, W) float32 depth in bin units (:func:`depth_scaled`) of the whole image:
-        pixel (r, u) is in bin k iff k <= scaled[r, u] < k + 1."""
-        return depth_scaled(self.depth, self.params)
-
-
-def depth_bins(depth: NDArray[np.generic], params: DetectParams) -> IntArray:
-    """Bin index of every pixel, (H, W) intp in [0, n_bins] (see :func:`depth_scaled`)."""
-    return depth_scaled(depth, params).astype(np.intp)
+    bins: NDArray[np.uint16]
 
 
 def depth_scaled(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np.float32]:
@@ -115,7 +107,7 @@ def k_min(params: DetectParams) -> int:
 
 
 def udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:
-    """U-depth map of one depth image (see :func:`depth_bins` for the input)."""
+    """U-depth map of one depth image (see :func:`depth_scaled` for the input)."""
     w = depth.shape[1]
     n = params.n_bins
     q = units_per_bin(params.depth_scale, params.bin_size, n) if depth.dtype == np.uint16 else None
@@ -123,18 +115,19 @@ def udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:
         # 16UC1: bin = min(d // q, n) and the fused index bin * W + column, all in uint16
         # (a scalar divisor: numpy divides by a constant fast; an array cap for np.minimum:
         # its Python-scalar path is several times slower)
-        b16 = np.floor_divide(depth, np.uint16(q))
-        np.minimum(b16, np.full(w, n, dtype=np.uint16), out=b16)
-        b16 *= np.full(w, w, dtype=np.uint16)
+        bins = np.floor_divide(depth, np.uint16(q))
+        np.minimum(bins, np.full(w, n, dtype=np.uint16), out=bins)
+        b16 = bins * np.full(w, w, dtype=np.uint16)
         b16 += np.arange(w, dtype=np.uint16)
         b = b16.astype(np.intp)  # bincount would otherwise copy it to intp itself
     else:
         # the fused index is built in intp: bincount would otherwise copy it to intp
-        b = depth_scaled(depth, params).astype(np.intp)
+        bins = depth_scaled(depth, params).astype(np.uint16)
+        b = bins.astype(np.intp)
         b *= w  # in place: the fused index of every pixel, bin * W + column
         b += np.arange(w, dtype=np.intp)
     counts = np.bincount(b.ravel(), minlength=(n + 1) * w).reshape(n + 1, w)[:n]
     k0 = k_min(params)
     valid = int(counts[k0:].sum())
     counts[:k0] = 0
-    return UDepth(counts, depth, valid, params)
+    return UDepth(counts, depth, valid, params, bins)
