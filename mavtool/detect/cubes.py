@@ -218,7 +218,9 @@ def body_cubes(
     b = params.bin_size
     d_t = boxes.k_near * b
     d_b = (boxes.k_far + 1) * b
-    px = np.stack([boxes.c_left, boxes.c_right, r_first, r_last], axis=1) + _HALF_PIXEL  # u_l, u_r, h_t, h_b
+    px = np.empty((len(d_b), 4))  # u_l, u_r, h_t, h_b
+    px[:, 0], px[:, 1], px[:, 2], px[:, 3] = boxes.c_left, boxes.c_right, r_first, r_last
+    px += _HALF_PIXEL
     # (u, h) centre and extent of the box in pixels, then metric at depth d_b
     centre = 0.5 * (px[:, 0::2] + px[:, 1::2])
     extent = px[:, 1::2] - px[:, 0::2]

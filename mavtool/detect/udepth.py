@@ -126,8 +126,10 @@ def udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:
         b = bins.astype(np.intp)
         b *= w  # in place: the fused index of every pixel, bin * W + column
         b += np.arange(w, dtype=np.intp)
-    counts = np.bincount(b.ravel(), minlength=(n + 1) * w).reshape(n + 1, w)[:n]
+    full = np.bincount(b.ravel(), minlength=(n + 1) * w).reshape(n + 1, w)
     k0 = k_min(params)
-    valid = int(counts[k0:].sum())
+    # valid: all pixels but those of the few bins below k_min and of the discard bin
+    valid = depth.size - int(full[:k0].sum()) - int(full[n].sum())
+    counts = full[:n]
     counts[:k0] = 0
     return UDepth(counts, depth, valid, params, bins)
