@@ -92,23 +92,25 @@ def poi_mask(counts: NDArray[np.integer], fx: float, params: DetectParams) -> ND
 
 
 def poi_runs(poi: NDArray[np.bool_], params: DetectParams) -> Segments:
-    """All horizontal runs of POIs of each bin row (gaps of ``segment_gap`` bridged)."""
-    n, w = poi.shape
-    padded = np.zeros((n, w + 2), dtype=bool)
-    padded[:, 1:-1] = poi
-    # changes between neighbouring cells; in each row they alternate run start, one past its end
-    flips = np.flatnonzero(padded[:, 1:] != padded[:, :-1])
-    starts, ends = flips[0::2], flips[1::2]  # in the (w + 1)-wide rows of changes
-    row = starts // (w + 1)
-    start = starts % (w + 1)
-    end = ends % (w + 1) - 1
-    if len(row) and params.segment_gap > 0:
-        same_row = row[1:] == row[:-1]
-        bridged = same_row & (start[1:] - end[:-1] - 1 <= params.segment_gap)
-        first = np.concatenate([[True], ~bridged])
-        last = np.concatenate([~bridged, [True]])
-        row, start, end = row[first], start[first], end[last]
-    return Segments(row, start, end)
+    """All horizontal runs of POIs of each bin row (gaps of ``segment_gap`` bridged), sorted
+    by (row, start).
+
+    From the flat indices of the POI cells (row-major, so sorted): a run ends where the
+    next cell is in another row or more than ``segment_gap`` empty columns further.
+    """
+    w = poi.shape[1]
+    cells = np.flatnonzero(poi)
+    if len(cells) == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return Segments(empty, empty, empty)
+    rows = cells // w
+    brk = np.flatnonzero((np.diff(cells) > params.segment_gap + 1) | (np.diff(rows) != 0))
+    first = np.empty(len(brk) + 1, dtype=np.int64)  # first and last cell of every run
+    last = np.empty(len(brk) + 1, dtype=np.int64)
+    first[0], first[1:] = 0, brk + 1
+    last[:-1], last[-1] = brk, len(cells) - 1
+    row = rows[first]
+    return Segments(row, cells[first] - row * w, cells[last] - row * w)
 
 
 def long_runs(runs: Segments, fx: float, params: DetectParams) -> NDArray[np.bool_]:
