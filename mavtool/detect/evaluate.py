@@ -13,6 +13,7 @@ obstacles on the 3-D distance with persistent correspondences (see :class:`Track
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -21,6 +22,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from mavtool.geometry import FloatArray, yaw_matrix
+from mavtool.track.associate import unique_pairs
 
 FACADES = ("top", "bottom", "left", "right", "front", "back")
 
@@ -39,20 +41,29 @@ class TruthBoxes:
         return len(self.ids)
 
 
+#: facade k of an H-aligned cube is p_H[:, _AXIS[k]] + _SIGN[k] size[:, _AXIS[k]] / 2
+_AXIS = np.array([2, 2, 1, 1, 0, 0])
+_SIGN = np.array([1.0, -1.0, 1.0, -1.0, -1.0, 1.0])
+#: corners of the unit box centred at 0, halved: corner k of a box of size s is _HALF_CORNERS[k] s
+_HALF_CORNERS = 0.5 * np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
+#: facades (top, bottom, left, right, front, back) from [max corner (3), min corner (3)] in H
+_FROM_EXTREMES = np.array([2, 5, 1, 4, 3, 0])
+
+
 def cube_facades(p_H: FloatArray, size: FloatArray) -> FloatArray:
-    """(n, 6) facades (top, bottom, left, right, front, back) of H-aligned cubes."""
-    x, y, z = p_H[:, 0], p_H[:, 1], p_H[:, 2]
-    length, w, h = size[:, 0], size[:, 1], size[:, 2]
-    return np.stack([z + h / 2, z - h / 2, y + w / 2, y - w / 2, x - length / 2, x + length / 2], axis=1)
+    """(n, 6) facades (top, bottom, left, right, front, back) of H-aligned cubes:
+    z + h/2, z - h/2, y + w/2, y - w/2, x - l/2, x + l/2."""
+    out: FloatArray = p_H[:, _AXIS] + _SIGN * (size[:, _AXIS] / 2)
+    return out
 
 
 def box_facades(p_H: FloatArray, size: FloatArray, R_H_O: FloatArray) -> FloatArray:
     """(n, 6) facades of oriented boxes from their corners' extremes in H."""
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
-    corners_O = 0.5 * signs[None, :, :] * size[:, None, :]  # (n, 8, 3)
+    corners_O = _HALF_CORNERS[None, :, :] * size[:, None, :]  # (n, 8, 3)
     corners = np.einsum("nij,nkj->nki", R_H_O, corners_O) + p_H[:, None, :]
-    lo, hi = corners.min(axis=1), corners.max(axis=1)
-    return np.stack([hi[:, 2], lo[:, 2], hi[:, 1], lo[:, 1], lo[:, 0], hi[:, 0]], axis=1)
+    ext = np.concatenate([corners.max(axis=1), corners.min(axis=1)], axis=1)
+    out: FloatArray = ext[:, _FROM_EXTREMES]
+    return out
 
 
 def heading_frame(p_W_cam: FloatArray, yaw: float) -> tuple[FloatArray, FloatArray]:
@@ -62,13 +73,26 @@ def heading_frame(p_W_cam: FloatArray, yaw: float) -> tuple[FloatArray, FloatArr
 
 def match(a: FloatArray, b: FloatArray, max_dist: float) -> np.ndarray:
     """Optimal one-to-one (i, j) pairs of points a (n, k) and b (m, k) closer than max_dist."""
+    i, j = _match_indices(a, b, max_dist)
+    out = np.empty((len(i), 2), dtype=np.int64)
+    out[:, 0] = i
+    out[:, 1] = j
+    return out
+
+
+def _match_indices(a: FloatArray, b: FloatArray, max_dist: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`match` as the arrays of i and of j."""
     if len(a) == 0 or len(b) == 0:
-        return np.zeros((0, 2), dtype=np.int64)
-    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
-    cost = np.where(d <= max_dist, d, 1e6)
-    r, c = linear_sum_assignment(cost)
-    keep = d[r, c] <= max_dist
-    return np.stack([r[keep], c[keep]], axis=1).astype(np.int64)
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    diff = a[:, None, :] - b[None, :, :]
+    d = np.sqrt(np.add.reduce(diff * diff, axis=-1))  # = np.linalg.norm(diff, axis=-1)
+    ok = d <= max_dist
+    only = unique_pairs(ok)  # the solver would take exactly these
+    if only is not None:
+        return only
+    r, c = linear_sum_assignment(np.where(ok, d, 1e6))
+    keep = ok[r, c]
+    return r[keep], c[keep]
 
 
 @dataclass
@@ -85,16 +109,24 @@ class FacadeErrors:
     ) -> None:
         """Match one frame's detections (n, 3) to the truth and store their facades."""
         R_W_H, o = heading_frame(p_W_cam, yaw)
+        self.add_frame_heading(t, p_W, size, R_W_H, o, truth, max_dist)
+
+    def add_frame_heading(
+        self, t: float, p_W: FloatArray, size: FloatArray, R_W_H: FloatArray, p_W_cam: FloatArray,
+        truth: TruthBoxes, max_dist: float = 1.0,
+    ) -> None:
+        """:meth:`add_frame` with the heading frame given: R_W_H (3, 3) (``yaw_matrix(yaw)``) and
+        its origin p_W_cam (3,) m."""
+        o = np.asarray(p_W_cam, dtype=np.float64)
         p_H = (np.asarray(p_W).reshape(-1, 3) - o) @ R_W_H
         q_H = (truth.p_W - o) @ R_W_H
-        pairs = match(p_H[:, :2], q_H[:, :2], max_dist)
-        if len(pairs) == 0:
+        i, j = _match_indices(p_H[:, :2], q_H[:, :2], max_dist)
+        if len(i) == 0:
             return
-        est = cube_facades(p_H[pairs[:, 0]], np.asarray(size).reshape(-1, 3)[pairs[:, 0]])
-        R_H_O = np.einsum("ji,njk->nik", R_W_H, truth.R_W_O[pairs[:, 1]])
-        tru = box_facades(q_H[pairs[:, 1]], truth.size[pairs[:, 1]], R_H_O)
-        for k, (_, j) in enumerate(pairs):
-            oid = int(truth.ids[j])
+        est = cube_facades(p_H[i], np.asarray(size).reshape(-1, 3)[i])
+        R_H_O = np.einsum("ji,njk->nik", R_W_H, truth.R_W_O[j])
+        tru = box_facades(q_H[j], truth.size[j], R_H_O)
+        for k, oid in enumerate(truth.ids[j].tolist()):
             self.t.setdefault(oid, []).append(t)
             self.est.setdefault(oid, []).append(est[k])
             self.true.setdefault(oid, []).append(tru[k])
@@ -190,7 +222,8 @@ class TrackingErrors:
             if owner is None or owner not in col or owner in used_o:
                 continue
             j = col[owner]
-            if np.linalg.norm(p[i] - truth.p_W[j]) <= self.keep_dist:
+            d = p[i] - truth.p_W[j]
+            if math.sqrt(d.dot(d)) <= self.keep_dist:  # = np.linalg.norm(d), without its overhead
                 pairs.append((i, j))
                 used_t.add(i)
                 used_o.add(owner)

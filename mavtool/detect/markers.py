@@ -12,6 +12,7 @@ Viewable in Foxglove's 3D panel (fixed frame ``world``).
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -132,3 +133,129 @@ class MarkerLog:
 
     def abort(self) -> None:
         self.writer.abort()
+
+
+# ---------------------------------------------------------------- reading truth markers fast
+#
+# The ground truth /truth/obstacles is one MarkerArray per depth frame; the evaluation needs
+# only each marker's stamp, id, type, action, pose and scale. The generic decoder builds every
+# field of every marker (and compiles its deserialiser for each log opened), which cost more
+# than the tracking itself; :func:`cube_rows_cdr` reads the needed fields straight from the
+# CDR payload and checks the rest of the layout, and the caller decodes generically whenever
+# it returns None (another encoding or layout, or a damaged payload).
+
+_U32 = struct.Struct("<I")
+_I32X3 = struct.Struct("<3i")
+_TIME = struct.Struct("<iI")
+_POSE_SCALE = struct.Struct("<10d")
+
+
+class _Malformed(Exception):
+    """The payload does not have the expected layout."""
+
+
+class _CdrCursor:
+    """Reads little-endian CDR (XCDR1) from a ROS 2 payload; alignment counts from the byte
+    after the 4-byte encapsulation header."""
+
+    __slots__ = ("buf", "end", "pos")
+
+    def __init__(self, buf: bytes) -> None:
+        self.buf = buf
+        self.pos = 4
+        self.end = len(buf)
+
+    def align(self, n: int) -> None:
+        self.pos += -(self.pos - 4) % n
+
+    def take(self, n: int) -> int:
+        """Start of the next ``n`` bytes (moves past them)."""
+        p = self.pos
+        if p + n > self.end:
+            raise _Malformed
+        self.pos = p + n
+        return p
+
+    def u32(self) -> int:
+        self.align(4)
+        return int(_U32.unpack_from(self.buf, self.take(4))[0])
+
+    def string(self) -> None:
+        n = self.u32()  # length including the terminating NUL
+        if n < 1 or self.buf[self.take(n) + n - 1] != 0:
+            raise _Malformed
+
+    def boolean(self) -> None:
+        if self.buf[self.take(1)] > 1:
+            raise _Malformed
+
+    def skip_seq(self, size: int, align: int) -> None:
+        n = self.u32()
+        if n:
+            self.align(align)
+            self.take(n * size)
+
+
+def _marker_fields(c: _CdrCursor, full: bool) -> tuple[int, int, int, int, int, tuple[float, ...]]:
+    """One visualization_msgs/Marker: (sec, nanosec, id, type, action, pose (7) + scale (3)).
+
+    ``full``: the layout of ROS 2 Humble and later (texture, uv_coordinates, mesh_file); else
+    the older one (Foxy, Galactic).
+    """
+    c.align(4)
+    sec, nsec = _TIME.unpack_from(c.buf, c.take(8))
+    c.string()  # header.frame_id
+    c.string()  # ns
+    c.align(4)
+    mid, mtype, action = _I32X3.unpack_from(c.buf, c.take(12))
+    c.align(8)
+    pose_scale = _POSE_SCALE.unpack_from(c.buf, c.take(80))  # position, orientation xyzw, scale
+    c.align(4)
+    c.take(16 + 8)  # color (4 float32), lifetime (int32, uint32)
+    c.boolean()  # frame_locked
+    c.skip_seq(24, 8)  # points
+    c.skip_seq(16, 4)  # colors
+    if full:
+        c.string()  # texture_resource
+        c.align(4)
+        c.take(8)  # texture.header.stamp
+        c.string()  # texture.header.frame_id
+        c.string()  # texture.format
+        c.skip_seq(1, 1)  # texture.data
+        c.skip_seq(8, 4)  # uv_coordinates
+    c.string()  # text
+    c.string()  # mesh_resource
+    if full:
+        c.string()  # mesh_file.filename
+        c.skip_seq(1, 1)  # mesh_file.data
+    c.boolean()  # mesh_use_embedded_materials
+    return sec, nsec, mid, mtype, action, pose_scale
+
+
+def cube_rows_cdr(raw: bytes) -> tuple[list[int], list[int], list[tuple[float, ...]]] | None:
+    """From a CDR visualization_msgs/MarkerArray payload: every marker's header stamp (int ns),
+    and the ids and rows (px, py, pz, qw, qx, qy, qz, sx, sy, sz) of its CUBE/ADD markers
+    (like :func:`mavtool.detect.run.cube_rows` of the decoded message).
+
+    None when the payload is not a little-endian CDR MarkerArray of a known layout that it
+    fills exactly (up to 3 bytes of final padding): the caller then decodes it generically.
+    """
+    if len(raw) < 8 or raw[0] != 0 or raw[1] != 1:
+        return None
+    for full in (True, False):
+        c = _CdrCursor(raw)
+        stamps: list[int] = []
+        ids: list[int] = []
+        rows: list[tuple[float, ...]] = []
+        try:
+            for _ in range(c.u32()):
+                sec, nsec, mid, mtype, action, ps = _marker_fields(c, full)
+                stamps.append(sec * 1_000_000_000 + nsec)
+                if mtype == 1 and action == 0:
+                    ids.append(mid)
+                    rows.append((ps[0], ps[1], ps[2], ps[6], ps[3], ps[4], ps[5], ps[7], ps[8], ps[9]))
+        except (_Malformed, struct.error, IndexError):
+            continue
+        if c.end - c.pos <= 3 and not any(raw[c.pos :]):
+            return stamps, ids, rows
+    return None

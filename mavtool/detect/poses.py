@@ -8,12 +8,14 @@ trajectory (beyond ``tolerance``) have no pose.
 
 from __future__ import annotations
 
+import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 
 import numpy as np
 
-from mavtool.geometry import FloatArray
+from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, se3
 from mavtool.io.extrinsics import read_transform
 from mavtool.lie import interpolate_poses
 from mavtool.trajectory import Trajectory
@@ -67,30 +69,60 @@ class StreamingCameraPoses:
         self._n = 0
         self._t = np.empty(1024)
         self._T = np.empty((1024, 4, 4))
+        # samples given as position + quaternion (:meth:`add_pq`) are turned into matrices
+        # together when needed: rows _n_T.._n of _pq hold (p_W_X, q_W_X wxyz) not yet in _T
+        self._pq = np.empty((1024, 7))
+        self._n_T = 0
 
     @property
     def last_t(self) -> float:
         """Stamp of the newest sample, s (-inf before the first)."""
         return float(self._t[self._n - 1]) if self._n else -np.inf
 
-    def add(self, t: float, T_W_X: FloatArray) -> None:
-        """Append the sample T_W_X at ``t`` seconds; a repeated stamp replaces the previous sample."""
+    def _slot(self, t: float) -> int:
+        """Index for a sample at ``t``: a repeated stamp replaces the newest sample."""
         if self._n and t == self._t[self._n - 1]:
             self._n -= 1
+            self._n_T = min(self._n_T, self._n)
         elif self._n and t < self._t[self._n - 1]:
             raise ValueError(f"pose stamps go backwards ({self._t[self._n - 1] - t:.6f} s)")
         if self._n == len(self._t):
             self._t = np.concatenate([self._t, np.empty_like(self._t)])
             self._T = np.concatenate([self._T, np.empty_like(self._T)])
-        self._t[self._n] = t
-        self._T[self._n] = T_W_X
-        self._n += 1
+            self._pq = np.concatenate([self._pq, np.empty_like(self._pq)])
+        return self._n
+
+    def add(self, t: float, T_W_X: FloatArray) -> None:
+        """Append the sample T_W_X at ``t`` seconds; a repeated stamp replaces the previous sample."""
+        self._convert()
+        i = self._slot(t)
+        self._t[i] = t
+        self._T[i] = T_W_X
+        self._n = self._n_T = i + 1
+
+    def add_pq(self, t: float, p_W_X: FloatArray | Sequence[float], q_W_X: FloatArray | Sequence[float]) -> None:
+        """Append the sample at ``t`` seconds given as position p_W_X (3,) m and quaternion
+        q_W_X (4,) (w, x, y, z; normalised here), like ``add(t, se3(quat_wxyz_to_matrix(q), p))``."""
+        i = self._slot(t)
+        self._t[i] = t
+        self._pq[i, :3] = p_W_X
+        self._pq[i, 3:] = q_W_X
+        self._n = i + 1
+
+    def _convert(self) -> None:
+        """Matrices of the samples added with :meth:`add_pq` since the last conversion."""
+        a, b = self._n_T, self._n
+        if b > a:
+            pq = self._pq[a:b]
+            self._T[a:b] = se3(quat_wxyz_to_matrix(pq[:, 3:]), pq[:, :3])
+            self._n_T = b
 
     def at(self, t: FloatArray) -> tuple[FloatArray, np.ndarray]:
         """T_W_C (n, 4, 4) at stamps ``t`` (n,) seconds and a validity mask (n,)."""
         t = np.asarray(t, dtype=np.float64)
         if self._n == 0:
             return np.broadcast_to(np.eye(4), (len(t), 4, 4)).copy(), np.zeros(len(t), dtype=bool)
+        self._convert()
         tt, TT = self._t[: self._n], self._T[: self._n]
         valid = (t >= tt[0] - self.tolerance) & (t <= tt[-1] + self.tolerance)
         if self._n == 1:
@@ -106,3 +138,29 @@ TRANSFORM_KEYS = ("T_M_C", "T_X_C", "T_B_C", "T_I_C")
 def read_camera_extrinsic(path: str | PathLike[str]) -> FloatArray:
     """The camera extrinsic (e.g. T_M_C from ``mavtool calib-mocap``) in a YAML or JSON file."""
     return read_transform(path, TRANSFORM_KEYS)
+
+
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+_STAMP = struct.Struct("<iII")  # header.stamp sec, nanosec; frame_id length (with its NUL)
+_POSE = struct.Struct("<7d")  # position x, y, z; orientation x, y, z, w
+
+
+def pose_stamped_cdr(raw: bytes) -> tuple[int, int, float, float, float, float, float, float, float] | None:
+    """(sec, nanosec, x, y, z, qw, qx, qy, qz) of a little-endian CDR geometry_msgs/PoseStamped
+    payload, read straight from the bytes (like :func:`mavtool.io.poses.pose_sample` of the
+    decoded message, without the generic decoder's cost per message and per log).
+
+    None when the payload is not such a message filling its bytes exactly (up to 3 bytes of
+    final padding): the caller then decodes it generically.
+    """
+    if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
+        return None
+    sec, nsec, n = _STAMP.unpack_from(raw, 4)
+    end_id = 16 + n
+    if n < 1 or end_id > len(raw) or raw[end_id - 1] != 0:
+        return None
+    pos = end_id + (-(end_id - 4) % 8)  # doubles align to 8 from the start of the CDR data
+    if not 0 <= len(raw) - (pos + _POSE.size) <= 3 or any(raw[pos + _POSE.size :]):
+        return None
+    x, y, z, qx, qy, qz, qw = _POSE.unpack_from(raw, pos)
+    return sec, nsec, x, y, z, qw, qx, qy, qz

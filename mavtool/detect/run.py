@@ -5,6 +5,12 @@ the synthetic truth metadata, else the D435i defaults of Table A-2), the camera 
 (see :mod:`mavtool.detect.poses`), and, when present, the obstacle ground truth
 ``/truth/obstacles`` (CUBE markers at every depth stamp). Frames are processed in
 header-stamp order; a stamp going backwards is bad input.
+
+Per-frame overhead: frames whose pose is settled are processed in batches of
+``BATCH_FRAMES`` (one pose interpolation per batch, the same poses as one by one); the
+truth MarkerArrays and PoseStamped camera poses of ROS 2 logs are read straight from their
+CDR payloads (:func:`mavtool.detect.markers.cube_rows_cdr`,
+:func:`mavtool.detect.poses.pose_stamped_cdr`), with the generic decoder for anything else.
 """
 
 from __future__ import annotations
@@ -24,15 +30,23 @@ from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, check_depth, detect_frame
 from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes, evaluate_tracking
 from mavtool.detect.params import ObstacleParams
-from mavtool.detect.poses import CameraPoses, StreamingCameraPoses, read_camera_extrinsic
+from mavtool.detect.poses import (
+    POSE_STAMPED,
+    CameraPoses,
+    StreamingCameraPoses,
+    pose_stamped_cdr,
+    read_camera_extrinsic,
+)
 from mavtool.errors import BadInput
-from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, se3
+from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, yaw_matrix
 from mavtool.io.extrinsics import parse_transform
 from mavtool.track.tracker import Track, Tracker
 
 TRUTH_OBSTACLES = "/truth/obstacles"
 #: depth frames held back at most while waiting for a later pose (2 s at 60 Hz)
 MAX_PENDING_FRAMES = 120
+#: frames whose poses are interpolated together (the per-call cost of the interpolation dominates)
+BATCH_FRAMES = 32
 TRUTH_CAMERA = "/truth/camera_pose"
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
 MAV_HINTS = ("mav", "bebop", "drone", "quad", "uav", "robot", "camera")
@@ -203,15 +217,55 @@ def pick_poses(
     return PoseChoice(None, T, f"{pose}, {how}", traj)
 
 
+#: one CUBE marker: its id and (px, py, pz, qw, qx, qy, qz, sx, sy, sz)
+CubeRows = tuple[list[int], list[tuple[float, ...]]]
+
+
+def cube_rows(msg: Any) -> CubeRows:
+    """Ids and (position m, orientation wxyz, scale m) of the CUBE/ADD markers of a decoded
+    MarkerArray, in message order (see :func:`truth_boxes_many`)."""
+    ids: list[int] = []
+    rows: list[tuple[float, ...]] = []
+    for m in msg.markers:
+        if int(m.type) == 1 and int(m.action) == 0:
+            p, q, s = m.pose.position, m.pose.orientation, m.scale
+            ids.append(int(m.id))
+            rows.append((p.x, p.y, p.z, q.w, q.x, q.y, q.z, s.x, s.y, s.z))
+    return ids, rows
+
+
+def _truth_message(m: Any, cdr: bool) -> tuple[int, CubeRows]:
+    """Stamp (ns: the earliest marker stamp, else the log time) and :func:`cube_rows` of one
+    ``/truth/obstacles`` message; read straight from the payload when ``cdr`` and it has a
+    known layout (:func:`mavtool.detect.markers.cube_rows_cdr`), else decoded."""
+    from mavtool.detect.markers import cube_rows_cdr
+    from mavtool.io.log import stamp_ns
+
+    fast = cube_rows_cdr(m.raw) if cdr else None
+    if fast is not None:
+        stamps, ids, rows = fast
+        return (min(stamps) if stamps else m.log_time_ns), (ids, rows)
+    msg = m.decode()
+    return min({stamp_ns(mk.header) for mk in msg.markers} or {m.log_time_ns}), cube_rows(msg)
+
+
+def truth_boxes_many(items: list[CubeRows]) -> list[TruthBoxes]:
+    """TruthBoxes (ids, centres, sizes, orientations) of many MarkerArrays' :func:`cube_rows`,
+    with one quaternion conversion for all of them."""
+    rows = np.array([r for _, rr in items for r in rr], dtype=np.float64).reshape(-1, 10)
+    R = quat_wxyz_to_matrix(rows[:, 3:7]) if len(rows) else np.zeros((0, 3, 3))
+    out = []
+    a = 0
+    for ids, rr in items:
+        b = a + len(rr)
+        out.append(TruthBoxes(np.array(ids, dtype=np.int64), rows[a:b, 0:3], rows[a:b, 7:10], R[a:b]))
+        a = b
+    return out
+
+
 def truth_boxes(msg: Any) -> TruthBoxes:
     """CUBE markers of a decoded MarkerArray -> TruthBoxes (ids, centres, sizes, orientations)."""
-    cubes = [m for m in msg.markers if int(m.type) == 1 and int(m.action) == 0]
-    ids = np.array([int(m.id) for m in cubes], dtype=np.int64)
-    p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in cubes], dtype=np.float64)
-    q = np.array([[m.pose.orientation.w, m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z] for m in cubes])
-    s = np.array([[m.scale.x, m.scale.y, m.scale.z] for m in cubes], dtype=np.float64)
-    R = quat_wxyz_to_matrix(q) if len(cubes) else np.zeros((0, 3, 3))
-    return TruthBoxes(ids, p.reshape(-1, 3), s.reshape(-1, 3), R)
+    return truth_boxes_many([cube_rows(msg)])[0]
 
 
 def add_truth_velocities(truth: dict[int, TruthBoxes]) -> dict[int, TruthBoxes]:
@@ -319,41 +373,61 @@ def run_detection(
         last_ns: int | None = None
         # depth frames wait here until a pose at or after their stamp has been read
         pending: deque[tuple[int, np.ndarray]] = deque()
+        # frames whose pose is settled, processed in batches (one pose interpolation per batch)
+        ready: list[tuple[int, np.ndarray]] = []
+        truth_rows: dict[int, CubeRows] = {}  # /truth/obstacles by stamp (ns), converted at the end
 
-        def flush(until_s: float) -> None:
-            while pending and (pending[0][0] * 1e-9 <= until_s or len(pending) > MAX_PENDING_FRAMES):
-                s_ns, img = pending.popleft()
-                frame = _process(img, s_ns, camera, poses, tracker, par)
+        def process_ready() -> None:
+            for frame, img in _process_batch(ready, camera, poses, tracker, par):
                 run.frames.append(frame)
                 if on_frame is not None:
                     on_frame(frame, img)
+            ready.clear()
+
+        def flush(until_s: float) -> None:
+            forced = False
+            while pending and (pending[0][0] * 1e-9 <= until_s or len(pending) > MAX_PENDING_FRAMES):
+                forced |= pending[0][0] * 1e-9 > until_s
+                ready.append(pending.popleft())
+            # a frame at or before the newest pose keeps its interpolated pose as more poses
+            # arrive; one pushed out ahead of the poses takes the pose known now
+            if forced or len(ready) >= BATCH_FRAMES:
+                process_ready()
 
         stream: Iterable[Any] = log.messages(topics)
         if progress is not None:
             stream = progress(stream, sum(log.topics[t].count for t in topics))
+        # PoseStamped and MarkerArray payloads of ROS 2 logs are read straight from their bytes
+        cdr = log.kind != "ros1"
+        pose_cdr = cdr and choice.topic is not None and log.topics[choice.topic].msgtype == POSE_STAMPED
         for m in stream:
-            msg = m.decode()
+            if m.topic == TRUTH_OBSTACLES:
+                truth_rows.update([_truth_message(m, cdr)])
+                continue
             if streamed is not None and m.topic == choice.topic:
-                sec, nsec, *v = pose_sample(msg, pose_attr)
+                sample = pose_stamped_cdr(m.raw) if pose_cdr else None
+                sec, nsec, *v = sample if sample is not None else pose_sample(m.decode(), pose_attr)
                 if not np.isfinite(v).all() or not any(v[3:]):
                     raise BadInput(path, f"NaN, infinite or zero-quaternion pose at {sec}.{nsec:09d} s", m.topic)
+                t_pose = sec + nsec * 1e-9
+                if t_pose == streamed.last_t:
+                    process_ready()  # this sample replaces the newest one the waiting frames may use
                 try:
-                    streamed.add(sec + nsec * 1e-9, se3(quat_wxyz_to_matrix(np.array(v[3:])), np.array(v[:3])))
+                    streamed.add_pq(t_pose, v[:3], v[3:])
                 except ValueError as exc:
                     raise BadInput(path, str(exc), m.topic) from None
                 flush(streamed.last_t)
                 continue
+            msg = m.decode()
             s_ns = stamp_ns(msg.header) if hasattr(msg, "header") else m.log_time_ns
-            if m.topic == TRUTH_OBSTACLES:
-                stamps = {stamp_ns(mk.header) for mk in msg.markers} or {m.log_time_ns}
-                run.truth[min(stamps)] = truth_boxes(msg)
-                continue
             if last_ns is not None and s_ns < last_ns:
                 raise BadInput(path, f"depth stamps go backwards ({(last_ns - s_ns) * 1e-9:.6f} s)", dtopic)
             last_ns = s_ns
             pending.append((s_ns, depth_image(msg, path, dtopic, camera)))
             flush(streamed.last_t if streamed is not None else np.inf)
         flush(np.inf)
+        process_ready()
+        run.truth = dict(zip(truth_rows, truth_boxes_many(list(truth_rows.values())), strict=True))
     if bodies:
         run.truth = mocap_truth(path, bodies, np.array([f.stamp_ns for f in run.frames], dtype=np.int64))
         run.truth_source = "mocap bodies " + ", ".join(bodies)
@@ -434,20 +508,34 @@ def mocap_truth(path: Path, bodies: dict[str, FloatArray], stamps_ns: np.ndarray
     return out
 
 
+def _process_batch(
+    frames: list[tuple[int, np.ndarray]], camera: PinholeCamera, poses: CameraPoses | StreamingCameraPoses,
+    tracker: Tracker, par: ObstacleParams,
+) -> list[tuple[FrameResult, np.ndarray]]:
+    """Detect and track in depth frames (stamp ns, pixels), in order, with their camera poses
+    interpolated in one call; returns each frame's result with its pixels."""
+    if not frames:
+        return []
+    ts = [s_ns * 1e-9 for s_ns, _ in frames]
+    T_all, ok = poses.at(np.array(ts))
+    return [
+        (_process(img, s_ns, t, T_all[k] if ok[k] else None, camera, tracker, par), img)
+        for k, ((s_ns, img), t) in enumerate(zip(frames, ts, strict=True))
+    ]
+
+
 def _process(
-    img: np.ndarray, s_ns: int, camera: PinholeCamera, poses: CameraPoses | StreamingCameraPoses, tracker: Tracker,
+    img: np.ndarray, s_ns: int, t: float, T_W_C: FloatArray | None, camera: PinholeCamera, tracker: Tracker,
     par: ObstacleParams,
 ) -> FrameResult:
-    t = s_ns * 1e-9
-    T_all, ok = poses.at(np.array([t]))
-    if not ok[0]:
+    """One depth frame at ``t`` = s_ns 1e-9 s with its camera pose (None: no pose)."""
+    if T_W_C is None:
         return FrameResult(t, s_ns, Cubes.empty(), [], False, True, None, None, 0.0, 0.0, 0.0)
-    T_W_C = T_all[0]
     t0 = time.perf_counter()
     det = detect_frame(img, camera, par.detect, T_W_C)
     t1 = time.perf_counter()
     c = det.cubes
-    tracker.step(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_W_C[:3, 3], cov_ps=c.cov_ps)
+    tracker.advance(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_W_C[:3, 3], cov_ps=c.cov_ps)
     tracks = tracker.tracks(confirmed_only=True)
     t2 = time.perf_counter()
     R_W_B_x = T_W_C[:3, 2]  # camera forward (optical z) in W
@@ -461,11 +549,13 @@ def evaluate(run: DetectionRun, max_dist: float = 1.0) -> None:
     """Facade errors of the detections and tracking errors of the reported tracks vs truth
     (frames without a reported track count as misses of the obstacles present)."""
     fe = FacadeErrors()
-    for f in run.frames:
-        tb = run.truth.get(f.stamp_ns)
-        if tb is None or f.no_pose or f.p_W_cam is None:
-            continue
-        if len(f.cubes):
-            fe.add_frame(f.t, f.cubes.p_W, f.cubes.size, f.yaw_cam, f.p_W_cam, tb, max_dist)
+    frames = [
+        f for f in run.frames
+        if not f.no_pose and f.p_W_cam is not None and len(f.cubes) and f.stamp_ns in run.truth
+    ]
+    R_W_H = yaw_matrix(np.array([f.yaw_cam for f in frames], dtype=np.float64))  # heading frames, one call
+    for f, R in zip(frames, R_W_H, strict=True):
+        assert f.p_W_cam is not None
+        fe.add_frame_heading(f.t, f.cubes.p_W, f.cubes.size, R, f.p_W_cam, run.truth[f.stamp_ns], max_dist)
     run.facades = fe
     run.tracking = evaluate_tracking(run.frames, run.truth, max_dist)

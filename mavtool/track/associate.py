@@ -42,11 +42,37 @@ def assign(d2: FloatArray, log_det_S: FloatArray, gate: float) -> NDArray[np.int
     if nt == 0 or nd == 0:
         return np.zeros((0, 2), dtype=np.int64)
     ok = d2 <= gate
+    only = unique_pairs(ok)
+    if only is not None:
+        return _pairs(*only)
     if not ok.any():
         return np.zeros((0, 2), dtype=np.int64)
     nll = 0.5 * (d2 + log_det_S)
     big = 1e6 + 10.0 * float(np.abs(nll[ok]).max())
-    cost = np.where(ok, nll, big)
-    rows, cols = linear_sum_assignment(cost)
+    rows, cols = linear_sum_assignment(np.where(ok, nll, big))
     keep = ok[rows, cols]
-    return np.stack([rows[keep], cols[keep]], axis=1).astype(np.int64)
+    return _pairs(rows[keep], cols[keep])
+
+
+def unique_pairs(ok: NDArray[np.bool_]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The allowed pairs ``ok`` (n, m) as (rows, columns) in row order when there is at most
+    one per row and per column (also when there is none), else None.
+
+    Then every optimal assignment with a prohibitive cost outside ``ok`` (larger than the
+    magnitude of any allowed cost) contains exactly these allowed pairs: dropping one of them
+    for a prohibitive pair costs more than it saves. So they need no solver (whose rows come
+    sorted too).
+    """
+    rows, cols = np.nonzero(ok)
+    r, c = rows.tolist(), cols.tolist()
+    if len(set(r)) == len(r) and len(set(c)) == len(c):
+        return rows, cols
+    return None
+
+
+def _pairs(rows: np.ndarray, cols: np.ndarray) -> NDArray[np.int64]:
+    """(m, 2) int64 array of (row, column) pairs."""
+    out = np.empty((len(rows), 2), dtype=np.int64)
+    out[:, 0] = rows
+    out[:, 1] = cols
+    return out

@@ -9,6 +9,8 @@ stays symmetric positive definite.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from mavtool.geometry import FloatArray
@@ -16,6 +18,9 @@ from mavtool.geometry import FloatArray
 H_MEAS: FloatArray = np.zeros((6, 9))
 H_MEAS[:3, :3] = np.eye(3)
 H_MEAS[3:, 6:] = np.eye(3)
+#: the state components H_MEAS picks (p, s): ``x @ H_MEAS.T == x[..., MEAS_IDX]`` exactly
+MEAS_IDX = np.array([0, 1, 2, 6, 7, 8])
+_EYE9 = np.eye(9)
 
 
 def transition(dt: float) -> FloatArray:
@@ -36,11 +41,20 @@ def process_noise(dt: float, accel_psd: float, size_psd: float) -> FloatArray:
     return Q
 
 
+@lru_cache(maxsize=64)
+def _transition_and_noise(dt: float, accel_psd: float, size_psd: float) -> tuple[FloatArray, FloatArray]:
+    """F(dt) and Q(dt), read-only and cached: at a fixed frame rate dt takes a few values."""
+    F, Q = transition(dt), process_noise(dt, accel_psd, size_psd)
+    F.flags.writeable = False
+    Q.flags.writeable = False
+    return F, Q
+
+
 def predict(x: FloatArray, P: FloatArray, dt: float, accel_psd: float, size_psd: float) -> tuple[FloatArray, FloatArray]:
     """Propagate stacked states (n, 9) and covariances (n, 9, 9) by ``dt`` seconds."""
-    F = transition(dt)
+    F, Q = _transition_and_noise(float(dt), float(accel_psd), float(size_psd))
     x_new = x @ F.T
-    P_new = F @ P @ F.T + process_noise(dt, accel_psd, size_psd)
+    P_new = F @ P @ F.T + Q
     return x_new, symmetrise(P_new)
 
 
@@ -51,8 +65,8 @@ def innovation(
 
     x (nt, 9), P (nt, 9, 9) tracks; z (nd, 6), R (nd, 6, 6) measurements.
     """
-    z_pred = x @ H_MEAS.T  # (nt, 6)
-    HPH = H_MEAS @ P @ H_MEAS.T  # (nt, 6, 6)
+    z_pred = x[..., MEAS_IDX]  # = x @ H^T (nt, 6): H only picks components, so this is exact
+    HPH = P[..., MEAS_IDX[:, None], MEAS_IDX]  # = H P H^T (nt, 6, 6)
     y = z[None, :, :] - z_pred[:, None, :]
     S = HPH[:, None, :, :] + R[None, :, :, :]
     return y, S
@@ -62,14 +76,14 @@ def mahalanobis2(y: FloatArray, S: FloatArray) -> FloatArray:
     """y^T S^-1 y over the leading axes (via Cholesky solves)."""
     L = np.linalg.cholesky(S)
     w = np.linalg.solve(L, y[..., None])[..., 0]
-    d2: FloatArray = np.sum(w * w, axis=-1)
+    d2: FloatArray = np.add.reduce(w * w, axis=-1)  # = np.sum, cheaper
     return d2
 
 
 def log_det(S: FloatArray) -> FloatArray:
     """log |S| over the leading axes (S SPD)."""
     L = np.linalg.cholesky(S)
-    ld: FloatArray = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    ld: FloatArray = 2.0 * np.add.reduce(np.log(L.diagonal(0, -2, -1)), axis=-1)
     return ld
 
 
@@ -78,8 +92,8 @@ def mahalanobis2_log_det(y: FloatArray, S: FloatArray) -> tuple[FloatArray, Floa
     (the same values as the two calls)."""
     L = np.linalg.cholesky(S)
     w = np.linalg.solve(L, y[..., None])[..., 0]
-    d2: FloatArray = np.sum(w * w, axis=-1)
-    ld: FloatArray = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    d2: FloatArray = np.add.reduce(w * w, axis=-1)  # = np.sum, cheaper
+    ld: FloatArray = 2.0 * np.add.reduce(np.log(L.diagonal(0, -2, -1)), axis=-1)
     return d2, ld
 
 
@@ -92,13 +106,14 @@ def update(x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray) -> tuple[
 def update_many(x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Kalman updates of stacked states x (m, 9), P (m, 9, 9) with z (m, 6), R (m, 6, 6)
     (Joseph form: P' = (I - K H) P (I - K H)^T + K R K^T)."""
-    H = H_MEAS
-    HP = H @ P  # (m, 6, 9)
-    S = HP @ H.T + R
+    # H only picks the components MEAS_IDX: H P, H P H^T and x H^T are the same numbers as
+    # the matrix products, taken by indexing
+    HP = P[..., MEAS_IDX, :]  # (m, 6, 9)
+    S = HP[..., MEAS_IDX] + R
     K = np.swapaxes(np.linalg.solve(S, HP), -1, -2)  # P H^T S^-1 (S and P symmetric)
-    y = z - x @ H.T
+    y = z - x[..., MEAS_IDX]
     x_new = x + np.einsum("mij,mj->mi", K, y)
-    IKH = np.eye(9) - K @ H
+    IKH = _EYE9 - K @ H_MEAS
     P_new = IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
     return x_new, symmetrise(P_new)
 

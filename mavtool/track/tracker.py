@@ -106,12 +106,24 @@ def predict(
     return t, p, Sigma
 
 
+def _horizontal_radius(size: FloatArray) -> FloatArray:
+    """(m,) half the smaller horizontal size min(l, w) / 2 of sizes (m, >= 2), m."""
+    out: FloatArray = 0.5 * np.minimum(size[:, 0], size[:, 1])
+    return out
+
+
+def _distances(a: FloatArray, b: FloatArray) -> FloatArray:
+    """(n, m) Euclidean distances of the rows of a (n, k) and b (m, k); the same numbers as
+    ``np.linalg.norm(a[:, None] - b[None], axis=-1)`` without its overhead."""
+    d = a[:, None, :] - b[None, :, :]
+    out: FloatArray = np.sqrt(np.add.reduce(d * d, axis=-1))
+    return out
+
+
 def inside_any(q: FloatArray, c: FloatArray, size: FloatArray) -> np.ndarray:
     """(n,) whether each horizontal point q (n, 2) lies within half the smaller horizontal
     size (l, w) of any track (centres c (m, 2), sizes (m, 2)), m: a fragment of that obstacle."""
-    r = 0.5 * np.min(size, axis=1)
-    d = np.linalg.norm(q[:, None, :] - c[None, :, :], axis=-1)
-    out: np.ndarray = np.any(d < r[None, :], axis=1)
+    out: np.ndarray = np.any(_distances(q, c) < _horizontal_radius(size)[None, :], axis=1)
     return out
 
 
@@ -120,13 +132,54 @@ def duplicates(c: FloatArray, size: FloatArray, hits: np.ndarray) -> np.ndarray:
     smaller horizontal size of both tracks of a track with more hits (ties: the lower index
     stays). Two obstacles are never that close unless they overlap in space."""
     m = len(c)
-    r = 0.5 * np.min(size, axis=1)
-    d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
-    close = d < np.minimum(r[:, None], r[None, :])
-    idx = np.arange(m)
-    older = (hits[None, :] > hits[:, None]) | ((hits[None, :] == hits[:, None]) & (idx[None, :] < idx[:, None]))
+    r = _horizontal_radius(size)
+    close = _distances(c, c) < np.minimum(r[:, None], r[None, :])
+    # j is older than i: more hits, or as many and a lower index; as one integer key
+    # (hits (m + 1) - index, exact), older[i, j] = key[j] > key[i]
+    key = hits * (m + 1) - np.arange(m)
+    older = key[None, :] > key[:, None]
     out: np.ndarray = np.any(close & older, axis=1)
     return out
+
+
+def _camera_distance(p_W: FloatArray, p_W_cam: FloatArray) -> FloatArray:
+    """(n,) distances of points p_W (n, 3) from the camera at p_W_cam (3,), m
+    (``np.linalg.norm(p_W - p_W_cam, axis=1)``'s numbers)."""
+    d = p_W - p_W_cam
+    out: FloatArray = np.sqrt(np.add.reduce(d * d, axis=1))
+    return out
+
+
+def _drop_far_spawns(new: np.ndarray, z: FloatArray, p_W_cam: FloatArray, max_distance: float) -> tuple[np.ndarray, int]:
+    """Detections ``new`` (indices into z) that would start tracks, without those farther than
+    ``max_distance`` from the camera, and how many were dropped.
+
+    Such a track would be deleted in the same step (the deletion's distance test on the same
+    numbers), and, coming after every existing track, it could only make a *later* new track
+    a duplicate; so the far ones are dropped only when they all come after the near ones,
+    and the caller still uses up their ids: the tracks and ids are exactly those of spawning
+    and deleting them. Otherwise nothing is dropped.
+    """
+    far = ~(_camera_distance(z[new, :3], p_W_cam) <= max_distance)
+    if not far.any():
+        return new, 0
+    first_far = int(np.argmax(far))
+    if not far[first_far:].all():
+        return new, 0
+    return new[:first_far], len(new) - first_far
+
+
+def _surely_outside(y: FloatArray, S: FloatArray, gate: float) -> np.ndarray:
+    """Where y^T S^-1 y (S SPD, (..., k, k); y (..., k)) is certainly not below ``gate``,
+    without factorising S: y^T S^-1 y >= |y|^2 / lambda_max(S) >= |y|^2 / trace(S), here
+    with a factor 2 of margin, far above the rounding of either side. Where this is True, the
+    Mahalanobis test against ``gate`` gives False for certain."""
+    out: np.ndarray = np.add.reduce(y * y, axis=-1) > 2.0 * gate * np.trace(S, axis1=-2, axis2=-1)
+    return out
+
+
+_NO_PAIRS = np.zeros((0, 2), dtype=np.int64)
+_NO_PAIRS.flags.writeable = False
 
 
 def _unused_mask(n: int, used: np.ndarray) -> np.ndarray:
@@ -186,19 +239,37 @@ class Tracker:
         Raises:
             ValueError: if ``t`` goes backwards.
         """
+        self.advance(t, p_W, size, cov_p, cov_s, yaw, p_W_cam, cov_ps)
+        return self.tracks()
+
+    def advance(
+        self,
+        t: float,
+        p_W: FloatArray,
+        size: FloatArray,
+        cov_p: FloatArray,
+        cov_s: FloatArray,
+        yaw: FloatArray | None = None,
+        p_W_cam: FloatArray | None = None,
+        cov_ps: FloatArray | None = None,
+    ) -> None:
+        """:meth:`step` without building the track snapshots (take them with :meth:`tracks`)."""
         par = self.params
         n_det = len(p_W)
+        n_trk = len(self.ids)
         if self.t is not None:
             dt = t - self.t
             if dt < 0:
                 raise ValueError(f"time went backwards by {-dt:.6f} s")
-            if len(self) and dt > 0:
+            if n_trk and dt > 0:
                 if self.imm is not None:
                     self.x, self.P = self.imm.predict(dt)
                 else:
                     self.x, self.P = kalman.predict(self.x, self.P, dt, par.accel_psd, par.size_psd)
         self.t = t
-        z = np.concatenate([np.asarray(p_W, float).reshape(-1, 3), np.asarray(size, float).reshape(-1, 3)], axis=1)
+        z = np.empty((n_det, 6))
+        z[:, :3] = np.asarray(p_W, float).reshape(-1, 3)
+        z[:, 3:] = np.asarray(size, float).reshape(-1, 3)
         R = np.zeros((n_det, 6, 6))
         R[:, :3, :3] = cov_p
         R[:, 3:, 3:] = cov_s
@@ -206,15 +277,17 @@ class Tracker:
             R[:, :3, 3:] = cov_ps
             R[:, 3:, :3] = np.swapaxes(np.asarray(cov_ps), -1, -2)
         yaw_d = np.zeros(n_det) if yaw is None else np.asarray(yaw, float)
-        pairs = np.zeros((0, 2), dtype=np.int64)
-        if len(self) and n_det:
+        pairs = _NO_PAIRS
+        if n_trk and n_det:
             y, S = kalman.innovation(self.x, self.P, z, R)
             pairs = assign(*kalman.mahalanobis2_log_det(y, S), self.gate)  # one Cholesky of S
-        if par.reacquire and len(self) and n_det:
-            pairs = self._reacquire(pairs, t, z, R)
+            if par.reacquire:
+                pairs = self._reacquire(pairs, t, z, R)
         if len(pairs):
             ti, di = pairs[:, 0], pairs[:, 1]
-            self._forget_stale_velocity(ti[t - self.last_seen[ti] > par.report_coast])
+            stale = t - self.last_seen[ti] > par.report_coast
+            if stale.any():
+                self._forget_stale_velocity(ti[stale])
             if self.imm is not None:
                 self.x[ti], self.P[ti] = self.imm.update(ti, z[di], R[di])
             else:
@@ -223,21 +296,27 @@ class Tracker:
             self.last_seen[ti] = t
             self.yaw[ti] = yaw_d[di]
         # new tracks from unassociated detections, v = 0 (not from fragments of a tracked obstacle)
-        new = _unused(n_det, pairs[:, 1])
-        if par.merge and len(new) and len(self):
+        new = _unused(n_det, pairs[:, 1]) if len(pairs) else np.arange(n_det)
+        if par.merge and len(new) and n_trk:
             frag = inside_any(z[new, :2], self.x[:, :2], self.x[:, 6:8])
             upd = pairs[:, 0]  # tracks seen this frame: a second detection in their gate is a piece
             if len(upd):
                 y = z[new][None, :, :3] - self.x[upd][:, None, :3]
                 S = self.P[upd][:, None, :3, :3] + R[new][None, :, :3, :3]
-                frag |= np.any(kalman.mahalanobis2(y, S) < self.fragment_gate, axis=0)
+                if not _surely_outside(y, S, self.fragment_gate).all():
+                    frag |= (kalman.mahalanobis2(y, S) < self.fragment_gate).any(axis=0)
             new = new[~frag]
+        n_far = 0
+        if len(new) and p_W_cam is not None:
+            new, n_far = _drop_far_spawns(new, z, np.asarray(p_W_cam, float), par.max_distance)
         if len(new):
             x0, P0 = self._initial(z[new], R[new])
             if self.imm is not None:
                 self.imm.spawn(x0, P0)
             ids = np.arange(self._next_id, self._next_id + len(new))
             self._next_id += len(new)
+        self._next_id += n_far
+        if len(new):
             self.x = np.concatenate([self.x, x0])
             self.P = np.concatenate([self.P, P0])
             self.ids = np.concatenate([self.ids, ids])
@@ -245,17 +324,19 @@ class Tracker:
             self.hits = np.concatenate([self.hits, np.ones(len(new), dtype=np.int64)])
             self.last_seen = np.concatenate([self.last_seen, np.full(len(new), t)])
         # deletion: unseen too long, too far from the camera, or a duplicate
+        n_trk = len(self.ids)
+        if n_trk == 0:
+            return
         keep = t - self.last_seen <= par.max_coast
-        if par.merge and len(self) > 1:
+        if par.merge and n_trk > 1:
             keep &= ~duplicates(self.x[:, :2], self.x[:, 6:8], self.hits)
-        if p_W_cam is not None and len(self):
-            keep &= np.linalg.norm(self.x[:, :3] - np.asarray(p_W_cam, float), axis=1) <= par.max_distance
+        if p_W_cam is not None:
+            keep &= _camera_distance(self.x[:, :3], np.asarray(p_W_cam, float)) <= par.max_distance
         if not keep.all():
             if self.imm is not None:
                 self.imm.keep(keep)
             self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
             self.yaw, self.hits, self.last_seen = self.yaw[keep], self.hits[keep], self.last_seen[keep]
-        return self.tracks()
 
     def _forget_stale_velocity(self, ti: np.ndarray) -> None:
         """Tracks ``ti`` re-associated after coasting longer than ``report_coast``: their
@@ -299,6 +380,8 @@ class Tracker:
         its size disagrees with the track's; its position decides (chi-square gate,
         3 dof, same probability).
         """
+        if len(pairs) == len(self.ids) or len(pairs) == len(z):  # one-to-one: no free track or detection
+            return pairs
         free_t = np.flatnonzero((t - self.last_seen > 0) & _unused_mask(len(self), pairs[:, 0]))
         free_d = _unused(len(z), pairs[:, 1])
         if len(free_t) == 0 or len(free_d) == 0:
@@ -316,12 +399,24 @@ class Tracker:
 
     def tracks(self, confirmed_only: bool = False) -> list[Track]:
         """Current tracks; with ``confirmed_only`` those reported: at least ``min_hits`` hits
-        and seen within ``report_coast`` s."""
+        and seen within ``report_coast`` s.
+
+        Each snapshot's ``x`` and ``P`` are rows of arrays copied for this call: later steps do
+        not change them.
+        """
         t = float(self.t) if self.t is not None else 0.0
         par = self.params
+        if confirmed_only:
+            sel = np.flatnonzero((self.hits >= par.min_hits) & (t - self.last_seen <= par.report_coast))
+        else:
+            sel = np.arange(len(self.ids))
+        if len(sel) == 0:
+            return []
+        x, P = self.x[sel], self.P[sel]  # fancy indexing: fresh arrays
         return [
-            Track(int(self.ids[i]), self.x[i].copy(), self.P[i].copy(), float(self.yaw[i]), int(self.hits[i]),
-                  float(self.last_seen[i]), t)
-            for i in range(len(self))
-            if not confirmed_only or (self.hits[i] >= par.min_hits and t - self.last_seen[i] <= par.report_coast)
+            Track(i, x[k], P[k], yw, h, seen, t)
+            for k, (i, yw, h, seen) in enumerate(
+                zip(self.ids[sel].tolist(), self.yaw[sel].tolist(), self.hits[sel].tolist(),
+                    self.last_seen[sel].tolist(), strict=True)
+            )
         ]
