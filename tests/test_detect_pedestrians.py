@@ -1,9 +1,8 @@
 """End to end: ``mavtool synth pedestrians`` (8 s) -> detection -> tracking -> evaluation.
 
 The bounds come from the issue-5 goals and the thesis, not from measured numbers: average
-position error <= 0.15 m per walker (goal); velocity error <= 0.25 m/s (goal; NOT met yet:
-strict xfail, so it reports when it starts to pass); each
-walker keeps one track id from just before to just after the moment their bearings from
+position error <= 0.15 m per walker (goal); velocity error <= 0.25 m/s per walker (goal);
+each walker keeps one track id from just before to just after the moment their bearings from
 the camera cross (the near walker hides the far one).
 """
 
@@ -61,7 +60,6 @@ def test_pedestrians_are_tracked_within_the_goals(run) -> None:  # type: ignore[
     assert checked >= 2  # both walkers tracked on both sides of at least one crossing
 
 
-@pytest.mark.xfail(strict=True, reason="issue-5 velocity goal (0.25 m/s per walker) not met yet")
 def test_pedestrian_velocity_goal(run) -> None:  # type: ignore[no-untyped-def]
     s = evaluate_tracking(run.frames, run.truth).summary()
     assert all(s[oid]["velocity_error"] <= 0.25 for oid in ("1", "2"))

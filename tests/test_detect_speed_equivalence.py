@@ -27,9 +27,10 @@ from mavtool.detect import detector as detector_mod
 from mavtool.detect import segments as segments_mod
 from mavtool.detect.camera import R_C_B, PinholeCamera
 from mavtool.detect.cubes import main_row_runs
-from mavtool.detect.segments import Segments, UBoxes, poi_mask, segment_mask
+from mavtool.detect.range_window import erode_depth, window_radius
+from mavtool.detect.segments import Segments, UBoxes, bin_centres, poi_mask, segment_mask
 from mavtool.detect.udepth import UDepth, depth_scaled, k_min, udepth_map, units_per_bin
-from mavtool.geometry import se3, yaw_matrix
+from mavtool.geometry import FloatArray, se3, yaw_matrix
 from mavtool.track import kalman
 from mavtool.track import tracker as tracker_mod
 from mavtool.track.associate import gate_threshold
@@ -222,6 +223,71 @@ def ref_inflate_truncated(
     return cov_p, cov_sz, cps
 
 
+def ref_mode_depth(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams, radius: NDArray[np.int64]) -> UBoxes:
+    """One box at a time (the first implementation)."""
+    out = erode_depth(boxes, radius)  # shipped; a shift by the radius
+    if len(boxes) == 0:
+        return out
+    t_poi = fx * params.t_h / bin_centres(params)
+    k_near, k_far = out.k_near.copy(), out.k_far.copy()
+    for i in np.flatnonzero(radius[boxes.k_far] > 0):  # one iteration per far box, vectorised over its cells
+        k0, k1 = int(boxes.k_near[i]), int(boxes.k_far[i]) + 1
+        sub = counts_w[k0:k1, int(boxes.c_left[i]) : int(boxes.c_right[i]) + 1]
+        kk = np.argmax(sub, axis=0)
+        ok = sub[kk, np.arange(sub.shape[1])] > t_poi[k0 + kk]
+        if ok.any():
+            k_near[i] = k0 + int(kk[ok].min())
+            k_far[i] = k0 + int(kk[ok].max())
+    return UBoxes(k_near, k_far, boxes.c_left, boxes.c_right)
+
+
+def ref_column_depths(
+    counts: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams,
+    counts_w: NDArray[np.integer] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """One box at a time, windowed counts from a cumulative sum per box (the first implementation)."""
+    b = params.bin_size
+    d_t: FloatArray = np.asarray(boxes.k_near * b, dtype=np.float64)
+    d_b: FloatArray = np.asarray((boxes.k_far + 1) * b, dtype=np.float64)
+    if len(boxes) == 0:
+        return d_t, d_b
+    radius = window_radius(fx, params)
+    t_poi = fx * params.t_h / bin_centres(params)
+    n = counts.shape[0]
+    m_all = np.floor(params.centroid_window * radius + 1e-9).astype(np.int64) + 1  # (n_bins,)
+    for i in range(len(boxes)):  # one iteration per obstacle, vectorised over its columns
+        k0, k1 = int(boxes.k_near[i]), int(boxes.k_far[i]) + 1
+        c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
+        # the box's bins and enough bins around them for the windows and the centroids
+        pad = int(max(radius[k0:k1].max(), m_all[k0:k1].max()))
+        lo, hi = max(k0 - pad, 0), min(k1 + pad, n)
+        block = counts[lo:hi, c0:c1]
+        k_box = np.arange(k0, k1)
+        if radius[k0:k1].any():
+            cs = np.zeros((hi - lo + 1, c1 - c0), dtype=np.int64)
+            np.cumsum(block, axis=0, out=cs[1:])
+            top = np.minimum(k_box + radius[k_box] + 1, hi) - lo
+            bot = np.maximum(k_box - radius[k_box], lo) - lo
+            sub = cs[top] - cs[bot]  # windowed counts of the box's bins (= windowed_counts)
+        else:
+            sub = block[k0 - lo : k1 - lo]
+        cols = np.arange(c1 - c0)
+        k = k0 + np.argmax(sub, axis=0)
+        ok = sub[k - k0, cols] > t_poi[k]
+        if not ok.any():
+            continue
+        k, cols = k[ok], cols[ok]
+        m = m_all[k]
+        j = np.arange(-int(m.max()), int(m.max()) + 1)
+        idx = k[None, :] + j[:, None]  # (2 max(m) + 1, columns) bins around each column's mode
+        inside = (np.abs(j)[:, None] <= m[None, :]) & (idx >= lo) & (idx < hi)
+        vals = np.where(inside, block[np.clip(idx, lo, hi - 1) - lo, cols[None, :]], 0).astype(np.float64)
+        kappa = (vals * idx).sum(axis=0) / vals.sum(axis=0)  # sum > 0: holds the window of k
+        d_t[i] = float(kappa.min()) * b
+        d_b[i] = (float(kappa.max()) + 1.0) * b
+    return d_t, d_b
+
+
 def use_references(mp: pytest.MonkeyPatch) -> None:
     mp.setattr(detector_mod, "udepth_map", ref_udepth_map)
     mp.setattr(detector_mod, "box_rows", ref_box_rows)
@@ -230,6 +296,8 @@ def use_references(mp: pytest.MonkeyPatch) -> None:
     mp.setattr(detector_mod, "to_world", ref_to_world)
     mp.setattr(detector_mod, "truncated_edges", ref_truncated_edges)
     mp.setattr(detector_mod, "inflate_truncated", ref_inflate_truncated)
+    mp.setattr(detector_mod, "mode_depth", ref_mode_depth)
+    mp.setattr(detector_mod, "column_depths", ref_column_depths)
     for mod in (detector_mod, segments_mod):
         mp.setattr(mod, "poi_runs", ref_poi_runs)
         mp.setattr(mod, "poi_mask", ref_poi_mask)
@@ -286,6 +354,8 @@ PARAMS = [
     DetectParams(length_model="width", seed_span=False, edge_sigma=0.0),
     DetectParams(bin_size=0.1, max_depth=6.0, min_depth=0.3, t_h=0.2),
     DetectParams(bin_size=0.04, max_depth=4.0),
+    DetectParams(poi_window=1.0, centroid_window=1.0),
+    DetectParams(poi_window=0.0, column_depths=False, occluded_depth_sigma=0.0),
 ]
 
 

@@ -17,7 +17,9 @@ from mavtool.detect.cubes import (
     to_world,
     truncated_edges,
 )
+from mavtool.detect.occlusion import inflate_occluded_depth, occluded_sides
 from mavtool.detect.params import DetectParams
+from mavtool.detect.range_window import column_depths, mode_depth, window_radius, windowed_counts, with_depths
 from mavtool.detect.segments import (
     UBoxes,
     long_runs,
@@ -57,6 +59,21 @@ def check_depth(depth: NDArray[np.generic], camera: PinholeCamera) -> None:
 
 
 def uboxes(counts: NDArray[np.integer], fx: float, params: DetectParams) -> UBoxes:
+    """:func:`uboxes_fixed_bins`, with ``poi_window`` > 0 on the counts summed over the
+    range-dependent depth window of :mod:`mavtool.detect.range_window` and the boxes' bins
+    taken from their columns' depth modes (:func:`~mavtool.detect.range_window.mode_depth`)."""
+    radius = window_radius(fx, params)
+    return windowed_uboxes(windowed_counts(counts, radius) if radius.any() else counts, fx, params)
+
+
+def windowed_uboxes(counts_w: NDArray[np.integer], fx: float, params: DetectParams) -> UBoxes:
+    """:func:`uboxes` from the windowed map ``counts_w`` (= the U-map where r_k = 0 everywhere)."""
+    radius = window_radius(fx, params)
+    boxes = uboxes_fixed_bins(counts_w, fx, params)
+    return mode_depth(counts_w, boxes, fx, params, radius) if radius.any() and len(boxes) else boxes
+
+
+def uboxes_fixed_bins(counts: NDArray[np.integer], fx: float, params: DetectParams) -> UBoxes:
     """U-map boxes of one U-depth map: :func:`~mavtool.detect.segments.ubox_from_counts`,
     and with ``seed_span`` also the clusters seen corner-on.
 
@@ -113,22 +130,36 @@ def detect_frame(
     Returns:
         the cubes; a frame without any valid pixel is flagged ``empty``. Boxes cut by the
         image border or by a nearer obstacle get a larger lateral covariance
-        (:func:`~mavtool.detect.cubes.inflate_truncated`, ``edge_sigma``).
+        (:func:`~mavtool.detect.cubes.inflate_truncated`, ``edge_sigma``), and boxes cut by a
+        nearer obstacle a larger length variance (:mod:`~mavtool.detect.occlusion`). With
+        ``column_depths`` d_t, d_b are the column-centroid depths of
+        :func:`~mavtool.detect.range_window.column_depths`.
     """
     check_depth(depth, camera)
     ud = udepth_map(depth, params)
     if ud.n_valid == 0:
         return FrameDetections(Cubes.empty(), True, 0)
-    boxes = uboxes(ud.counts, camera.fx, params)
+    radius = window_radius(camera.fx, params)
+    counts_w = windowed_counts(ud.counts, radius) if radius.any() else ud.counts
+    boxes = windowed_uboxes(counts_w, camera.fx, params)
     if len(boxes) == 0:
         return FrameDetections(Cubes.empty(), False, ud.n_valid)
     r0, r1 = box_rows(ud, boxes, camera, params, T_W_C)
     ok = r0 >= 0
     boxes = UBoxes(boxes.k_near[ok], boxes.k_far[ok], boxes.c_left[ok], boxes.c_right[ok])
     p_B, size, px, d_t, d_b = body_cubes(boxes, r0[ok], r1[ok], camera, params)
+    if params.column_depths:
+        d_b_bins = d_b
+        d_t, d_b = column_depths(ud.counts, boxes, camera.fx, params, counts_w)
+        p_B, size = with_depths(p_B, size, d_b_bins, d_t, d_b, params)
     cov_p_B, cov_s, cov_ps = body_covariances(p_B, size, camera, params)
-    if params.edge_sigma > 0:
-        cov_p_B, cov_s, cov_ps = inflate_truncated(cov_p_B, cov_s, cov_ps, truncated_edges(px, d_t, camera), params)
+    if params.edge_sigma > 0 or params.occluded_depth_sigma > 0:
+        truncated = truncated_edges(px, d_t, camera)
+        if params.edge_sigma > 0:
+            cov_p_B, cov_s, cov_ps = inflate_truncated(cov_p_B, cov_s, cov_ps, truncated, params)
+        if params.occluded_depth_sigma > 0:
+            occ = occluded_sides(px, d_t, camera, truncated=truncated)
+            cov_p_B, cov_s, cov_ps = inflate_occluded_depth(cov_p_B, cov_s, cov_ps, occ, params)
     if T_W_C is None:
         p_W, cov_W, cov_s_H, yaw = p_B, cov_p_B + params.sigma_mav**2 * np.eye(3), cov_s, 0.0
     else:

@@ -60,14 +60,36 @@ class DetectParams:
             obstacles seen corner-on, worse for wide flat ones).
         sigma_p0: depth-independent std of each position axis, m (bin quantisation and
             the half-depth centre model).
-        sigma_s0: depth-independent std of the measured width and height, m (partial
-            visibility and occlusion change them from frame to frame).
+        sigma_s0: depth-independent std of the measured width and height, m. Partial
+            visibility is modelled by ``edge_sigma`` and ``occluded_depth_sigma``; 0.05 (it was
+            0.15) because it also enters var y, z (s_s^2 / 4): fully visible walkers' centres
+            move by < 1 cm from frame to frame, and a larger white-noise variance only
+            slowed the tracker's velocity at turns (synthetic pedestrians, seeds 0-4).
         disparity_sigma_px: disparity noise, px; with ``baseline`` gives the quadratic
             depth error sigma = d^2 disparity_sigma / (f b) of SPEC §4.5.
         baseline: stereo baseline, m (D435i: 50 mm).
         centre_sigma: extra std of the far edge d_b (hence of x_B and l), m: the back of
             the obstacle is unseen, its centre is assumed half its length behind the front.
+            That error is mostly a bias that changes slowly (the tracker sees it as white
+            noise): 0.05 (it was 0.2), the frame-to-frame change of d_b on the synthetic
+            pedestrians logs being 1-4 cm; 0.2 made the velocity lag walkers' turns.
         sigma_mav: std of the camera position from the pose source, m (Sigma_MAV).
+        occluded_depth_sigma: extra std of the near edge d_t (so of the length l, not of x_B)
+            of a box whose left or right edge is cut by a nearer obstacle, m
+            (:mod:`mavtool.detect.occlusion`); 0 disables.
+        poi_window: the POI test counts the pixels of bins k - r_k .. k + r_k,
+            r_k = floor(poi_window sigma_q(d_k) / bin_size) with the stereo depth error
+            sigma_q(d) = d^2 disparity_sigma / (f b) (:mod:`mavtool.detect.range_window`): far
+            surfaces spread over several bins by depth noise still pass T_POI; the boxes' bins
+            are then taken from their columns' depth modes
+            (:func:`mavtool.detect.range_window.mode_depth`). 0.5: r = 1 from ~3.6 m, 2 from
+            ~5.1 m with the D435i at 424 px (r = 0, so SPEC §4.2 unchanged, nearer); it
+            removes the fragmenting of walkers at 4-5 m. 0 disables (SPEC §4.2 literally).
+        column_depths: the near and far edges d_t, d_b of each box come from the centroids of
+            its columns' depth histograms instead of whole bins
+            (:func:`mavtool.detect.range_window.column_depths`); False: the bin edges of SPEC §4.3.
+        centroid_window: half-width of each column's centroid window, in units of the POI
+            window radius r_k, plus one bin (3: +-4 bins at r_k = 1, +-1 bin where r_k = 0).
         edge_sigma: how far an obstacle may extend beyond a box edge that is cut by the
             image border or by a nearer obstacle (1 std, m; see
             :func:`mavtool.detect.cubes.inflate_truncated`); 0 disables.
@@ -90,12 +112,16 @@ class DetectParams:
     floor_margin: float = 0.05
     length_model: str = "spec"
     sigma_p0: float = 0.05
-    sigma_s0: float = 0.15
+    sigma_s0: float = 0.05
     disparity_sigma_px: float = 0.08
     baseline: float = 0.05
-    centre_sigma: float = 0.2
+    centre_sigma: float = 0.05
     sigma_mav: float = 0.01
     edge_sigma: float = 1.0
+    poi_window: float = 0.5
+    occluded_depth_sigma: float = 0.5
+    column_depths: bool = True
+    centroid_window: float = 3.0
 
     @property
     def n_bins(self) -> int:
@@ -109,10 +135,11 @@ class TrackParams:
 
     Attributes:
         accel_psd: white-acceleration process noise spectral density, m^2/s^3. Walking people:
-            a walker reversing (Delta v ~ 2.4 m/s) within ~2 s gives q ~ Delta v^2 / T ~ 3;
-            1 made the velocity lag turns by ~1 s, much more (>= 5) made it noisy and let
-            tracks swap between crossing walkers on the synthetic pedestrians logs.
-        size_psd: random-walk spectral density of the size, m^2/s.
+            a walker reversing (Delta v ~ 2.4 m/s) within ~1 s gives q ~ Delta v^2 / T ~ 5;
+            on the synthetic pedestrians logs (seeds 0-4) 3-6 give velocity errors within
+            0.01 m/s of each other, 8 and more let tracks swap between crossing walkers.
+        size_psd: random-walk spectral density of the size, m^2/s (0.02: a walker's size
+            is constant; partial views pull a looser size down, and with it the centre).
         init_sigma_v: std of the velocity of a new track (v = 0), m/s.
         gate_prob: chi-square probability of the Mahalanobis gate on (p, s), 6 dof.
         max_coast: delete a track unseen for longer than this, s.
@@ -134,9 +161,9 @@ class TrackParams:
             (quiet and manoeuvring CV models) instead of the single CV filter with
             ``accel_psd``; F and H are SPEC §5's in both models. Off by default: on the
             synthetic pedestrians logs (seeds 0-4) it did not lower the velocity error (walker 1
-            0.38-0.41 m/s against 0.36-0.38 with the CV filter): at 60 Hz with these detections
-            one frame's innovation hardly tells the models apart, so the manoeuvre model rarely
-            takes over at a turnaround.
+            0.38-0.41 m/s against 0.36-0.38 with the CV filter and the earlier detector; seed 0
+            with the current detector 0.25 against 0.22): at 60 Hz one frame's innovation hardly
+            tells the models apart, so the manoeuvre model rarely takes over at a turnaround.
         imm_q_low: white-acceleration density of the quiet model, m^2/s^3 (walking straight).
         imm_q_high: density of the manoeuvre model, m^2/s^3 (a walker reversing 2.4 m/s within
             ~0.4 s: q ~ Delta v^2 / T ~ 15).
@@ -144,8 +171,8 @@ class TrackParams:
         imm_turn_s: mean time in the manoeuvre model, s (a turn takes ~0.5 s).
     """
 
-    accel_psd: float = 3.0
-    size_psd: float = 0.05
+    accel_psd: float = 5.0
+    size_psd: float = 0.02
     init_sigma_v: float = 1.5
     gate_prob: float = 0.999
     max_coast: float = 1.0

@@ -1,0 +1,220 @@
+"""Range-dependent depth window for the POI test (SPEC §4.2 with the depth noise of §4.5).
+
+The stereo depth error grows as sigma_q(d) = d^2 sigma_disp / (f_x b_stereo) (SPEC §4.5):
+with the D435i at 424 px width it is ~0.03 m at 2 m but ~0.15 m (3 bins of 5 cm) at
+4.5 m. A surface at 4.5 m then spreads its pixels of one image column over several depth
+bins, so no single bin holds the f T_h / d pixels of T_POI and a far obstacle fragments
+into pieces or is lost, although the column holds enough pixels at about that depth.
+
+Here the POI test is made on the counts summed over a window of +-r_k bins around each
+bin k, r_k = floor(``poi_window`` sigma_q(d_k) / b) (b the bin size, d_k the bin centre):
+one cumulative sum along the bin axis, no loop. Near bins (r_k = 0) are tested exactly as
+before. The window widens the POI region in depth by about r bins and more at each end, so
+the bins of the boxes found on the windowed map are taken from their columns' depth modes
+(:func:`mode_depth`), and their metric depths d_t, d_b from the columns' depth centroids
+(:func:`column_depths`, used for every box): their depths follow the surface, not the window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavtool.detect.params import DetectParams
+from mavtool.detect.segments import UBoxes, bin_centres, thresholds
+from mavtool.geometry import FloatArray
+
+IntArray = NDArray[np.int64]
+
+
+@lru_cache(maxsize=32)
+def window_radius(fx: float, params: DetectParams) -> IntArray:
+    """(n_bins,) half-width r_k of the depth window of each bin, in bins (0 = bin alone).
+
+    r_k = floor(poi_window * sigma_q(d_k) / b) with sigma_q(d) = d^2 sigma_disp / (f_x b_stereo),
+    d_k the bin centre (m), f_x in px; ``poi_window`` <= 0 gives all zeros.
+    """
+    d = bin_centres(params)
+    if params.poi_window <= 0:
+        r: IntArray = np.zeros(len(d), dtype=np.int64)
+    else:
+        sigma_q = d**2 * params.disparity_sigma_px / (fx * params.baseline)
+        r = np.floor(params.poi_window * sigma_q / params.bin_size + 1e-9).astype(np.int64)
+    r.setflags(write=False)  # cached
+    return r
+
+
+def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np.int64]:
+    """(n_bins, W) counts summed over bins k - r_k .. k + r_k (clipped to the map) per column.
+
+    Only the rows with r_k > 0 (the far bins) are summed, by one cumulative sum over the rows
+    they reach; the others are copied.
+    """
+    n = counts.shape[0]
+    out: NDArray[np.int64] = counts.astype(np.int64)  # a copy
+    far = np.flatnonzero(radius > 0)
+    if len(far) == 0:
+        return out
+    k = np.arange(n)[far[0] :]
+    lo = np.maximum(k - radius[k], 0)
+    hi = np.minimum(k + radius[k] + 1, n)
+    base = int(lo.min())
+    cs = np.zeros((n - base + 1, counts.shape[1]), dtype=np.int64)
+    np.cumsum(counts[base:], axis=0, out=cs[1:])
+    out[far[0] :] = cs[hi - base] - cs[lo - base]
+    return out
+
+
+@dataclass(frozen=True)
+class ColumnModes:
+    """The depth mode of every column of a set of boxes (columns of box i contiguous).
+
+    Attributes:
+        box: (C,) box of each column; col: (C,) image column; start: (n,) first entry of
+            each box.
+        k: (C,) bin of the column's largest windowed count within its box's bins (the first
+            of equal ones); ok: (C,) that count passes T_POI.
+    """
+
+    box: IntArray
+    col: IntArray
+    start: IntArray
+    k: IntArray
+    ok: NDArray[np.bool_]
+
+
+def column_modes(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams) -> ColumnModes:
+    """:class:`ColumnModes` of ``boxes`` (at least one) on the windowed U-map ``counts_w``:
+    one gather of the boxes' bin range for all their columns, bins outside each box masked."""
+    width = boxes.c_right - boxes.c_left + 1
+    start = np.cumsum(width) - width
+    box = np.repeat(np.arange(len(width)), width)
+    col = np.arange(int(width.sum())) + np.repeat(boxes.c_left - start, width)
+    k_lo, k_hi = int(boxes.k_near.min()), int(boxes.k_far.max()) + 1
+    sub = counts_w[k_lo:k_hi, col].astype(np.int64)
+    rows = np.arange(k_lo, k_hi)[:, None]
+    sub[(rows < boxes.k_near[box]) | (rows > boxes.k_far[box])] = -1  # counts are >= 0
+    kk = np.argmax(sub, axis=0)
+    k = k_lo + kk
+    ok = sub[kk, np.arange(len(col))] > thresholds(fx, params).t_poi[k, 0]
+    return ColumnModes(box, col, start, k, ok)
+
+
+def box_extremes(values: NDArray[Any], modes: ColumnModes) -> tuple[NDArray[Any], NDArray[Any], NDArray[np.bool_]]:
+    """Per box the smallest and largest of ``values`` (C,) over its columns with ``ok``, and
+    whether it has any (where not, the extremes are meaningless)."""
+    big = np.inf if values.dtype.kind == "f" else np.iinfo(np.int64).max
+    lo = np.minimum.reduceat(np.where(modes.ok, values, big), modes.start)
+    hi = np.maximum.reduceat(np.where(modes.ok, values, -big), modes.start)
+    return lo, hi, np.logical_or.reduceat(modes.ok, modes.start)
+
+
+def mode_depth(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams, radius: IntArray) -> UBoxes:
+    """Near and far bins of boxes found on the windowed map from their columns' surface depths.
+
+    Each column of a box whose windowed depth window reaches past r = 0 takes the bin of its
+    largest windowed count within the box's bins (the mode of its depth histogram smoothed
+    over the noise, an estimate of the column's surface depth, unlike the window-dilated POI
+    edges); of the columns whose mode passes T_POI the nearest and farthest modes are the
+    box's k_near and k_far. Boxes without such a column, or with r = 0 at both edges, keep
+    :func:`erode_depth`'s bins.
+    """
+    out = erode_depth(boxes, radius)
+    far = np.flatnonzero(radius[boxes.k_far] > 0)
+    if len(far) == 0:
+        return out
+    sel = UBoxes(boxes.k_near[far], boxes.k_far[far], boxes.c_left[far], boxes.c_right[far])
+    modes = column_modes(counts_w, sel, fx, params)
+    lo, hi, any_ok = box_extremes(modes.k, modes)
+    k_near, k_far = out.k_near.copy(), out.k_far.copy()
+    k_near[far[any_ok]] = lo[any_ok]
+    k_far[far[any_ok]] = hi[any_ok]
+    return UBoxes(k_near, k_far, boxes.c_left, boxes.c_right)
+
+
+def erode_depth(boxes: UBoxes, radius: IntArray) -> UBoxes:
+    """Boxes of the windowed map with their near/far bins moved in by the window radius
+    (near bin k -> k + r_k, far bin k -> k - r_k; a box thinner than that collapses to
+    the middle bin of its two moved edges)."""
+    if len(boxes) == 0 or not radius.any():
+        return boxes
+    k_near = boxes.k_near + radius[boxes.k_near]
+    k_far = boxes.k_far - radius[boxes.k_far]
+    thin = k_far < k_near
+    mid = (k_near + k_far) // 2
+    k_near = np.where(thin, mid, k_near)
+    k_far = np.where(thin, mid, k_far)
+    return UBoxes(k_near.astype(np.int64), k_far.astype(np.int64), boxes.c_left, boxes.c_right)
+
+
+def column_depths(
+    counts: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams,
+    counts_w: NDArray[np.integer] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Near and far edges d_t, d_b (m) of the boxes from the depths of their columns.
+
+    Each column of a box takes the bin k of its largest windowed count (window r_k of
+    :func:`window_radius`; the raw count where r_k = 0) within the box's bins, then the
+    centroid kappa of its raw U-map counts over bins k - m .. k + m, m = ``centroid_window`` r_k + 1
+    (in bin-index units: a pixel of bin j counts at j), the column's surface depth to a fraction
+    of a bin: the mean of some m' pixels instead of one 5 cm bin. Of the columns whose
+    windowed count at k passes T_POI (the obstacle's own columns) the nearest and farthest
+    centroids give d_t = kappa_min b and d_b = (kappa_max + 1) b: the bin edges
+    k_near b, (k_far + 1) b of SPEC §4.3 / :func:`~mavtool.detect.cubes.body_cubes` with the
+    bins replaced by the centroids. Boxes without such a column keep those bin edges.
+
+    Why: the box depth of SPEC §4.3 moves in whole bins (5 cm), by 1-3 bins from frame to
+    frame at 3-5 m where the stereo noise spreads a surface over several bins; differentiated
+    by the tracker at 60 Hz that step noise is most of the velocity error of a walker
+    turning round.
+
+    ``counts_w``: the windowed map of ``counts`` (:func:`windowed_counts`), if at hand.
+    """
+    b = params.bin_size
+    d_t: FloatArray = np.asarray(boxes.k_near * b, dtype=np.float64)
+    d_b: FloatArray = np.asarray((boxes.k_far + 1) * b, dtype=np.float64)
+    if len(boxes) == 0:
+        return d_t, d_b
+    radius = window_radius(fx, params)
+    if counts_w is None:
+        counts_w = windowed_counts(counts, radius) if radius.any() else counts
+    modes = column_modes(counts_w, boxes, fx, params)
+    if not modes.ok.any():
+        return d_t, d_b
+    n = counts.shape[0]
+    m_all = np.floor(params.centroid_window * radius + 1e-9).astype(np.int64) + 1  # (n_bins,)
+    # centroid of the raw counts over bins k - m .. k + m (inside the map) of each column
+    m = m_all[modes.k]
+    j = np.arange(-int(m.max()), int(m.max()) + 1)[:, None]
+    idx = modes.k[None, :] + j  # (2 max(m) + 1, C)
+    inside = (np.abs(j) <= m[None, :]) & (idx >= 0) & (idx < n)
+    vals = np.where(inside, counts[np.clip(idx, 0, n - 1), modes.col[None, :]], 0).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):  # columns without ok are not used
+        kappa = (vals * idx).sum(axis=0) / vals.sum(axis=0)
+    lo, hi, any_ok = box_extremes(kappa, modes)
+    d_t[any_ok] = lo[any_ok] * b
+    d_b[any_ok] = (hi[any_ok] + 1.0) * b
+    return d_t, d_b
+
+
+def with_depths(
+    p_B: FloatArray, size: FloatArray, d_b_old: FloatArray, d_t: FloatArray, d_b: FloatArray, params: DetectParams
+) -> tuple[FloatArray, FloatArray]:
+    """Cubes of :func:`~mavtool.detect.cubes.body_cubes` (made with far edges ``d_b_old``) with
+    the near/far edges d_t, d_b (m) instead: x_B, l from SPEC §4.3 (or the 'width' model), and
+    y_B, z_B, w, h, all proportional to d_b, rescaled by d_b / d_b_old."""
+    scale = d_b / d_b_old
+    p = p_B.copy()
+    s = size.copy()
+    p[:, 1:] *= scale[:, None]
+    s[:, 1:] *= scale[:, None]
+    s[:, 0] = 2.0 * (d_b - d_t)
+    p[:, 0] = d_b
+    if params.length_model == "width":
+        s[:, 0] = np.maximum(s[:, 0], s[:, 1])
+        p[:, 0] = d_t + 0.5 * s[:, 0]
+    return p, s
