@@ -51,21 +51,32 @@ def window_radius(fx: float, params: DetectParams) -> IntArray:
 def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np.int64]:
     """(n_bins, W) counts summed over bins k - r_k .. k + r_k (clipped to the map) per column.
 
-    Only the rows with r_k > 0 (the far bins) are summed, by one cumulative sum over the rows
-    they reach; the others are copied.
+    The bins from the first with r > 0 on are summed from shifted slices of the zero-padded
+    map; the others are copied.
     """
     n = counts.shape[0]
     out: NDArray[np.int64] = counts.astype(np.int64)  # a copy
     far = np.flatnonzero(radius > 0)
     if len(far) == 0:
         return out
-    k = np.arange(n)[far[0] :]
-    lo = np.maximum(k - radius[k], 0)
-    hi = np.minimum(k + radius[k] + 1, n)
-    base = int(lo.min())
-    cs = np.zeros((n - base + 1, counts.shape[1]), dtype=np.int64)
-    np.cumsum(counts[base:], axis=0, out=cs[1:])
-    out[far[0] :] = cs[hi - base] - cs[lo - base]
+    big = int(radius.max())
+    # the map's bins base .. n + big (zero outside the map), which the far rows reach
+    base = int(far[0]) - big
+    lo = max(base, 0)
+    padded = np.zeros((n + big - base, counts.shape[1]), dtype=np.int64)
+    padded[lo - base:n - base] = counts[lo:]
+    # runs of bins with the same radius (one or two runs: r grows with d^2), each summed from
+    # 2 r + 1 shifted slices
+    first = int(far[0])
+    edges = (np.flatnonzero(np.diff(radius[first:])) + first + 1).tolist()
+    for a, b in zip([first, *edges], [*edges, n], strict=True):
+        r, k0, k1 = int(radius[a]), a - base, b - base
+        if r == 0:
+            continue
+        acc = padded[k0 - r:k1 - r].copy()
+        for j in range(1 - r, r + 1):
+            acc += padded[k0 + j:k1 + j]
+        out[k0 + base:k1 + base] = acc
     return out
 
 
@@ -89,17 +100,20 @@ class ColumnModes:
 
 def column_modes(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams) -> ColumnModes:
     """:class:`ColumnModes` of ``boxes`` (at least one) on the windowed U-map ``counts_w``:
-    one gather of the boxes' bin range for all their columns, bins outside each box masked."""
+    one gather of every column's bins (as many as the deepest box has), the surplus masked."""
     width = boxes.c_right - boxes.c_left + 1
     start = np.cumsum(width) - width
     box = np.repeat(np.arange(len(width)), width)
     col = np.arange(int(width.sum())) + np.repeat(boxes.c_left - start, width)
-    k_lo, k_hi = int(boxes.k_near.min()), int(boxes.k_far.max()) + 1
-    sub = counts_w[k_lo:k_hi, col].astype(np.int64)
-    rows = np.arange(k_lo, k_hi)[:, None]
-    sub[(rows < boxes.k_near[box]) | (rows > boxes.k_far[box])] = -1  # counts are >= 0
+    # each column's own bins: k_near + 0 .. k_near + span - 1, rows past its k_far masked
+    span = int((boxes.k_far - boxes.k_near).max()) + 1
+    offset = np.arange(span)[:, None]
+    k_near, k_far = boxes.k_near[box], boxes.k_far[box]
+    rows = np.minimum(k_near + offset, k_far)
+    sub = counts_w[rows, col].astype(np.int64)
+    sub[k_near + offset > k_far] = -1  # counts are >= 0: never the first largest
     kk = np.argmax(sub, axis=0)
-    k = k_lo + kk
+    k = k_near + kk
     ok = sub[kk, np.arange(len(col))] > thresholds(fx, params).t_poi[k, 0]
     return ColumnModes(box, col, start, k, ok)
 
