@@ -125,7 +125,7 @@ class DepthPerception:
         depth = measure_depth(self._prims(t), T_true, self.cam_sim, self.rng)
         det = detect_frame(depth, self.cam_det, self.obstacle_params.detect, T_est)
         c = det.cubes
-        self.tracker.step(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_est[:3, 3], cov_ps=c.cov_ps)
+        self.tracker.advance(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_est[:3, 3], cov_ps=c.cov_ps)
         tracks = self.tracker.tracks(confirmed_only=True)
         mpc = self.params.mpc
         return list(tracks_to_predictions(tracks, x_hat[:3], mpc.n_steps, mpc.dt, self.obstacle_params.track.sigma_v_max))
