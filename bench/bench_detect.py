@@ -75,11 +75,15 @@ def bench_frame() -> None:
         return [np.histogram(metres[:, c], bins=edges)[0] for c in range(frame.shape[1])]
 
     t_loop = best_time(column_loop, repeat=3, number=3)
+    literal = DetectParams(poi_window=0.0, column_depths=False, occluded_depth_sigma=0.0)
+    t_lit = best_time(lambda: detect_frame(frame, cam, literal, T_W_C))
     n = len(detect_frame(frame, cam, par, T_W_C).cubes)
     print(f"1. one 424x240 frame ({n} cubes): frame.astype(np.float32) {t_read * 1e6:.1f} us")
     print(f"   detection, U-map to world cubes: {t_det * 1e3:.3f} ms = {t_det / t_read:.1f}x the read (goal <= 50x)")
     print(f"   U-depth map alone (fused bincount): {t_umap / t_read:.1f}x; per-column np.histogram loop: "
           f"{t_loop / t_read:.0f}x")
+    print(f"   SPEC §4 boxes literally (no range window, bin depths, no occlusion term): {t_lit * 1e3:.3f} ms "
+          f"= {t_lit / t_read:.1f}x")
 
 
 def bench_log(log: Path | None, seconds: float) -> None:
