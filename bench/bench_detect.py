@@ -1,9 +1,10 @@
 """Speed of ``mavtool detect``, as ratios measured in one run (machine-independent goals).
 
 1. Detection of one 424x240 16UC1 frame, U-depth map to world-frame cubes, over one full
-   read of the frame (``frame.astype(np.float32)``); goal <= 50x. For scale, the same
-   ratio for the U-depth map alone (one fused ``np.bincount``) and for a per-column
-   ``np.histogram`` loop.
+   read of the frame (``frame.astype(np.float32)``); goal <= 50x. Also per frame in a
+   batch of 32 different frames (``detect_frames``, as ``mavtool detect`` runs it) over 32
+   reads. For scale, the same ratio for the U-depth map alone (one fused ``np.bincount``)
+   and for a per-column ``np.histogram`` loop.
 2. The whole ``mavtool detect`` over a 60 Hz log (detection, tracking, evaluation) over
    merely streaming and decoding the same depth messages; goal <= 3x.
 3. The tracker's time per frame with 10 tracks (and 10 detections).
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from mavtool.detect import D435I_DEPTH, R_B_C, DetectParams, detect_frame
+from mavtool.detect.detector import detect_frames
 from mavtool.detect.udepth import udepth_map
 from mavtool.geometry import se3
 from mavtool.track import Tracker
@@ -74,12 +76,21 @@ def bench_frame() -> None:
     def column_loop() -> list[np.ndarray]:
         return [np.histogram(metres[:, c], bins=edges)[0] for c in range(frame.shape[1])]
 
+    batch = [scene_frame(seed) for seed in range(32)]
+    depths, poses = [d for d, _ in batch], [T for _, T in batch]
+    t_read32 = best_time(lambda: [d.astype(np.float32) for d in depths], number=20)
+    t_batch = best_time(lambda: detect_frames(depths, cam, par, poses), number=5)
+    t_umap32 = best_time(lambda: [udepth_map(d, par) for d in depths], number=5)
     t_loop = best_time(column_loop, repeat=3, number=3)
     literal = DetectParams(poi_window=0.0, column_depths=False, occluded_depth_sigma=0.0)
     t_lit = best_time(lambda: detect_frame(frame, cam, literal, T_W_C))
     n = len(detect_frame(frame, cam, par, T_W_C).cubes)
     print(f"1. one 424x240 frame ({n} cubes): frame.astype(np.float32) {t_read * 1e6:.1f} us")
     print(f"   detection, U-map to world cubes: {t_det * 1e3:.3f} ms = {t_det / t_read:.1f}x the read (goal <= 50x)")
+    print(f"   per frame in a batch of 32 frames (detect_frames): {t_batch / 32 * 1e3:.3f} ms = "
+          f"{t_batch / t_read32:.1f}x the 32 reads ({t_read32 / 32 * 1e6:.1f} us each: 32 frames do not stay in "
+          f"cache) = {t_batch / 32 / t_read:.1f}x the one cached read; their U-depth maps alone "
+          f"{t_umap32 / t_read32:.1f}x the 32 reads")
     print(f"   U-depth map alone (fused bincount): {t_umap / t_read:.1f}x; per-column np.histogram loop: "
           f"{t_loop / t_read:.0f}x")
     print(f"   SPEC §4 boxes literally (no range window, bin depths, no occlusion term): {t_lit * 1e3:.3f} ms "

@@ -120,14 +120,18 @@ def ref_main_row_runs(
 
 
 def ref_box_rows(
-    ud: UDepth, boxes: UBoxes, camera: PinholeCamera, params: DetectParams,
-    T_W_C: NDArray[np.float64] | None = None,
+    uds: list[UDepth], boxes: UBoxes, camera: PinholeCamera, params: DetectParams,
+    T_W_Cs: list[NDArray[np.float64] | None] | None = None, free_bins: object = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """One box at a time over full-height slices of the full-image bin-unit depth."""
-    scaled = depth_scaled(ud.depth, params)
-    h = scaled.shape[0]
+    """One box at a time over full-height slices of its frame's full-image bin-unit depth
+    (the floor tested here, from the depth: ``free_bins`` is ignored)."""
+    h = camera.height
     per_row = np.zeros((len(boxes), h), dtype=np.int64)
+    frames = np.zeros(len(boxes), dtype=np.int64) if boxes.frame is None else boxes.frame
     for i in range(len(boxes)):
+        f = int(frames[i])
+        scaled = depth_scaled(uds[f].depth, params)
+        T_W_C = None if T_W_Cs is None else T_W_Cs[f]
         c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
         k0 = int(boxes.k_near[i])
         k1 = min(k0 + 2 * (int(boxes.k_far[i]) + 1 - k0), params.n_bins)
@@ -182,27 +186,38 @@ def ref_body_covariances(
 def ref_to_world(
     p_B: NDArray[np.float64], cov_p_B: NDArray[np.float64], cov_s: NDArray[np.float64],
     cov_ps_B: NDArray[np.float64], T_W_C: NDArray[np.float64], params: DetectParams,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
-    R_W_B = T_W_C[:3, :3] @ R_C_B
-    yaw = float(np.arctan2(R_W_B[1, 0], R_W_B[0, 0]))
-    R_H_B = yaw_matrix(yaw).T @ R_W_B
-    cov_W = np.einsum("ij,njk,lk->nil", R_W_B, cov_p_B, R_W_B) + params.sigma_mav**2 * np.eye(3)
-    return (p_B @ R_W_B.T + T_W_C[:3, 3], cov_W, np.einsum("ij,njk,lk->nil", R_H_B, cov_s, R_H_B),
-            np.einsum("ij,njk,lk->nil", R_W_B, cov_ps_B, R_H_B), yaw)
+) -> tuple[NDArray[np.float64], ...]:
+    """One cube at a time (a pose per cube, or one for all)."""
+    n = len(p_B)
+    out = [np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros(n)]
+    for i in range(n):
+        T = T_W_C if T_W_C.ndim == 2 else T_W_C[i]
+        R_W_B = T[:3, :3] @ R_C_B
+        yaw = float(np.arctan2(R_W_B[1, 0], R_W_B[0, 0]))
+        R_H_B = yaw_matrix(yaw).T @ R_W_B
+        out[0][i] = R_W_B @ p_B[i] + T[:3, 3]
+        out[1][i] = np.einsum("ij,jk,lk->il", R_W_B, cov_p_B[i], R_W_B) + params.sigma_mav**2 * np.eye(3)
+        out[2][i] = np.einsum("ij,jk,lk->il", R_H_B, cov_s[i], R_H_B)
+        out[3][i] = np.einsum("ij,jk,lk->il", R_W_B, cov_ps_B[i], R_H_B)
+        out[4][i] = yaw
+    return tuple(out)
 
 
 def ref_truncated_edges(
-    px: NDArray[np.float64], d_near: NDArray[np.float64], camera: PinholeCamera, gap_px: float = 2.0
+    px: NDArray[np.float64], d_near: NDArray[np.float64], camera: PinholeCamera, gap_px: float = 2.0,
+    frame: NDArray[np.int64] | None = None,
 ) -> NDArray[np.bool_]:
-    """Edge by edge, pair by pair."""
+    """Edge by edge, pair by pair (pairs of one frame)."""
     n = len(px)
+    if frame is None:
+        frame = np.zeros(n, dtype=np.int64)
     out = np.zeros((n, 4), dtype=bool)
     for i in range(n):
         u_l, u_r, h_t, h_b = px[i]
         out[i] = [u_l <= -0.5 + gap_px, u_r >= camera.width - 0.5 - gap_px,
                   h_t <= -0.5 + gap_px, h_b >= camera.height - 0.5 - gap_px]
         for j in range(n):
-            if not (d_near[j] < d_near[i] - 1e-9 and px[j, 2] < h_b and px[j, 3] > h_t):
+            if frame[j] != frame[i] or not (d_near[j] < d_near[i] - 1e-9 and px[j, 2] < h_b and px[j, 3] > h_t):
                 continue
             out[i, 0] |= abs(px[j, 1] - u_l) <= gap_px or px[j, 0] < u_l < px[j, 1]
             out[i, 1] |= abs(px[j, 0] - u_r) <= gap_px or px[j, 0] < u_r < px[j, 1]
@@ -232,13 +247,14 @@ def ref_mode_depth(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, para
     k_near, k_far = out.k_near.copy(), out.k_far.copy()
     for i in np.flatnonzero(radius[boxes.k_far] > 0):  # one iteration per far box, vectorised over its cells
         k0, k1 = int(boxes.k_near[i]), int(boxes.k_far[i]) + 1
-        sub = counts_w[k0:k1, int(boxes.c_left[i]) : int(boxes.c_right[i]) + 1]
+        umap = counts_w if boxes.frame is None else counts_w[int(boxes.frame[i])]  # its frame's map
+        sub = umap[k0:k1, int(boxes.c_left[i]) : int(boxes.c_right[i]) + 1]
         kk = np.argmax(sub, axis=0)
         ok = sub[kk, np.arange(sub.shape[1])] > t_poi[k0 + kk]
         if ok.any():
             k_near[i] = k0 + int(kk[ok].min())
             k_far[i] = k0 + int(kk[ok].max())
-    return UBoxes(k_near, k_far, boxes.c_left, boxes.c_right)
+    return UBoxes(k_near, k_far, boxes.c_left, boxes.c_right, boxes.frame)
 
 
 def ref_column_depths(
@@ -253,15 +269,16 @@ def ref_column_depths(
         return d_t, d_b
     radius = window_radius(fx, params)
     t_poi = fx * params.t_h / bin_centres(params)
-    n = counts.shape[0]
+    n = counts.shape[-2]
     m_all = np.floor(params.centroid_window * radius + 1e-9).astype(np.int64) + 1  # (n_bins,)
     for i in range(len(boxes)):  # one iteration per obstacle, vectorised over its columns
+        umap = counts if boxes.frame is None else counts[int(boxes.frame[i])]  # its frame's map
         k0, k1 = int(boxes.k_near[i]), int(boxes.k_far[i]) + 1
         c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
         # the box's bins and enough bins around them for the windows and the centroids
         pad = int(max(radius[k0:k1].max(), m_all[k0:k1].max()))
         lo, hi = max(k0 - pad, 0), min(k1 + pad, n)
-        block = counts[lo:hi, c0:c1]
+        block = umap[lo:hi, c0:c1]
         k_box = np.arange(k0, k1)
         if radius[k0:k1].any():
             cs = np.zeros((hi - lo + 1, c1 - c0), dtype=np.int64)
@@ -298,9 +315,10 @@ def use_references(mp: pytest.MonkeyPatch) -> None:
     mp.setattr(detector_mod, "inflate_truncated", ref_inflate_truncated)
     mp.setattr(detector_mod, "mode_depth", ref_mode_depth)
     mp.setattr(detector_mod, "column_depths", ref_column_depths)
+    # the POI mask and runs of the stacked U-maps are made in segments
+    mp.setattr(segments_mod, "poi_runs", ref_poi_runs)
+    mp.setattr(segments_mod, "poi_mask", ref_poi_mask)
     for mod in (detector_mod, segments_mod):
-        mp.setattr(mod, "poi_runs", ref_poi_runs)
-        mp.setattr(mod, "poi_mask", ref_poi_mask)
         mp.setattr(mod, "segment_clusters", ref_segment_clusters)
     use_tracker_references(mp)
 
@@ -548,3 +566,102 @@ def test_truncated_edges_and_inflation_equal_reference() -> None:
         covs = [A @ np.swapaxes(A, -1, -2) for _ in range(3)]
         for x, y in zip(inflate_truncated(*covs, got, par), ref_inflate_truncated(*covs, ref, par), strict=True):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-15)
+
+
+def batch_inputs() -> list[tuple[NDArray[np.generic], NDArray[np.float64] | None]]:
+    """Scene frames of seeds 0..5 as 16UC1 and 32FC1, with and without pose, in one batch,
+    with a frame without any valid pixel in the middle."""
+    out: list[tuple[NDArray[np.generic], NDArray[np.float64] | None]] = []
+    for s in range(6):
+        mm = scene_frame(s)
+        metres = mm.astype(np.float32) / np.float32(1000.0)
+        metres[mm == 0] = np.nan
+        out += [(mm, pose(s)), (metres, None if s % 2 else pose(s))]
+        if s == 2:
+            out.append((np.zeros_like(mm), pose(s)))
+    return out
+
+
+def assert_identical_cubes(a: object, b: object) -> None:
+    assert type(a) is type(b)
+    for f in dataclasses.fields(a):  # type: ignore[arg-type]
+        x, y = np.asarray(getattr(a, f.name)), np.asarray(getattr(b, f.name))
+        assert x.shape == y.shape and x.dtype == y.dtype, f.name
+        assert np.array_equal(x, y), f.name
+
+
+@pytest.mark.parametrize("par", PARAMS, ids=range(len(PARAMS)))
+def test_detect_frames_equal_detect_frame(par: DetectParams, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A batch gives bitwise the results of its frames one at a time; the batched path with
+    the slow references patched in (boxes of several frames at once) gives them too."""
+    inputs = batch_inputs()
+    depths, poses = [d for d, _ in inputs], [T for _, T in inputs]
+    single = [detect_frame(d, CAM, par, T) for d, T in inputs]
+    batch = detector_mod.detect_frames(depths, CAM, par, poses)
+    assert len(batch) == len(single)
+    assert sum(len(f.cubes) for f in single) > 0
+    assert [f.empty for f in single].count(True) == 1 and single[6].empty and single[6].n_valid == 0
+    for a, b in zip(batch, single, strict=True):
+        assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
+        assert_identical_cubes(a.cubes, b.cubes)
+    with monkeypatch.context() as mp:
+        use_references(mp)
+        slow = detector_mod.detect_frames(depths, CAM, par, poses)
+    for a, b in zip(slow, single, strict=True):
+        assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
+        assert_same_cubes(a.cubes, b.cubes)
+
+
+def test_detect_frames_edge_cases() -> None:
+    par = DetectParams()
+    mm = scene_frame(0)
+    assert detector_mod.detect_frames([], CAM, par) == []
+    # no poses at all = None for every frame
+    a = detector_mod.detect_frames([mm, mm], CAM, par)
+    b = detector_mod.detect_frames([mm, mm], CAM, par, [None, None])
+    for x, y in zip(a, b, strict=True):
+        assert_identical_cubes(x.cubes, y.cubes)
+    assert_identical_cubes(a[0].cubes, a[1].cubes)
+    # every frame is checked before any is used
+    with pytest.raises(detector_mod.DepthError, match="dtype"):
+        detector_mod.detect_frames([mm, mm.astype(np.int32)], CAM, par, [pose(0), pose(1)])
+    with pytest.raises(ValueError, match="poses"):
+        detector_mod.detect_frames([mm, mm], CAM, par, [pose(0)])
+    zeros = detector_mod.detect_frames([np.zeros_like(mm)] * 3, CAM, par)
+    assert all(f.empty and f.n_valid == 0 and len(f.cubes) == 0 for f in zeros)
+
+
+def test_windowed_counts_of_stacked_maps_equal_one_by_one() -> None:
+    from mavtool.detect.range_window import windowed_counts
+
+    rng = np.random.default_rng(3)
+    for par in PARAMS:
+        radius = window_radius(CAM.fx, par)
+        maps = rng.integers(0, 50, (5, par.n_bins, 60))
+        stacked = windowed_counts(maps, radius)
+        for f in range(5):
+            assert np.array_equal(stacked[f], windowed_counts(maps[f], radius))
+        # the batch's int32 maps: the same sums and POIs as in int64
+        small = windowed_counts(maps.astype(np.int32), radius)
+        assert small.dtype == np.int32 and np.array_equal(small, stacked)
+        assert np.array_equal(poi_mask(small, CAM.fx, par), ref_poi_mask(stacked, CAM.fx, par))
+
+
+def test_truncated_edges_of_several_frames_pair_within_a_frame() -> None:
+    from mavtool.detect.cubes import truncated_edges
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        n = int(rng.integers(0, 9))
+        c0 = rng.integers(0, CAM.width - 1, n)
+        c1 = np.minimum(c0 + rng.integers(0, 120, n), CAM.width - 1)
+        r0 = rng.integers(0, CAM.height - 1, n)
+        r1 = np.minimum(r0 + rng.integers(0, 150, n), CAM.height - 1)
+        px = np.stack([c0 - 0.5, c1 + 0.5, r0 - 0.5, r1 + 0.5], axis=1)
+        d_near = rng.choice([1.0, 1.5, 2.0, 3.0], n)
+        frame = np.sort(rng.integers(0, 3, n))
+        got = truncated_edges(px, d_near, CAM, frame=frame)
+        assert np.array_equal(got, ref_truncated_edges(px, d_near, CAM, frame=frame))
+        for f in range(3):  # = each frame's boxes alone
+            sel = frame == f
+            assert np.array_equal(got[sel], truncated_edges(px[sel], d_near[sel], CAM))

@@ -1,6 +1,7 @@
 """Obstacle detection from depth images with the U-depth map (thesis Ch. 5-1, SPEC §4).
 
-``detect_frame(depth, camera, params, T_W_C)`` runs the whole chain: U-depth map
+``detect_frame(depth, camera, params, T_W_C)`` runs the whole chain (``detect_frames`` for
+a batch of frames at once, each stage called once per batch, the same results): U-depth map
 (:mod:`.udepth`), points of interest, segments and boxes (:mod:`.segments`), heights,
 body-frame cubes, covariances and world frame (:mod:`.cubes`), and
 :func:`.ellipsoid.cube_to_ellipsoid` gives the planner's ellipsoids.
@@ -8,7 +9,7 @@ body-frame cubes, covariances and world frame (:mod:`.cubes`), and
 
 from mavtool.detect.camera import D435I_DEPTH, R_B_C, PinholeCamera
 from mavtool.detect.cubes import Cubes
-from mavtool.detect.detector import DepthError, FrameDetections, detect_frame
+from mavtool.detect.detector import DepthError, FrameDetections, detect_frame, detect_frames
 from mavtool.detect.params import DetectParams, ObstacleParams, TrackParams
 
 __all__ = [
@@ -22,4 +23,5 @@ __all__ = [
     "PinholeCamera",
     "TrackParams",
     "detect_frame",
+    "detect_frames",
 ]

@@ -28,6 +28,7 @@ the obstacle's depth but separated from it in the image does not stretch the box
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -140,27 +141,40 @@ def floor_free_bins(
 
 
 def box_rows(
-    ud: UDepth,
+    uds: Sequence[UDepth],
     boxes: UBoxes,
     camera: PinholeCamera,
     params: DetectParams,
-    T_W_C: FloatArray | None = None,
+    T_W_Cs: Sequence[FloatArray | None] | None = None,
+    free_bins: Sequence[NDArray[np.uint16]] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """First and last depth-image row of each box (-1, -1 when none is left).
 
-    For box i the pixels of columns [c_left, c_right] whose depth bin lies in
+    ``uds`` are the U-depth maps of the frames the boxes name (``boxes.frame``; one map for
+    boxes without frames), ``T_W_Cs`` their camera poses (None: no pose). For box i the
+    pixels of its frame's columns [c_left, c_right] whose depth bin lies in
     [k_near, k_near + 2 (k_far + 1 - k_near)), i.e. depth in [d_t, d_t + l), are kept,
-    with ``T_W_C`` and ``remove_floor`` after the floor pixels are dropped
-    (:func:`floor_free_bins`); the rows are those of :func:`main_row_runs`.
+    with a pose and ``remove_floor`` after the floor pixels are dropped
+    (:func:`floor_free_bins`, once per frame, or given as ``free_bins``, one per map of
+    ``uds``); the rows are those of :func:`main_row_runs` (once for all boxes).
     """
     import cv2  # a band test and a row sum per box in one pass each over its columns
 
-    bins = floor_free_bins(ud, camera, params, T_W_C)
     n_box = len(boxes)
-    per_row = np.zeros((n_box, bins.shape[0]), dtype=np.int64)
-    band_end = np.minimum(boxes.k_near + 2 * (boxes.k_far + 1 - boxes.k_near), params.n_bins)
-    for i in range(n_box):  # one iteration per obstacle, vectorised over its pixels
-        band = cv2.inRange(bins[:, boxes.c_left[i]:boxes.c_right[i] + 1], int(boxes.k_near[i]), int(band_end[i]) - 1)
+    frame = boxes.frames().tolist()
+    bins_of: dict[int, NDArray[np.uint16]] = {}
+    for f in frame:
+        if f in bins_of:
+            continue
+        if free_bins is not None:
+            bins_of[f] = free_bins[f]
+        else:
+            bins_of[f] = floor_free_bins(uds[f], camera, params, None if T_W_Cs is None else T_W_Cs[f])
+    per_row = np.zeros((n_box, camera.height), dtype=np.int64)
+    band_end = np.minimum(boxes.k_near + 2 * (boxes.k_far + 1 - boxes.k_near), params.n_bins) - 1
+    rows = zip(frame, boxes.c_left.tolist(), boxes.c_right.tolist(), boxes.k_near.tolist(), band_end.tolist(), strict=True)
+    for i, (f, c0, c1, k0, k1) in enumerate(rows):  # one iteration per obstacle, vectorised over its pixels
+        band = cv2.inRange(bins_of[f][:, c0:c1 + 1], k0, k1)
         per_row[i] = cv2.reduce(band, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[:, 0]
     per_row //= 255  # inRange marks band pixels 255
     need = np.maximum(1, np.ceil(params.row_min_fraction * (boxes.c_right - boxes.c_left + 1))).astype(np.int64)
@@ -283,36 +297,63 @@ def heading_yaw(R_W_B: FloatArray) -> float:
 def to_world(
     p_B: FloatArray, cov_p_B: FloatArray, cov_s: FloatArray, cov_ps_B: FloatArray, T_W_C: FloatArray,
     params: DetectParams,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """SPEC §4.6: p_W = R_W_B p_B + p_W_B, Sigma_W = R Sigma_B R^T + Sigma_MAV.
 
+    ``T_W_C``: one 4x4 camera pose for all n cubes, or (n, 4, 4) the pose of each cube's frame.
     Returns p_W (n, 3), Sigma_W (n, 3, 3), the size covariance rotated into the heading
-    frame H (n, 3, 3), the position-size cross-covariance (W x H) and the yaw of H.
+    frame H (n, 3, 3), the position-size cross-covariance (W x H) and the yaw of H (n,), rad.
     """
-    R_W_B = T_W_C[:3, :3] @ R_C_B
-    p_W = p_B @ R_W_B.T + T_W_C[:3, 3]
-    cov_W = R_W_B @ cov_p_B @ R_W_B.T + params.sigma_mav**2 * np.eye(3)
-    yaw = heading_yaw(R_W_B)
+    n = len(p_B)
+    if T_W_C.ndim == 2:  # one pose: 3x3 products broadcast over the cubes
+        R = T_W_C[:3, :3] @ R_C_B
+        yaw1 = heading_yaw(R)
+        c1, s1 = np.cos(yaw1), np.sin(yaw1)
+        R_H_B1 = np.array([[c1, -s1, 0.0], [s1, c1, 0.0], [0.0, 0.0, 1.0]]).T @ R
+        return (p_B @ R.T + T_W_C[:3, 3], R @ cov_p_B @ R.T + params.sigma_mav**2 * np.eye(3),
+                R_H_B1 @ cov_s @ R_H_B1.T, R @ cov_ps_B @ R_H_B1.T, np.full(n, yaw1))
+    T = T_W_C
+    R_W_B = T[:, :3, :3] @ R_C_B  # (n, 3, 3)
+    R_B_W = np.swapaxes(R_W_B, 1, 2)
+    # p_W per run of cubes with the same pose (a frame's cubes): one (m, 3) x (3, 3) product
+    # each, the same arithmetic as for the frame alone
+    p_W = np.empty_like(p_B)
+    if n:
+        flat = T.reshape(n, 16)
+        new = np.flatnonzero(np.any(flat[1:] != flat[:-1], axis=1)) + 1
+        for a, b in zip([0, *new.tolist()], [*new.tolist(), n], strict=True):
+            p_W[a:b] = p_B[a:b] @ R_W_B[a].T + T[a, :3, 3]
+    cov_W = R_W_B @ cov_p_B @ R_B_W + params.sigma_mav**2 * np.eye(3)
+    yaw = np.arctan2(R_W_B[:, 1, 0], R_W_B[:, 0, 0])  # of the body x axis (camera forward)
     c, s = np.cos(yaw), np.sin(yaw)
-    R_W_H = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    R_H_B = R_W_H.T @ R_W_B
-    cov_s_H = R_H_B @ cov_s @ R_H_B.T
-    cov_ps_W = R_W_B @ cov_ps_B @ R_H_B.T
+    R_H_W = np.zeros((n, 3, 3))  # R_W_H^T: rows (c, s, 0), (-s, c, 0), (0, 0, 1)
+    R_H_W[:, 0, 0], R_H_W[:, 0, 1], R_H_W[:, 1, 0], R_H_W[:, 1, 1], R_H_W[:, 2, 2] = c, s, -s, c, 1.0
+    R_H_B = R_H_W @ R_W_B
+    R_B_H = np.swapaxes(R_H_B, 1, 2)
+    cov_s_H = R_H_B @ cov_s @ R_B_H
+    cov_ps_W = R_W_B @ cov_ps_B @ R_B_H
     return p_W, cov_W, cov_s_H, cov_ps_W, yaw
 
 
-def truncated_edges(px: FloatArray, d_near: FloatArray, camera: PinholeCamera, gap_px: float = 2.0) -> NDArray[np.bool_]:
+def truncated_edges(
+    px: FloatArray, d_near: FloatArray, camera: PinholeCamera, gap_px: float = 2.0,
+    frame: NDArray[np.integer] | None = None,
+) -> NDArray[np.bool_]:
     """(n, 4) flags: the left, right, top, bottom edge of each box may not be the obstacle's.
 
     An edge is truncated when it lies on the image border (within ``gap_px``) or, for the
     left and right edges, next to (within ``gap_px`` of) the box of a nearer obstacle
     that overlaps it in rows and may hide the rest (occlusion). ``px`` are the pixel
     edges u_l, u_r, h_t, h_b (:class:`Cubes`), ``d_near`` the near depths d_t, m.
+    ``frame``: (n,) frame of each box when the boxes of several frames are given at once
+    (only boxes of the same frame hide each other); None: all of one frame.
     """
     # on the border: u_l, h_t within gap of -1/2, u_r within gap of W - 1/2, h_b of H - 1/2
     limit = np.array([-0.5 + gap_px, -(camera.width - 0.5 - gap_px), -0.5 + gap_px, -(camera.height - 0.5 - gap_px)])
     out: NDArray[np.bool_] = px * _BORDER_SIGN <= limit
-    if len(px) > 1:
+    if len(px) > 1 and frame is not None and frame[0] != frame[-1]:  # boxes of several frames
+        out[:, :2] |= _hidden_sides_by_frame(px, d_near, gap_px, np.asarray(frame))
+    elif len(px) > 1:
         h_t, h_b = px[:, 2], px[:, 3]
         # [i, j]: j is nearer than i and overlaps it in rows
         hides = (d_near[None, :] < d_near[:, None] - 1e-9) & (h_t[None, :] < h_b[:, None]) & (h_b[None, :] > h_t[:, None])
@@ -322,6 +363,29 @@ def truncated_edges(px: FloatArray, d_near: FloatArray, camera: PinholeCamera, g
         touch |= (px[None, :, :1] < edge) & (px[None, :, 1:2] > edge)
         out[:, :2] |= np.any(touch & hides[:, :, None], axis=1)
     return out
+
+
+def _hidden_sides_by_frame(
+    px: FloatArray, d_near: FloatArray, gap_px: float, frame: NDArray[np.integer]
+) -> NDArray[np.bool_]:
+    """(n, 2) the left/right occlusion flags of :func:`truncated_edges` over the pairs (i, j)
+    of boxes of the same frame only (``frame`` non-decreasing): sum of the frames' squared box
+    counts pairs instead of n^2, the same tests."""
+    n = len(px)
+    first = np.searchsorted(frame, frame, side="left")
+    m = np.searchsorted(frame, frame, side="right") - first  # >= 1: i pairs with its frame's boxes
+    start = np.cumsum(m) - m
+    i = np.repeat(np.arange(n), m)
+    j = np.arange(int(m.sum())) - np.repeat(start - first, m)
+    h_t, h_b = px[:, 2], px[:, 3]
+    # pair (i, j): j is nearer than i and overlaps it in rows
+    hides = (d_near[j] < d_near[i] - 1e-9) & (h_t[j] < h_b[i]) & (h_b[j] > h_t[i])
+    edge = px[i, :2]  # i's left and right edge
+    # j's opposite edge (its right for i's left) within gap, or j spanning i's edge
+    touch = np.abs(px[j, 1::-1] - edge) <= gap_px
+    touch |= (px[j, :1] < edge) & (px[j, 1:2] > edge)
+    hit: NDArray[np.bool_] = np.logical_or.reduceat(touch & hides[:, None], start, axis=0)
+    return hit
 
 
 def inflate_truncated(

@@ -48,14 +48,18 @@ def window_radius(fx: float, params: DetectParams) -> IntArray:
     return r
 
 
-def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np.int64]:
-    """(n_bins, W) counts summed over bins k - r_k .. k + r_k (clipped to the map) per column.
+def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np.signedinteger]:
+    """(..., n_bins, W) counts summed over bins k - r_k .. k + r_k (clipped to the map) per
+    column, along the bin axis (-2) of one map or of a stack of maps (F, n_bins, W).
 
+    In int64, or in int32 for int32 counts (a column's sum is at most the image height).
     The bins from the first with r > 0 on are summed from shifted slices of the zero-padded
     map; the others are copied.
     """
-    n = counts.shape[0]
-    out: NDArray[np.int64] = counts.astype(np.int64)  # a copy
+    n, w = counts.shape[-2], counts.shape[-1]
+    lead = counts.shape[:-2]
+    dtype = np.int32 if counts.dtype == np.int32 else np.int64
+    out: NDArray[np.signedinteger] = counts.astype(dtype)  # a copy
     far = np.flatnonzero(radius > 0)
     if len(far) == 0:
         return out
@@ -63,8 +67,8 @@ def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np
     # the map's bins base .. n + big (zero outside the map), which the far rows reach
     base = int(far[0]) - big
     lo = max(base, 0)
-    padded = np.zeros((n + big - base, counts.shape[1]), dtype=np.int64)
-    padded[lo - base:n - base] = counts[lo:]
+    padded = np.zeros((*lead, n + big - base, w), dtype=dtype)
+    padded[..., lo - base:n - base, :] = counts[..., lo:, :]
     # runs of bins with the same radius (one or two runs: r grows with d^2), each summed from
     # 2 r + 1 shifted slices
     first = int(far[0])
@@ -73,11 +77,24 @@ def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np
         r, k0, k1 = int(radius[a]), a - base, b - base
         if r == 0:
             continue
-        acc = padded[k0 - r:k1 - r].copy()
+        acc = padded[..., k0 - r:k1 - r, :].copy()
         for j in range(1 - r, r + 1):
-            acc += padded[k0 + j:k1 + j]
-        out[k0 + base:k1 + base] = acc
+            acc += padded[..., k0 + j:k1 + j, :]
+        out[..., k0 + base:k1 + base, :] = acc
     return out
+
+
+def gather_bins(
+    counts: NDArray[np.integer], frame: IntArray, rows: NDArray[np.integer], col: NDArray[np.integer]
+) -> NDArray[np.integer]:
+    """``counts[frame, rows, col]`` of a stack of maps (F, n_bins, W), or ``counts[rows, col]``
+    of one map (n_bins, W) (``frame`` then ignored); the index arrays broadcast. For a stack
+    one ``np.take`` of the fused flat index (a gather with three index arrays is several
+    times slower)."""
+    if counts.ndim == 2:
+        return counts[rows, col]
+    n, w = counts.shape[-2], counts.shape[-1]
+    return np.take(counts.reshape(-1), rows * w + (frame * (n * w) + col))
 
 
 @dataclass(frozen=True)
@@ -85,22 +102,24 @@ class ColumnModes:
     """The depth mode of every column of a set of boxes (columns of box i contiguous).
 
     Attributes:
-        box: (C,) box of each column; col: (C,) image column; start: (n,) first entry of
-            each box.
+        box: (C,) box of each column; col: (C,) image column; frame: (C,) its box's frame
+            (:class:`~mavtool.detect.segments.UBoxes`); start: (n,) first entry of each box.
         k: (C,) bin of the column's largest windowed count within its box's bins (the first
             of equal ones); ok: (C,) that count passes T_POI.
     """
 
     box: IntArray
     col: IntArray
+    frame: IntArray
     start: IntArray
     k: IntArray
     ok: NDArray[np.bool_]
 
 
 def column_modes(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams) -> ColumnModes:
-    """:class:`ColumnModes` of ``boxes`` (at least one) on the windowed U-map ``counts_w``:
-    one gather of every column's bins (as many as the deepest box has), the surplus masked."""
+    """:class:`ColumnModes` of ``boxes`` (at least one) on the windowed U-map ``counts_w``
+    (one map, or the (F, n_bins, W) maps of the boxes' frames): one gather of every column's
+    bins (as many as the deepest box has), the surplus masked."""
     width = boxes.c_right - boxes.c_left + 1
     start = np.cumsum(width) - width
     box = np.repeat(np.arange(len(width)), width)
@@ -110,12 +129,13 @@ def column_modes(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params
     offset = np.arange(span)[:, None]
     k_near, k_far = boxes.k_near[box], boxes.k_far[box]
     rows = np.minimum(k_near + offset, k_far)
-    sub = counts_w[rows, col].astype(np.int64)
+    frame = boxes.frames()[box]
+    sub = gather_bins(counts_w, frame, rows, col).astype(np.int64)
     sub[k_near + offset > k_far] = -1  # counts are >= 0: never the first largest
     kk = np.argmax(sub, axis=0)
     k = k_near + kk
     ok = sub[kk, np.arange(len(col))] > thresholds(fx, params).t_poi[k, 0]
-    return ColumnModes(box, col, start, k, ok)
+    return ColumnModes(box, col, frame, start, k, ok)
 
 
 def box_extremes(values: NDArray[Any], modes: ColumnModes) -> tuple[NDArray[Any], NDArray[Any], NDArray[np.bool_]]:
@@ -141,13 +161,12 @@ def mode_depth(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: 
     far = np.flatnonzero(radius[boxes.k_far] > 0)
     if len(far) == 0:
         return out
-    sel = UBoxes(boxes.k_near[far], boxes.k_far[far], boxes.c_left[far], boxes.c_right[far])
-    modes = column_modes(counts_w, sel, fx, params)
+    modes = column_modes(counts_w, boxes.take(far), fx, params)
     lo, hi, any_ok = box_extremes(modes.k, modes)
     k_near, k_far = out.k_near.copy(), out.k_far.copy()
     k_near[far[any_ok]] = lo[any_ok]
     k_far[far[any_ok]] = hi[any_ok]
-    return UBoxes(k_near, k_far, boxes.c_left, boxes.c_right)
+    return UBoxes(k_near, k_far, boxes.c_left, boxes.c_right, boxes.frame)
 
 
 def erode_depth(boxes: UBoxes, radius: IntArray) -> UBoxes:
@@ -162,7 +181,7 @@ def erode_depth(boxes: UBoxes, radius: IntArray) -> UBoxes:
     mid = (k_near + k_far) // 2
     k_near = np.where(thin, mid, k_near)
     k_far = np.where(thin, mid, k_far)
-    return UBoxes(k_near.astype(np.int64), k_far.astype(np.int64), boxes.c_left, boxes.c_right)
+    return UBoxes(k_near.astype(np.int64), k_far.astype(np.int64), boxes.c_left, boxes.c_right, boxes.frame)
 
 
 def column_depths(
@@ -186,7 +205,9 @@ def column_depths(
     by the tracker at 60 Hz that step noise is most of the velocity error of a walker
     turning round.
 
-    ``counts_w``: the windowed map of ``counts`` (:func:`windowed_counts`), if at hand.
+    ``counts``: one U-map (n_bins, W), or the (F, n_bins, W) maps of a batch whose frames
+    the boxes name (:class:`~mavtool.detect.segments.UBoxes` ``frame``).
+    ``counts_w``: the windowed map(s) of ``counts`` (:func:`windowed_counts`), if at hand.
     """
     b = params.bin_size
     d_t: FloatArray = np.asarray(boxes.k_near * b, dtype=np.float64)
@@ -199,14 +220,15 @@ def column_depths(
     modes = column_modes(counts_w, boxes, fx, params)
     if not modes.ok.any():
         return d_t, d_b
-    n = counts.shape[0]
+    n = counts.shape[-2]
     m_all = np.floor(params.centroid_window * radius + 1e-9).astype(np.int64) + 1  # (n_bins,)
     # centroid of the raw counts over bins k - m .. k + m (inside the map) of each column
     m = m_all[modes.k]
     j = np.arange(-int(m.max()), int(m.max()) + 1)[:, None]
     idx = modes.k[None, :] + j  # (2 max(m) + 1, C)
     inside = (np.abs(j) <= m[None, :]) & (idx >= 0) & (idx < n)
-    vals = np.where(inside, counts[np.clip(idx, 0, n - 1), modes.col[None, :]], 0).astype(np.float64)
+    rows = np.clip(idx, 0, n - 1)
+    vals = np.where(inside, gather_bins(counts, modes.frame[None, :], rows, modes.col[None, :]), 0).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):  # columns without ok are not used
         kappa = (vals * idx).sum(axis=0) / vals.sum(axis=0)
     lo, hi, any_ok = box_extremes(kappa, modes)

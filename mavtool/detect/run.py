@@ -7,7 +7,8 @@ the synthetic truth metadata, else the D435i defaults of Table A-2), the camera 
 header-stamp order; a stamp going backwards is bad input.
 
 Per-frame overhead: frames whose pose is settled are processed in batches of
-``BATCH_FRAMES`` (one pose interpolation per batch, the same poses as one by one); the
+``BATCH_FRAMES`` (one pose interpolation and one batched detection per batch, the same
+poses and detections as one by one; the tracker then steps through them in order); the
 truth MarkerArrays and PoseStamped camera poses of ROS 2 logs are read straight from their
 CDR payloads (:func:`mavtool.detect.markers.cube_rows_cdr`,
 :func:`mavtool.detect.poses.pose_stamped_cdr`), with the generic decoder for anything else.
@@ -27,7 +28,7 @@ import numpy as np
 
 from mavtool.detect.camera import D435I_DEPTH, PinholeCamera
 from mavtool.detect.cubes import Cubes
-from mavtool.detect.detector import DepthError, check_depth, detect_frame
+from mavtool.detect.detector import DepthError, FrameDetections, check_depth, detect_frames
 from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes, evaluate_tracking
 from mavtool.detect.params import ObstacleParams
 from mavtool.detect.poses import (
@@ -513,26 +514,31 @@ def _process_batch(
     tracker: Tracker, par: ObstacleParams,
 ) -> list[tuple[FrameResult, np.ndarray]]:
     """Detect and track in depth frames (stamp ns, pixels), in order, with their camera poses
-    interpolated in one call; returns each frame's result with its pixels."""
+    interpolated in one call and the frames with a pose detected in one
+    :func:`~mavtool.detect.detector.detect_frames` call (each frame's ``detect_ms`` is the
+    batch's time over its frames); returns each frame's result with its pixels."""
     if not frames:
         return []
     ts = [s_ns * 1e-9 for s_ns, _ in frames]
     T_all, ok = poses.at(np.array(ts))
+    posed = [k for k in range(len(frames)) if ok[k]]
+    t0 = time.perf_counter()
+    dets = detect_frames([frames[k][1] for k in posed], camera, par.detect, [T_all[k] for k in posed])
+    detect_ms = (time.perf_counter() - t0) * 1e3 / max(len(posed), 1)
+    by_frame = dict(zip(posed, dets, strict=True))
     return [
-        (_process(img, s_ns, t, T_all[k] if ok[k] else None, camera, tracker, par), img)
+        (_process(by_frame.get(k), s_ns, t, T_all[k] if ok[k] else None, tracker, detect_ms), img)
         for k, ((s_ns, img), t) in enumerate(zip(frames, ts, strict=True))
     ]
 
 
 def _process(
-    img: np.ndarray, s_ns: int, t: float, T_W_C: FloatArray | None, camera: PinholeCamera, tracker: Tracker,
-    par: ObstacleParams,
+    det: FrameDetections | None, s_ns: int, t: float, T_W_C: FloatArray | None, tracker: Tracker, detect_ms: float,
 ) -> FrameResult:
-    """One depth frame at ``t`` = s_ns 1e-9 s with its camera pose (None: no pose)."""
-    if T_W_C is None:
+    """Track one depth frame at ``t`` = s_ns 1e-9 s with its detections and camera pose
+    (None: no pose, no detections)."""
+    if T_W_C is None or det is None:
         return FrameResult(t, s_ns, Cubes.empty(), [], False, True, None, None, 0.0, 0.0, 0.0)
-    t0 = time.perf_counter()
-    det = detect_frame(img, camera, par.detect, T_W_C)
     t1 = time.perf_counter()
     c = det.cubes
     tracker.advance(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_W_C[:3, 3], cov_ps=c.cov_ps)
@@ -541,7 +547,7 @@ def _process(
     R_W_B_x = T_W_C[:3, 2]  # camera forward (optical z) in W
     yaw = float(np.arctan2(R_W_B_x[1], R_W_B_x[0]))
     return FrameResult(
-        t, s_ns, c, tracks, det.empty, False, T_W_C[:3, 3].copy(), T_W_C, yaw, (t1 - t0) * 1e3, (t2 - t1) * 1e3
+        t, s_ns, c, tracks, det.empty, False, T_W_C[:3, 3].copy(), T_W_C, yaw, detect_ms, (t2 - t1) * 1e3
     )
 
 

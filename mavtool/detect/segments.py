@@ -41,15 +41,29 @@ class UBoxes:
     ``k_near``/``k_far`` are the nearest/farthest depth bins, ``c_left``/``c_right``
     the first/last image columns. In metres and pixels (SPEC §4.2 corners):
     d_t = k_near b, d_b = (k_far + 1) b, u_l = c_left - 1/2, u_r = c_right + 1/2.
+    ``frame``: for boxes of a batch of frames, the frame (index into the batch) of each
+    box, non-decreasing; None for the boxes of one frame (all frame 0).
     """
 
     k_near: IntArray
     k_far: IntArray
     c_left: IntArray
     c_right: IntArray
+    frame: IntArray | None = None
 
     def __len__(self) -> int:
         return len(self.k_near)
+
+    def frames(self) -> IntArray:
+        """(n,) frame of each box (zeros when ``frame`` is None)."""
+        return np.zeros(len(self.k_near), dtype=np.int64) if self.frame is None else self.frame
+
+    def take(self, idx: NDArray[np.integer] | NDArray[np.bool_]) -> UBoxes:
+        """The boxes selected by an index array or a boolean mask, with their frames."""
+        return UBoxes(
+            self.k_near[idx], self.k_far[idx], self.c_left[idx], self.c_right[idx],
+            None if self.frame is None else self.frame[idx],
+        )
 
 
 def bin_centres(params: DetectParams) -> NDArray[np.float64]:
@@ -87,7 +101,11 @@ def thresholds(fx: float, params: DetectParams) -> Thresholds:
 def poi_mask(counts: NDArray[np.integer], fx: float, params: DetectParams) -> NDArray[np.bool_]:
     """(n_bins, W) True where the U-map count exceeds T_POI = f T_h / d_bin."""
     th = thresholds(fx, params)
-    mask: NDArray[np.bool_] = counts > (th.t_poi_int if counts.dtype.kind in "iu" else th.t_poi)
+    if counts.dtype == np.int32:  # the batch's maps: compare in int32 (same truth: counts <= I32 max)
+        limit = np.minimum(th.t_poi_int, np.iinfo(np.int32).max).astype(np.int32)
+        mask: NDArray[np.bool_] = counts > limit
+    else:
+        mask = counts > (th.t_poi_int if counts.dtype.kind in "iu" else th.t_poi)
     return mask
 
 
@@ -231,7 +249,67 @@ def ubox_from_counts(counts: NDArray[np.integer], fx: float, params: DetectParam
     poi = poi_mask(counts, fx, params)
     runs = poi_runs(poi, params)
     long = long_runs(runs, fx, params)
-    shape = (counts.shape[0], counts.shape[1])
+    return ubox_from_runs(runs, long, params, (counts.shape[0], counts.shape[1]))
+
+
+def ubox_from_runs(runs: Segments, long: NDArray[np.bool_], params: DetectParams, shape: tuple[int, int]) -> UBoxes:
+    """The clusters and boxes of :func:`ubox_from_counts` from the POI runs of a map of
+    ``shape`` and their line-segment flags ``long``; rows stay the map's rows."""
     if params.grow_clusters:
         return cluster_boxes(runs, params, seeds=long, shape=shape)
     return cluster_boxes(Segments(runs.row[long], runs.start[long], runs.end[long]), params, shape=shape)
+
+
+@dataclass(frozen=True)
+class StackedRuns:
+    """The POI runs of the U-maps of a batch of frames, found on one stacked map.
+
+    The F maps (n_bins rows each) are stacked with ``sep`` zero rows after each, so that no
+    run, no grown segment and no 8-connected cluster reaches from one frame into the next
+    (:func:`stack_period`); stacked row r is bin r mod (n_bins + sep) of frame
+    r div (n_bins + sep).
+
+    Attributes:
+        runs: the runs, rows in stacked rows, sorted by (row, start).
+        bin: (m,) depth bin of each run; long: (m,) the run is a line segment (T_LINE).
+        period: n_bins + sep (n_bins for one map, without separator); shape: (F period, W)
+            of the stacked map.
+    """
+
+    runs: Segments
+    bin: IntArray
+    long: NDArray[np.bool_]
+    period: int
+    shape: tuple[int, int]
+
+
+def stack_period(params: DetectParams) -> int:
+    """Rows per frame of the stacked map of :class:`StackedRuns`: n_bins plus at least
+    ``cluster_bin_gap`` zero rows (segments grow by gap - 1 rows, and 8-connectivity joins
+    the next row)."""
+    return params.n_bins + max(1, int(params.cluster_bin_gap))
+
+
+def stacked_runs(counts: NDArray[np.integer], fx: float, params: DetectParams) -> StackedRuns:
+    """:class:`StackedRuns` of the (F, n_bins, W) U-maps ``counts`` (T_POI and T_LINE taken at
+    each run's own bin)."""
+    f, n, w = counts.shape
+    if f == 1:  # one map: nothing to separate
+        shape, period = (n, w), n
+        runs = poi_runs(poi_mask(counts[0], fx, params), params)
+        k = runs.row
+    else:
+        period = stack_period(params)
+        poi = np.zeros((f, period, w), dtype=bool)
+        poi[:, :n] = poi_mask(counts, fx, params)
+        shape = (f * period, w)
+        runs = poi_runs(poi.reshape(shape), params)
+        k = runs.row % period
+    long: NDArray[np.bool_] = (runs.end - runs.start + 1) > thresholds(fx, params).t_line[k]
+    return StackedRuns(runs, k, long, period, shape)
+
+
+def unstack_boxes(boxes: UBoxes, period: int) -> UBoxes:
+    """Boxes found on a stacked map (rows in stacked rows) as (frame, bin) boxes."""
+    frame, k_near = np.divmod(boxes.k_near, period)
+    return UBoxes(k_near, boxes.k_far - frame * period, boxes.c_left, boxes.c_right, frame)
