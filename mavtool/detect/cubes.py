@@ -109,10 +109,11 @@ def floor_free_bins(
     With ``T_W_C`` and ``remove_floor`` a pixel at depth d = s b (s in bin units, as
     :func:`~mavtool.detect.udepth.depth_units`) on the ray with world direction r is floor
     when z_W = t_z + d r_z < floor_z + floor_margin, i.e. s (b r_z) < floor_z + margin - t_z
-    (float32, b r_z = g_row + g_col per pixel). Rows whose rays all point level or up
-    (g_row + min g_col >= 0) hold no floor pixel when the camera is above
-    ``floor_z + floor_margin`` (the right side is then <= 0), so only the other rows are
-    tested. Pixels without data (bin 0) may be marked either way: no band holds bin 0.
+    (float32, b r_z = g_row + g_col per pixel). When the camera is above
+    ``floor_z + floor_margin`` (the right side is then <= 0), rows that meet the floor only
+    beyond ``max_depth`` (or not at all: rays level or up) hold no floor pixel that a band
+    could hold, so only the other rows are tested. Pixels without data (bin 0) or beyond
+    ``max_depth`` (bin n_bins) may be marked either way: no band holds them.
     Without a pose (or with ``remove_floor`` off) the bins are returned unchanged.
     """
     if not params.remove_floor or T_W_C is None:
@@ -124,8 +125,12 @@ def floor_free_bins(
     xn, yn = pixel_rays(camera)
     g_row = (b * (R_W_C[2, 1] * yn + R_W_C[2, 2])).astype(np.float32)
     g_col = (b * R_W_C[2, 0] * xn).astype(np.float32)
-    # float32 rounding is monotone: the row's smallest b r_z is g_row + min(g_col)
-    low = np.flatnonzero(g_row + g_col.min() < 0) if rhs <= 0 else np.arange(len(g_row))
+    # float32 rounding is monotone: the row's smallest b r_z is g_row + min(g_col), and with
+    # rhs <= 0 no pixel nearer than n_bins (every pixel a band can hold) of a row whose
+    # (g_row + min g_col) n_bins >= rhs is floor: only the other rows (a contiguous range,
+    # g_row being linear in the row) are tested
+    g_min = g_row + g_col.min()
+    low = np.flatnonzero(g_min * np.float32(params.n_bins) < rhs) if rhs <= 0 else np.arange(len(g_row))
     if len(low) == 0:
         return ud.bins
     import cv2  # the masked move in one pass (np.copyto with where= is several times slower)
