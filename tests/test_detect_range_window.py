@@ -9,10 +9,11 @@ from __future__ import annotations
 import numpy as np
 
 from mavtool.detect.camera import PinholeCamera
+from mavtool.detect.cubes import body_cubes
 from mavtool.detect.detector import uboxes
 from mavtool.detect.occlusion import inflate_occluded_depth, occluded_sides
 from mavtool.detect.params import DetectParams
-from mavtool.detect.range_window import column_depths, window_radius, windowed_counts, with_depths
+from mavtool.detect.range_window import column_depths, window_radius, windowed_counts
 from mavtool.detect.segments import UBoxes
 
 CAM = PinholeCamera(424, 240, 212.13645, 211.83443, 212.85793, 119.22672)  # the synthetic D435i depth camera
@@ -89,11 +90,17 @@ def test_column_depths_of_a_far_noisy_surface_are_centred_on_it() -> None:
     assert np.all(np.abs(mid) < 0.04) and abs(np.mean(mid)) < 0.02
 
 
-def test_with_depths_rescales_the_lateral_quantities() -> None:
-    p_B = np.array([[2.0, 0.4, -0.2]])
-    size = np.array([[1.0, 0.6, 1.5]])
-    p, s = with_depths(p_B, size, np.array([2.0]), np.array([3.5]), np.array([4.0]), DetectParams())
-    assert np.allclose(p, [[4.0, 0.8, -0.4]]) and np.allclose(s, [[1.0, 1.2, 3.0]])  # x = d_b, l = 2 (d_b - d_t)
+def test_body_cubes_with_column_depths_scale_the_lateral_quantities() -> None:
+    # columns 180..219, rows 100..159 (edges 179.5..219.5, 99.5..159.5), bins 39..39 (d_b 2 m);
+    # with the column depths d_t = 3.5, d_b = 4 m every lateral quantity is the one at 2 m
+    # times 4 / 2, and x = d_b, l = 2 (d_b - d_t)
+    boxes = UBoxes(np.array([39]), np.array([39]), np.array([180]), np.array([219]))
+    rows = (np.array([100]), np.array([159]))
+    p2, s2, *_ = body_cubes(boxes, *rows, CAM, DetectParams())
+    p4, s4, _, d_t, d_b = body_cubes(boxes, *rows, CAM, DetectParams(), (np.array([3.5]), np.array([4.0])))
+    assert np.allclose(p4[:, 1:], 2.0 * p2[:, 1:]) and np.allclose(s4[:, 1:], 2.0 * s2[:, 1:])
+    assert np.allclose(p4[:, 0], 4.0) and np.allclose(s4[:, 0], 1.0) and d_t[0] == 3.5 and d_b[0] == 4.0
+    assert np.allclose(s2[:, 1], 40 * 2.0 / CAM.fx)  # 40 columns wide at 2 m
 
 
 def test_occluded_sides_and_their_length_variance() -> None:

@@ -150,10 +150,11 @@ def ref_box_rows(
 
 
 def ref_body_cubes(
-    boxes: UBoxes, r_first: NDArray[np.int64], r_last: NDArray[np.int64], camera: PinholeCamera, params: DetectParams
+    boxes: UBoxes, r_first: NDArray[np.int64], r_last: NDArray[np.int64], camera: PinholeCamera, params: DetectParams,
+    depths: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[NDArray[np.float64], ...]:
     b = params.bin_size
-    d_t, d_b = boxes.k_near * b, (boxes.k_far + 1) * b
+    d_t, d_b = (boxes.k_near * b, (boxes.k_far + 1) * b) if depths is None else depths
     u_l, u_r, h_t, h_b = boxes.c_left - 0.5, boxes.c_right + 0.5, r_first - 0.5, r_last + 0.5
     w = (u_r - u_l) * d_b / camera.fx
     length, x = 2.0 * (d_b - d_t), d_b

@@ -232,11 +232,15 @@ def body_cubes(
     r_last: NDArray[np.int64],
     camera: PinholeCamera,
     params: DetectParams,
+    depths: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Cube centres p_B (n, 3), sizes (n, 3), pixel edges (n, 4), d_t (n,), d_b (n,)."""
+    """Cube centres p_B (n, 3), sizes (n, 3), pixel edges (n, 4), d_t (n,), d_b (n,).
+
+    ``depths``: the near and far edges (d_t, d_b) in m when they do not come from the bins
+    (:func:`~mavtool.detect.range_window.column_depths`); default k_near b, (k_far + 1) b.
+    """
     b = params.bin_size
-    d_t = boxes.k_near * b
-    d_b = (boxes.k_far + 1) * b
+    d_t, d_b = (boxes.k_near * b, (boxes.k_far + 1) * b) if depths is None else depths
     px = np.empty((len(d_b), 4))  # u_l, u_r, h_t, h_b
     px[:, 0], px[:, 1], px[:, 2], px[:, 3] = boxes.c_left, boxes.c_right, r_first, r_last
     px += _HALF_PIXEL

@@ -30,7 +30,7 @@ from mavtool.detect.cubes import (
 )
 from mavtool.detect.occlusion import inflate_occluded_depth, occluded_sides
 from mavtool.detect.params import DetectParams
-from mavtool.detect.range_window import column_depths, mode_depth, window_radius, windowed_counts, with_depths
+from mavtool.detect.range_window import column_depths, mode_depth, window_radius, windowed_counts
 from mavtool.detect.segments import (
     UBoxes,
     segment_clusters,
@@ -225,11 +225,8 @@ def _cubes(
     """The cubes of the boxes (of the frames of ``counts``, (F, n_bins, W), or of the one frame
     of ``counts`` (n_bins, W), with camera poses ``poses``) whose image rows are r0..r1:
     geometry, covariances, occlusion and world frame."""
-    p_B, size, px, d_t, d_b = body_cubes(boxes, r0, r1, camera, params)
-    if params.column_depths:
-        d_b_bins = d_b
-        d_t, d_b = column_depths(counts, boxes, camera.fx, params, counts_w)
-        p_B, size = with_depths(p_B, size, d_b_bins, d_t, d_b, params)
+    depths = column_depths(counts, boxes, camera.fx, params, counts_w) if params.column_depths else None
+    p_B, size, px, d_t, d_b = body_cubes(boxes, r0, r1, camera, params, depths)
     cov_p_B, cov_s, cov_ps = body_covariances(p_B, size, camera, params)
     frame = boxes.frames()
     if params.edge_sigma > 0 or params.occluded_depth_sigma > 0:

@@ -235,22 +235,3 @@ def column_depths(
     d_t[any_ok] = lo[any_ok] * b
     d_b[any_ok] = (hi[any_ok] + 1.0) * b
     return d_t, d_b
-
-
-def with_depths(
-    p_B: FloatArray, size: FloatArray, d_b_old: FloatArray, d_t: FloatArray, d_b: FloatArray, params: DetectParams
-) -> tuple[FloatArray, FloatArray]:
-    """Cubes of :func:`~mavtool.detect.cubes.body_cubes` (made with far edges ``d_b_old``) with
-    the near/far edges d_t, d_b (m) instead: x_B, l from SPEC §4.3 (or the 'width' model), and
-    y_B, z_B, w, h, all proportional to d_b, rescaled by d_b / d_b_old."""
-    scale = d_b / d_b_old
-    p = p_B.copy()
-    s = size.copy()
-    p[:, 1:] *= scale[:, None]
-    s[:, 1:] *= scale[:, None]
-    s[:, 0] = 2.0 * (d_b - d_t)
-    p[:, 0] = d_b
-    if params.length_model == "width":
-        s[:, 0] = np.maximum(s[:, 0], s[:, 1])
-        p[:, 0] = d_t + 0.5 * s[:, 0]
-    return p, s
