@@ -6,7 +6,9 @@
    reads. For scale, the same ratio for the U-depth map alone (one fused ``np.bincount``)
    and for a per-column ``np.histogram`` loop.
 2. The whole ``mavtool detect`` over a 60 Hz log (detection, tracking, evaluation) over
-   merely streaming and decoding the same depth messages; goal <= 3x.
+   merely streaming and decoding the same depth messages; goal <= 3x. ``mavtool detect``
+   reads, decodes and makes the U-depth maps in a second thread, ahead of the rest
+   (:mod:`mavtool.io.prefetch`); the ratio with everything in one thread is printed too.
 3. The tracker's time per frame with 10 tracks (and 10 detections).
 
 Usage: python bench/bench_detect.py [--log LOG.mcap] [--seconds 4]
@@ -126,11 +128,14 @@ def bench_log(log: Path | None, seconds: float) -> None:
         t_stream = best_time(stream, repeat=3, number=1)
         t_run = best_time(lambda: run_detection(log), repeat=3, number=1)
         t_bare = best_time(lambda: run_detection(log, truth="none"), repeat=3, number=1)
+        t_one = best_time(lambda: run_detection(log, prefetch=False), repeat=3, number=1)
         n = stream()
     print(f"2. {n} depth frames at 60 Hz: stream + decode {t_stream:.2f} s, mavtool detect {t_run:.2f} s "
           f"= {t_run / t_stream:.2f}x (goal <= 3x)")
     print(f"   without the evaluation (--truth none: no MarkerArray truth decoding): {t_bare:.2f} s "
           f"= {t_bare / t_stream:.2f}x")
+    print(f"   all in one thread (no reading ahead: run_detection(prefetch=False)): {t_one:.2f} s "
+          f"= {t_one / t_stream:.2f}x")
 
 
 def bench_tracker(n_tracks: int = 10, frames: int = 300) -> None:

@@ -307,7 +307,10 @@ def ref_column_depths(
 
 
 def use_references(mp: pytest.MonkeyPatch) -> None:
+    from mavtool.detect import run as run_mod  # makes each frame's U-map as it is read
+
     mp.setattr(detector_mod, "udepth_map", ref_udepth_map)
+    mp.setattr(run_mod, "udepth_map", ref_udepth_map)
     mp.setattr(detector_mod, "box_rows", ref_box_rows)
     mp.setattr(detector_mod, "body_cubes", ref_body_cubes)
     mp.setattr(detector_mod, "body_covariances", ref_body_covariances)
@@ -530,7 +533,7 @@ def test_run_detection_equals_reference(scenario: str, tmp_path: Path, monkeypat
     fast = run_detection(log)
     with monkeypatch.context() as mp:
         use_references(mp)
-        slow = run_detection(log)
+        slow = run_detection(log, prefetch=False)  # and read in the calling thread
     assert len(fast.frames) == len(slow.frames) > 20
     assert sum(len(f.cubes) for f in fast.frames) > 0
     for a, b in zip(fast.frames, slow.frames, strict=True):

@@ -173,19 +173,28 @@ def detect_frames(
     Raises:
         DepthError: for the first image of the wrong type or size.
     """
-    n_frames = len(depths)
+    for depth in depths:
+        check_depth(depth, camera)
+    return detect_maps([udepth_map(depth, params) for depth in depths], camera, params, T_W_Cs)
+
+
+def detect_maps(
+    uds: Sequence[UDepth],
+    camera: PinholeCamera,
+    params: DetectParams,
+    T_W_Cs: Sequence[FloatArray | None] | None = None,
+) -> list[FrameDetections]:
+    """:func:`detect_frames` from the frames' U-depth maps (:func:`~mavtool.detect.udepth.udepth_map`
+    of checked images, made with ``params``), e.g. made as each frame was read."""
+    n_frames = len(uds)
     poses: list[FloatArray | None] = [None] * n_frames if T_W_Cs is None else list(T_W_Cs)
     if len(poses) != n_frames:
         raise ValueError(f"{n_frames} depth images but {len(poses)} poses")
-    for depth in depths:
-        check_depth(depth, camera)
-    # each frame's U-map and floor pass one after the other, while its pixels are in cache
-    uds: list[UDepth] = []
-    free: list[NDArray[np.uint16]] = []
-    for depth, T_W_C in zip(depths, poses, strict=True):
-        ud = udepth_map(depth, params)
-        uds.append(ud)
-        free.append(floor_free_bins(ud, camera, params, T_W_C) if ud.n_valid > 0 else ud.bins)
+    # each frame's floor pass
+    free: list[NDArray[np.uint16]] = [
+        floor_free_bins(ud, camera, params, T_W_C) if ud.n_valid > 0 else ud.bins
+        for ud, T_W_C in zip(uds, poses, strict=True)
+    ]
     live = [i for i, ud in enumerate(uds) if ud.n_valid > 0]  # frames with valid pixels
     out = [FrameDetections(Cubes.empty(), True, 0) if ud.n_valid == 0 else None for ud in uds]
     if not live:

@@ -6,6 +6,11 @@ the synthetic truth metadata, else the D435i defaults of Table A-2), the camera 
 ``/truth/obstacles`` (CUBE markers at every depth stamp). Frames are processed in
 header-stamp order; a stamp going backwards is bad input.
 
+Reading ahead: with ``prefetch`` (the default) the messages are read, decoded and every depth
+frame's U-depth map made in a second thread (:func:`mavtool.io.prefetch.prefetched`; chunk
+decompression and ``np.bincount`` release the GIL), up to ``AHEAD`` messages in front of the
+detection and tracking, with the same results and errors as in one thread.
+
 Per-frame overhead: frames whose pose is settled are processed in batches of
 ``BATCH_FRAMES`` (one pose interpolation and one batched detection per batch, the same
 poses and detections as one by one; the tracker then steps through them in order); the
@@ -19,7 +24,8 @@ from __future__ import annotations
 import json
 import time
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
+from contextlib import closing, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +34,7 @@ import numpy as np
 
 from mavtool.detect.camera import D435I_DEPTH, PinholeCamera
 from mavtool.detect.cubes import Cubes
-from mavtool.detect.detector import DepthError, FrameDetections, check_depth, detect_frames
+from mavtool.detect.detector import DepthError, FrameDetections, check_depth, detect_maps
 from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes, evaluate_tracking
 from mavtool.detect.params import ObstacleParams
 from mavtool.detect.poses import (
@@ -38,9 +44,11 @@ from mavtool.detect.poses import (
     pose_stamped_cdr,
     read_camera_extrinsic,
 )
+from mavtool.detect.udepth import UDepth, udepth_map
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, yaw_matrix
 from mavtool.io.extrinsics import parse_transform
+from mavtool.io.prefetch import prefetched
 from mavtool.track.tracker import Track, Tracker
 
 TRUTH_OBSTACLES = "/truth/obstacles"
@@ -322,6 +330,7 @@ def run_detection(
     on_frame: Callable[[FrameResult, np.ndarray], None] | None = None,
     truth: str = "auto",
     obstacle_sizes: str | None = None,
+    prefetch: bool = True,
 ) -> DetectionRun:
     """Detect and track obstacles over the depth frames of a log, and evaluate when truth exists.
 
@@ -339,6 +348,8 @@ def run_detection(
             when the log has them, else mocap when sizes are known, else none).
         obstacle_sizes: YAML/JSON file mapping mocap topics (or body names) to sizes
             [l, w, h] m; default for synthetic logs: the truth metadata.
+        prefetch: read and decode the messages in a background thread, ahead of the
+            detection (:func:`mavtool.io.prefetch.prefetched`; the same results).
     Raises:
         BadInput: unreadable log, missing topics, bad depth, time going backwards.
     """
@@ -373,9 +384,9 @@ def run_detection(
         tracker = Tracker(par.track)
         last_ns: int | None = None
         # depth frames wait here until a pose at or after their stamp has been read
-        pending: deque[tuple[int, np.ndarray]] = deque()
+        pending: deque[PendingFrame] = deque()
         # frames whose pose is settled, processed in batches (one pose interpolation per batch)
-        ready: list[tuple[int, np.ndarray]] = []
+        ready: list[PendingFrame] = []
         truth_rows: dict[int, CubeRows] = {}  # /truth/obstacles by stamp (ns), converted at the end
 
         def process_ready() -> None:
@@ -387,45 +398,65 @@ def run_detection(
 
         def flush(until_s: float) -> None:
             forced = False
-            while pending and (pending[0][0] * 1e-9 <= until_s or len(pending) > MAX_PENDING_FRAMES):
-                forced |= pending[0][0] * 1e-9 > until_s
+            while pending and (pending[0].stamp_ns * 1e-9 <= until_s or len(pending) > MAX_PENDING_FRAMES):
+                forced |= pending[0].stamp_ns * 1e-9 > until_s
                 ready.append(pending.popleft())
             # a frame at or before the newest pose keeps its interpolated pose as more poses
             # arrive; one pushed out ahead of the poses takes the pose known now
             if forced or len(ready) >= BATCH_FRAMES:
                 process_ready()
 
-        stream: Iterable[Any] = log.messages(topics)
-        if progress is not None:
-            stream = progress(stream, sum(log.topics[t].count for t in topics))
         # PoseStamped and MarkerArray payloads of ROS 2 logs are read straight from their bytes
         cdr = log.kind != "ros1"
         pose_cdr = cdr and choice.topic is not None and log.topics[choice.topic].msgtype == POSE_STAMPED
-        for m in stream:
+
+        def read(m: Any) -> tuple[str, Any, Any]:
+            """One message, decoded (in the reader thread when ``prefetch``): ('truth', stamp ns,
+            rows), ('pose', topic, (sec, nsec, x, y, z, qw, qx, qy, qz)) or ('depth', stamp ns,
+            the frame with its U-depth map)."""
             if m.topic == TRUTH_OBSTACLES:
-                truth_rows.update([_truth_message(m, cdr)])
-                continue
+                return ("truth", *_truth_message(m, cdr))
             if streamed is not None and m.topic == choice.topic:
                 sample = pose_stamped_cdr(m.raw) if pose_cdr else None
-                sec, nsec, *v = sample if sample is not None else pose_sample(m.decode(), pose_attr)
-                if not np.isfinite(v).all() or not any(v[3:]):
-                    raise BadInput(path, f"NaN, infinite or zero-quaternion pose at {sec}.{nsec:09d} s", m.topic)
-                t_pose = sec + nsec * 1e-9
-                if t_pose == streamed.last_t:
-                    process_ready()  # this sample replaces the newest one the waiting frames may use
-                try:
-                    streamed.add_pq(t_pose, v[:3], v[3:])
-                except ValueError as exc:
-                    raise BadInput(path, str(exc), m.topic) from None
-                flush(streamed.last_t)
-                continue
+                return "pose", m.topic, sample if sample is not None else pose_sample(m.decode(), pose_attr)
             msg = m.decode()
             s_ns = stamp_ns(msg.header) if hasattr(msg, "header") else m.log_time_ns
-            if last_ns is not None and s_ns < last_ns:
-                raise BadInput(path, f"depth stamps go backwards ({(last_ns - s_ns) * 1e-9:.6f} s)", dtopic)
-            last_ns = s_ns
-            pending.append((s_ns, depth_image(msg, path, dtopic, camera)))
-            flush(streamed.last_t if streamed is not None else np.inf)
+            img = depth_image(msg, path, dtopic, camera)
+            t0 = time.perf_counter()
+            ud = udepth_map(img, par.detect)  # while the pixels are in cache
+            return "depth", s_ns, PendingFrame(s_ns, img, ud, (time.perf_counter() - t0) * 1e3)
+
+        source: Iterator[tuple[str, Any, Any]] = (
+            prefetched(log.messages(topics), read) if prefetch else map(read, log.messages(topics))
+        )
+        stream: Iterable[tuple[str, Any, Any]] = source
+        if progress is not None:
+            stream = progress(stream, sum(log.topics[t].count for t in topics))
+        with closing(source) if isinstance(source, Generator) else nullcontext():
+            for kind, a, b in stream:
+                if kind == "truth":
+                    truth_rows[a] = b
+                    continue
+                if kind == "pose":
+                    assert streamed is not None
+                    sec, nsec, *v = b
+                    if not np.isfinite(v).all() or not any(v[3:]):
+                        raise BadInput(path, f"NaN, infinite or zero-quaternion pose at {sec}.{nsec:09d} s", a)
+                    t_pose = sec + nsec * 1e-9
+                    if t_pose == streamed.last_t:
+                        process_ready()  # this sample replaces the newest one the waiting frames may use
+                    try:
+                        streamed.add_pq(t_pose, v[:3], v[3:])
+                    except ValueError as exc:
+                        raise BadInput(path, str(exc), a) from None
+                    flush(streamed.last_t)
+                    continue
+                s_ns = a
+                if last_ns is not None and s_ns < last_ns:
+                    raise BadInput(path, f"depth stamps go backwards ({(last_ns - s_ns) * 1e-9:.6f} s)", dtopic)
+                last_ns = s_ns
+                pending.append(b)
+                flush(streamed.last_t if streamed is not None else np.inf)
         flush(np.inf)
         process_ready()
         run.truth = dict(zip(truth_rows, truth_boxes_many(list(truth_rows.values())), strict=True))
@@ -509,26 +540,37 @@ def mocap_truth(path: Path, bodies: dict[str, FloatArray], stamps_ns: np.ndarray
     return out
 
 
+@dataclass(frozen=True)
+class PendingFrame:
+    """A depth frame read and waiting for its pose: stamp (ns), pixels, U-depth map and the
+    time its U-map took (ms, part of the frame's ``detect_ms``)."""
+
+    stamp_ns: int
+    img: np.ndarray
+    ud: UDepth
+    umap_ms: float
+
+
 def _process_batch(
-    frames: list[tuple[int, np.ndarray]], camera: PinholeCamera, poses: CameraPoses | StreamingCameraPoses,
+    frames: list[PendingFrame], camera: PinholeCamera, poses: CameraPoses | StreamingCameraPoses,
     tracker: Tracker, par: ObstacleParams,
 ) -> list[tuple[FrameResult, np.ndarray]]:
-    """Detect and track in depth frames (stamp ns, pixels), in order, with their camera poses
-    interpolated in one call and the frames with a pose detected in one
-    :func:`~mavtool.detect.detector.detect_frames` call (each frame's ``detect_ms`` is the
-    batch's time over its frames); returns each frame's result with its pixels."""
+    """Detect and track in depth frames, in order, with their camera poses interpolated in one
+    call and the frames with a pose detected in one
+    :func:`~mavtool.detect.detector.detect_maps` call (each frame's ``detect_ms`` is its U-map's
+    time plus the batch's time over its frames); returns each frame's result with its pixels."""
     if not frames:
         return []
-    ts = [s_ns * 1e-9 for s_ns, _ in frames]
+    ts = [f.stamp_ns * 1e-9 for f in frames]
     T_all, ok = poses.at(np.array(ts))
     posed = [k for k in range(len(frames)) if ok[k]]
     t0 = time.perf_counter()
-    dets = detect_frames([frames[k][1] for k in posed], camera, par.detect, [T_all[k] for k in posed])
-    detect_ms = (time.perf_counter() - t0) * 1e3 / max(len(posed), 1)
+    dets = detect_maps([frames[k].ud for k in posed], camera, par.detect, [T_all[k] for k in posed])
+    batch_ms = (time.perf_counter() - t0) * 1e3 / max(len(posed), 1)
     by_frame = dict(zip(posed, dets, strict=True))
     return [
-        (_process(by_frame.get(k), s_ns, t, T_all[k] if ok[k] else None, tracker, detect_ms), img)
-        for k, ((s_ns, img), t) in enumerate(zip(frames, ts, strict=True))
+        (_process(by_frame.get(k), f.stamp_ns, t, T_all[k] if ok[k] else None, tracker, f.umap_ms + batch_ms), f.img)
+        for k, (f, t) in enumerate(zip(frames, ts, strict=True))
     ]
 
 
