@@ -118,23 +118,31 @@ class ColumnModes:
 
 def column_modes(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams) -> ColumnModes:
     """:class:`ColumnModes` of ``boxes`` (at least one) on the windowed U-map ``counts_w``
-    (one map, or the (F, n_bins, W) maps of the boxes' frames): one gather of every column's
-    bins (as many as the deepest box has), the surplus masked."""
+    (one map, or the (F, n_bins, W) maps of the boxes' frames).
+
+    Per box, over its block of bins k_near .. k_far by columns (a view, no gather): the
+    largest of the keys c * S + (S - 1 - j) of count c at offset j = k - k_near (S > the
+    number of bins) gives each column's largest count and, of equal ones, the nearest bin.
+    """
     width = boxes.c_right - boxes.c_left + 1
     start = np.cumsum(width) - width
     box = np.repeat(np.arange(len(width)), width)
     col = np.arange(int(width.sum())) + np.repeat(boxes.c_left - start, width)
-    # each column's own bins: k_near + 0 .. k_near + span - 1, rows past its k_far masked
-    span = int((boxes.k_far - boxes.k_near).max()) + 1
-    offset = np.arange(span)[:, None]
-    k_near, k_far = boxes.k_near[box], boxes.k_far[box]
-    rows = np.minimum(k_near + offset, k_far)
     frame = boxes.frames()[box]
-    sub = gather_bins(counts_w, frame, rows, col).astype(np.int64)
-    sub[k_near + offset > k_far] = -1  # counts are >= 0: never the first largest
-    kk = np.argmax(sub, axis=0)
-    k = k_near + kk
-    ok = sub[kk, np.arange(len(col))] > thresholds(fx, params).t_poi[k, 0]
+    maps = counts_w[None] if counts_w.ndim == 2 else counts_w
+    scale = counts_w.shape[-2] + 1
+    rev = np.arange(scale - 1, -1, -1, dtype=np.int64)[:, None]  # S - 1 - j
+    keys = []
+    for f, k0, k1, c0, c1 in zip(
+        boxes.frames().tolist(), boxes.k_near.tolist(), boxes.k_far.tolist(), boxes.c_left.tolist(),
+        boxes.c_right.tolist(), strict=True,
+    ):  # one iteration per obstacle, vectorised over its block of the map
+        key = maps[f, k0:k1 + 1, c0:c1 + 1] * scale  # int64 (or the map's int32: counts <= image height)
+        key += rev[:k1 + 1 - k0]
+        keys.append(key.max(axis=0))
+    best, j = np.divmod(np.concatenate(keys), scale)
+    k = boxes.k_near[box] + (scale - 1 - j)
+    ok = best > thresholds(fx, params).t_poi[k, 0]
     return ColumnModes(box, col, frame, start, k, ok)
 
 

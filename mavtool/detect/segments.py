@@ -158,6 +158,32 @@ def segment_mask(seg: Segments, shape: tuple[int, int]) -> NDArray[np.bool_]:
     return mask.reshape(n, w)
 
 
+def compact_rows(seg: Segments, gap: int, shape: tuple[int, int]) -> tuple[IntArray, NDArray[np.bool_]]:
+    """The segments painted into the map ``shape``, each grown by ``gap - 1`` rows towards
+    later rows, with the rows that hold nothing left out but one between any two rows that
+    are not neighbours in the map: the same 8-connected components, in the same raster
+    order, on a map of a few rows (most of a U-map's bins, and all separator rows of a
+    stacked map, are empty).
+
+    Returns:
+        rows: (n_rows + 1,) row of the compact map of every map row (meaningful for the
+        rows kept; the last entry is padding); the compact map (h, W) bool.
+    """
+    n_rows, w = shape
+    g = max(1, gap)
+    grown_rows = (seg.row[None, :] + np.arange(g)[:, None]).ravel()  # every segment's g rows
+    cols = (np.tile(seg.start, g), np.tile(seg.end, g))
+    inside = grown_rows < n_rows
+    occupied = np.zeros(n_rows + 1, dtype=bool)
+    occupied[grown_rows[inside]] = True
+    keep = occupied.copy()
+    keep[1:] |= occupied[:-1]  # the (empty) row after each occupied one separates it from the next
+    rows = np.cumsum(keep) - 1
+    h = int(rows[-1]) + 1
+    painted = Segments(rows[grown_rows[inside]], cols[0][inside], cols[1][inside])
+    return rows, segment_mask(painted, (h, w))
+
+
 def segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int] | None = None) -> NDArray[np.int64]:
     """Cluster label (0..m-1) of every segment.
 
@@ -166,9 +192,9 @@ def segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int]
     row never touch, runs being separated by empty columns). The segments are painted
     into the (n_bins, W) map ``shape`` (default: just large enough), each grown by
     ``cluster_bin_gap - 1`` bins towards the far side, and the 8-connected components of
-    that map are the clusters, numbered in the order of their first segment in
-    (bin, column) order (growing only goes to later rows, so that segment holds each
-    component's first pixel in raster order).
+    that map (labelled on its occupied rows only, :func:`compact_rows`) are the clusters,
+    numbered in the order of their first segment in (bin, column) order (growing only goes
+    to later rows, so that segment holds each component's first pixel in raster order).
     """
     import cv2  # connected components of a small binary map, in C
 
@@ -177,12 +203,9 @@ def segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int]
         return np.zeros(0, dtype=np.int64)
     if shape is None:
         shape = (int(seg.row.max()) + 1, int(seg.end.max()) + 1)
-    mask = segment_mask(seg, shape)
-    grown = mask.copy() if params.cluster_bin_gap > 1 else mask
-    for i in range(1, int(params.cluster_bin_gap)):
-        grown[i:] |= mask[:-i]
+    rows, grown = compact_rows(seg, int(params.cluster_bin_gap), shape)
     n_lab, labels = cv2.connectedComponents(grown.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
-    lab = np.asarray(labels)[seg.row, seg.start].astype(np.intp)  # 1..n_lab-1: every component holds a segment's first cell
+    lab = np.asarray(labels)[rows[seg.row], seg.start].astype(np.intp)  # 1..n_lab-1: every component holds a segment's first cell
     # dense labels in the order of each component's first segment in (bin, column) order
     key = seg.row * (1 << 20) + seg.start
     if np.all(key[1:] > key[:-1]):  # sorted, as poi_runs makes them
