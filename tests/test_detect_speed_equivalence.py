@@ -448,6 +448,8 @@ def test_segment_clusters_equal_ndimage_label() -> None:
     for trial in range(60):
         shape = (int(rng.integers(3, 40)), int(rng.integers(5, 80)))
         poi = rng.random(shape) < rng.uniform(0.05, 0.6)
+        if trial % 2:  # empty bins between occupied ones (left out of the compact map)
+            poi[rng.random(shape[0]) < 0.5] = False
         for gap in (1, 2, 3):
             par = DetectParams(cluster_bin_gap=gap, segment_gap=int(rng.integers(0, 3)))
             seg = segments_mod.poi_runs(poi, par)
