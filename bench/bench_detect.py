@@ -11,8 +11,10 @@
    (:mod:`mavtool.io.prefetch`); the ratio with everything in one thread is printed too.
 3. The tracker's time per frame with 10 tracks (and 10 detections).
 
-Usage: python bench/bench_detect.py [--log LOG.mcap] [--seconds 4]
-(without --log a short synthetic static-obstacles log is generated in a temporary folder).
+Usage: python bench/bench_detect.py [--log LOG.mcap] [--seconds 4 20]
+(without --log, synthetic static-obstacles logs of 4 s and 20 s are generated in a temporary
+folder: mavtool detect's costs once per run, e.g. reading the camera_info first, which
+decompresses the log's first chunk once more, weigh more in a short log).
 """
 
 from __future__ import annotations
@@ -30,6 +32,27 @@ from mavtool.detect.detector import detect_frames
 from mavtool.detect.udepth import udepth_map
 from mavtool.geometry import se3
 from mavtool.track import Tracker
+
+
+def steady_heap() -> bool:
+    """Keep freed memory in the process (glibc: no trimming, no fresh mmap for large blocks).
+
+    A log reader allocates a few MB per chunk; by default glibc returns such blocks to the
+    kernel and every new one is page-faulted in again, so the time of merely streaming a log
+    depends on what the process did before (in a fresh process ~40 % of it is page faults,
+    after the log was synthesised almost none). With the heap kept, neither side of a ratio
+    pays that and the ratios repeat. Returns False where this is not glibc.
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name or "libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3
+        return bool(libc.mallopt(m_trim_threshold, 1 << 30) and libc.mallopt(m_mmap_threshold, 32 << 20))
+    except (OSError, AttributeError):
+        return False
 
 
 def best_time(fn: Callable[[], object], repeat: int = 7, number: int = 50) -> float:
@@ -90,8 +113,8 @@ def bench_frame() -> None:
     print(f"1. one 424x240 frame ({n} cubes): frame.astype(np.float32) {t_read * 1e6:.1f} us")
     print(f"   detection, U-map to world cubes: {t_det * 1e3:.3f} ms = {t_det / t_read:.1f}x the read (goal <= 50x)")
     print(f"   per frame in a batch of 32 frames (detect_frames): {t_batch / 32 * 1e3:.3f} ms = "
-          f"{t_batch / t_read32:.1f}x the 32 reads ({t_read32 / 32 * 1e6:.1f} us each: 32 frames do not stay in "
-          f"cache) = {t_batch / 32 / t_read:.1f}x the one cached read; their U-depth maps alone "
+          f"{t_batch / t_read32:.1f}x the 32 reads ({t_read32 / 32 * 1e6:.1f} us each) = "
+          f"{t_batch / 32 / t_read:.1f}x the one read; their U-depth maps alone "
           f"{t_umap32 / t_read32:.1f}x the 32 reads")
     print(f"   U-depth map alone (fused bincount): {t_umap / t_read:.1f}x; per-column np.histogram loop: "
           f"{t_loop / t_read:.0f}x")
@@ -99,7 +122,7 @@ def bench_frame() -> None:
           f"= {t_lit / t_read:.1f}x")
 
 
-def bench_log(log: Path | None, seconds: float) -> None:
+def bench_log(log: Path | None, seconds: float, rounds: int = 5) -> None:
     from mavtool.detect.run import run_detection
     from mavtool.io.images import decode_image
     from mavtool.io.log import open_log
@@ -125,10 +148,23 @@ def bench_log(log: Path | None, seconds: float) -> None:
                     n += 1
             return n
 
-        t_stream = best_time(stream, repeat=3, number=1)
-        t_run = best_time(lambda: run_detection(log), repeat=3, number=1)
-        t_bare = best_time(lambda: run_detection(log, truth="none"), repeat=3, number=1)
-        t_one = best_time(lambda: run_detection(log, prefetch=False), repeat=3, number=1)
+        # the four measured in turn, best of `rounds` each: the process's state (its heap, the
+        # page cache, the CPU clock) is then the same for the baseline and for the runs
+        jobs: dict[str, Callable[[], object]] = {
+            "stream": stream,
+            "run": lambda: run_detection(log),
+            "bare": lambda: run_detection(log, truth="none"),
+            "one": lambda: run_detection(log, prefetch=False),
+        }
+        best = {name: np.inf for name in jobs}
+        for job in jobs.values():  # warm-up
+            job()
+        for _ in range(rounds):
+            for name, job in jobs.items():
+                t0 = time.perf_counter()
+                job()
+                best[name] = min(best[name], time.perf_counter() - t0)
+        t_stream, t_run, t_bare, t_one = best["stream"], best["run"], best["bare"], best["one"]
         n = stream()
     print(f"2. {n} depth frames at 60 Hz: stream + decode {t_stream:.2f} s, mavtool detect {t_run:.2f} s "
           f"= {t_run / t_stream:.2f}x (goal <= 3x)")
@@ -159,10 +195,19 @@ def bench_tracker(n_tracks: int = 10, frames: int = 300) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--log", type=Path, default=None, help="a 60 Hz log with a depth topic")
-    ap.add_argument("--seconds", type=float, default=4.0, help="length of the generated log, s")
+    ap.add_argument("--seconds", type=float, nargs="+", default=[4.0, 20.0],
+                    help="lengths of the generated logs, s (one measurement each)")
+    ap.add_argument("--default-heap", action="store_true",
+                    help="leave glibc's heap trimming on (see steady_heap: the ratios then depend on the process's past)")
     args = ap.parse_args()
+    if not args.default_heap:
+        print(f"heap kept between allocations (glibc mallopt): {'yes' if steady_heap() else 'no (not glibc)'}")
     bench_frame()
-    bench_log(args.log, args.seconds)
+    if args.log is not None:
+        bench_log(args.log, 0.0)
+    else:
+        for seconds in args.seconds:
+            bench_log(None, seconds)
     bench_tracker()
 
 

@@ -117,19 +117,66 @@ class FacadeErrors:
     ) -> None:
         """:meth:`add_frame` with the heading frame given: R_W_H (3, 3) (``yaw_matrix(yaw)``) and
         its origin p_W_cam (3,) m."""
-        o = np.asarray(p_W_cam, dtype=np.float64)
-        p_H = (np.asarray(p_W).reshape(-1, 3) - o) @ R_W_H
-        q_H = (truth.p_W - o) @ R_W_H
-        i, j = _match_indices(p_H[:, :2], q_H[:, :2], max_dist)
+        self.add_frames([t], [p_W], [size], np.asarray(R_W_H)[None], np.asarray(p_W_cam)[None], [truth], max_dist)
+
+    def add_frames(
+        self, t: Sequence[float], p_W: Sequence[FloatArray], size: Sequence[FloatArray], R_W_H: FloatArray,
+        p_W_cam: FloatArray, truths: Sequence[TruthBoxes], max_dist: float = 1.0,
+    ) -> None:
+        """:meth:`add_frame_heading` for F frames in order, each stage once for all of them:
+        t (F,) s, the frames' detections p_W and sizes ((n_f, 3) each, m), their heading frames
+        R_W_H (F, 3, 3) with origins p_W_cam (F, 3) m, and their true boxes.
+
+        The detections and true boxes of a frame are matched as by :func:`match` (pairs closer
+        than ``max_dist``; frames where a detection or a box has more than one such partner go
+        to the solver one by one)."""
+        n_d = np.array([len(np.asarray(p).reshape(-1, 3)) for p in p_W], dtype=np.int64)
+        n_t = np.array([len(tb) for tb in truths], dtype=np.int64)
+        if not (n_d.sum() and n_t.sum()):
+            return
+        R = np.asarray(R_W_H, dtype=np.float64).reshape(-1, 3, 3)
+        o = np.asarray(p_W_cam, dtype=np.float64).reshape(-1, 3)
+        frames = np.arange(len(n_d))
+        f_d, f_t = np.repeat(frames, n_d), np.repeat(frames, n_t)
+        p_H = np.einsum("ni,nij->nj", np.concatenate([np.asarray(p).reshape(-1, 3) for p in p_W]) - o[f_d], R[f_d])
+        sz = np.concatenate([np.asarray(x).reshape(-1, 3) for x in size])
+        q_H = np.einsum("ni,nij->nj", np.concatenate([tb.p_W for tb in truths]) - o[f_t], R[f_t])
+        # every (detection, true box) pair of a frame: detection i, box j
+        d0, t0 = np.cumsum(n_d) - n_d, np.cumsum(n_t) - n_t
+        per = n_t[f_d]  # pairs of each detection
+        i = np.repeat(np.arange(len(f_d)), per)
+        j = np.repeat(t0[f_d], per) + (np.arange(int(per.sum())) - np.repeat(np.cumsum(per) - per, per))
+        diff = p_H[i, :2] - q_H[j, :2]
+        dist = np.sqrt(np.add.reduce(diff * diff, axis=-1))  # as _match_indices
+        ok = dist <= max_dist
+        i, j = i[ok], j[ok]
+        # frames where some detection or box has several partners need the solver
+        multi = (np.bincount(i, minlength=len(f_d)) > 1)[i] | (np.bincount(j, minlength=len(f_t)) > 1)[j]
+        solve = np.unique(f_d[i[multi]])
+        if len(solve):
+            keep = ~np.isin(f_d[i], solve)
+            parts_i, parts_j = [i[keep]], [j[keep]]
+            for g in solve.tolist():
+                a, b = _match_indices(p_H[d0[g] : d0[g] + n_d[g], :2], q_H[t0[g] : t0[g] + n_t[g], :2], max_dist)
+                parts_i.append(a + d0[g])
+                parts_j.append(b + t0[g])
+            i, j = np.concatenate(parts_i), np.concatenate(parts_j)
+            order = np.argsort(f_d[i], kind="stable")  # frames in order again
+            i, j = i[order], j[order]
         if len(i) == 0:
             return
-        est = cube_facades(p_H[i], np.asarray(size).reshape(-1, 3)[i])
-        R_H_O = np.einsum("ji,njk->nik", R_W_H, truth.R_W_O[j])
-        tru = box_facades(q_H[j], truth.size[j], R_H_O)
-        for k, oid in enumerate(truth.ids[j].tolist()):
-            self.t.setdefault(oid, []).append(t)
-            self.est.setdefault(oid, []).append(est[k])
-            self.true.setdefault(oid, []).append(tru[k])
+        f = f_d[i]
+        est = cube_facades(p_H[i], sz[i])
+        R_W_O = np.concatenate([tb.R_W_O for tb in truths])[j]
+        R_H_O = np.einsum("nji,njk->nik", R[f], R_W_O)
+        tru = box_facades(q_H[j], np.concatenate([tb.size for tb in truths])[j], R_H_O)
+        ids = np.concatenate([tb.ids for tb in truths])[j]
+        t_f = np.asarray(t, dtype=np.float64)[f]
+        for oid in np.unique(ids).tolist():
+            k = np.flatnonzero(ids == oid)
+            self.t.setdefault(oid, []).extend(t_f[k].tolist())
+            self.est.setdefault(oid, []).extend(est[k])
+            self.true.setdefault(oid, []).extend(tru[k])
 
     def arrays(self, oid: int) -> tuple[FloatArray, FloatArray, FloatArray]:
         return np.asarray(self.t[oid]), np.asarray(self.est[oid]), np.asarray(self.true[oid])

@@ -602,8 +602,10 @@ def evaluate(run: DetectionRun, max_dist: float = 1.0) -> None:
         if not f.no_pose and f.p_W_cam is not None and len(f.cubes) and f.stamp_ns in run.truth
     ]
     R_W_H = yaw_matrix(np.array([f.yaw_cam for f in frames], dtype=np.float64))  # heading frames, one call
-    for f, R in zip(frames, R_W_H, strict=True):
-        assert f.p_W_cam is not None
-        fe.add_frame_heading(f.t, f.cubes.p_W, f.cubes.size, R, f.p_W_cam, run.truth[f.stamp_ns], max_dist)
+    p_W_cam = np.array([f.p_W_cam for f in frames], dtype=np.float64).reshape(-1, 3)
+    fe.add_frames(
+        [f.t for f in frames], [f.cubes.p_W for f in frames], [f.cubes.size for f in frames], R_W_H, p_W_cam,
+        [run.truth[f.stamp_ns] for f in frames], max_dist,
+    )
     run.facades = fe
     run.tracking = evaluate_tracking(run.frames, run.truth, max_dist)
