@@ -221,6 +221,47 @@ def test_floor_touching_the_obstacle_is_removed_with_the_pose() -> None:
     assert np.isclose(top(no_floor), top(with_floor))
 
 
+def test_floor_pass_of_many_frames_marks_the_pixels_below_the_floor_height() -> None:
+    """floor_free_bins_many (rays and rows for all frames at once) against each frame alone,
+    and both against the world height of every pixel computed plainly in float64: a pixel is
+    moved out of its bin exactly when t_z + d r_z < floor_z + floor_margin (pixels within
+    1e-4 m of that height may go either way: the test runs in float32)."""
+    from mavtool.detect.cubes import floor_free_bins, floor_free_bins_many, pixel_rays
+
+    rng = np.random.default_rng(3)
+    img = render_floor(render_faces([(2.02, -0.3, 0.3, -0.9, 0.5), (3.5, 0.2, 1.0, -0.5, 0.8)], np.float64), 1.0)
+    mm = np.round(np.nan_to_num(img) * 1000).astype(np.uint16)
+    mm[rng.random(mm.shape) < 0.05] = 0
+    poses: list[np.ndarray | None] = []
+    for k in range(12):  # heights above and below floor_z + floor_margin, pitched down and up, yawed
+        pitch = rng.uniform(-0.4, 0.4) if k != 3 else -1.2  # one looking far up: no row meets the floor
+        R_W_B = yaw_matrix(rng.uniform(-3, 3)) @ np.array(
+            [[np.cos(pitch), 0, np.sin(pitch)], [0, 1, 0], [-np.sin(pitch), 0, np.cos(pitch)]]
+        )
+        poses.append(se3(R_W_B @ R_B_C, np.array([0.0, 0.0, 0.05 if k == 5 else rng.uniform(0.3, 2.0)])))
+    poses.append(None)
+    uds = [udepth_map(mm, P) for _ in poses]
+    many = floor_free_bins_many(uds, CAM, P, poses)
+    xn, yn = pixel_rays(CAM)
+    d = mm.astype(np.float64) * P.depth_scale
+    moved_total = 0
+    for ud, T, out in zip(uds, poses, many, strict=True):
+        assert np.array_equal(out, floor_free_bins(ud, CAM, P, T))
+        moved = out != ud.bins
+        if T is None:
+            assert not moved.any() and out is ud.bins
+            continue
+        ray_W = np.einsum("ij,hwj->hwi", T[:3, :3], np.stack(np.broadcast_arrays(xn[None, :], yn[:, None], 1.0), -1))
+        z_W = T[2, 3] + d * ray_W[..., 2]  # d is the optical z-depth: the ray (x_n, y_n, 1) scaled by d
+        limit = P.floor_z + P.floor_margin
+        band = (ud.bins > 0) & (ud.bins < P.n_bins)  # pixels a band can hold
+        sure = band & (np.abs(z_W - limit) > 1e-4)
+        assert np.array_equal(moved[sure], (z_W < limit)[sure])
+        assert np.all(out[moved] >= P.n_bins)
+        moved_total += int(moved[band].sum())
+    assert moved_total > 10_000
+
+
 def test_covariances_grow_with_depth_squared_and_are_spd() -> None:
     near = detect_frame(render_faces([(1.02, -0.3, 0.3, -0.5, 0.5)]), CAM, P).cubes
     far = detect_frame(render_faces([(4.02, -0.6, 0.6, -1.0, 1.0)]), CAM, P).cubes

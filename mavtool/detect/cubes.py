@@ -116,32 +116,46 @@ def floor_free_bins(
     ``max_depth`` (bin n_bins) may be marked either way: no band holds them.
     Without a pose (or with ``remove_floor`` off) the bins are returned unchanged.
     """
-    if not params.remove_floor or T_W_C is None:
-        return ud.bins
-    depth = ud.depth
-    R_W_C, t_W_C = T_W_C[:3, :3], T_W_C[:3, 3]
+    return floor_free_bins_many([ud], camera, params, [T_W_C])[0]
+
+
+def floor_free_bins_many(
+    uds: Sequence[UDepth], camera: PinholeCamera, params: DetectParams, T_W_Cs: Sequence[FloatArray | None]
+) -> list[NDArray[np.uint16]]:
+    """:func:`floor_free_bins` of many frames (the same bins): the rays' heights and the rows
+    to test for all posed frames at once, then each frame's pixel pass."""
+    out = [ud.bins for ud in uds]
+    posed = [i for i, T in enumerate(T_W_Cs) if T is not None] if params.remove_floor else []
+    if not posed:
+        return out
+    T = np.stack([np.asarray(T_W_Cs[i], dtype=np.float64) for i in posed])
     b = params.bin_size
-    rhs = np.float32(params.floor_z + params.floor_margin - t_W_C[2])
+    rhs = ((params.floor_z + params.floor_margin) - T[:, 2, 3]).astype(np.float32)
     xn, yn = pixel_rays(camera)
-    g_row = (b * (R_W_C[2, 1] * yn + R_W_C[2, 2])).astype(np.float32)
-    g_col = (b * R_W_C[2, 0] * xn).astype(np.float32)
+    g_row = (b * (T[:, 2, 1, None] * yn + T[:, 2, 2, None])).astype(np.float32)  # (P, H)
+    g_col = ((b * T[:, 2, 0])[:, None] * xn).astype(np.float32)  # (P, W)
     # float32 rounding is monotone: the row's smallest b r_z is g_row + min(g_col), and with
     # rhs <= 0 no pixel nearer than n_bins (every pixel a band can hold) of a row whose
     # (g_row + min g_col) n_bins >= rhs is floor: only the other rows (a contiguous range,
     # g_row being linear in the row) are tested
-    g_min = g_row + g_col.min()
-    low = np.flatnonzero(g_min * np.float32(params.n_bins) < rhs) if rhs <= 0 else np.arange(len(g_row))
-    if len(low) == 0:
-        return ud.bins
+    g_min = g_row + g_col.min(axis=1)[:, None]
+    low = (g_min * np.float32(params.n_bins) < rhs[:, None]) | (rhs > 0)[:, None]
+    any_low = low.any(axis=1)
+    r0 = np.argmax(low, axis=1)
+    r1 = low.shape[1] - np.argmax(low[:, ::-1], axis=1)
     import cv2  # the masked move in one pass (np.copyto with where= is several times slower)
 
-    r0, r1 = int(low[0]), int(low[-1]) + 1
-    g = g_row[r0:r1, None] + g_col[None, :]
-    g *= depth_units(depth[r0:r1], params)
-    out = ud.bins.copy()
-    rows = out[r0:r1]
-    # floor pixels: bin + n_bins >= n_bins (uint16, saturating), outside every band
-    cv2.add(rows, float(params.n_bins), dst=rows, mask=cv2.compare(g, float(rhs), cv2.CMP_LT))  # type: ignore[call-overload]
+    for j, i in enumerate(posed):
+        if not any_low[j]:
+            continue
+        a, z = int(r0[j]), int(r1[j])
+        g = g_row[j, a:z, None] + g_col[j, None, :]
+        g *= depth_units(uds[i].depth[a:z], params)
+        bins = uds[i].bins.copy()
+        rows = bins[a:z]
+        # floor pixels: bin + n_bins >= n_bins (uint16, saturating), outside every band
+        cv2.add(rows, float(params.n_bins), dst=rows, mask=cv2.compare(g, float(rhs[j]), cv2.CMP_LT))  # type: ignore[call-overload]
+        out[i] = bins
     return out
 
 

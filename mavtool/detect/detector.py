@@ -23,7 +23,7 @@ from mavtool.detect.cubes import (
     body_covariances,
     body_cubes,
     box_rows,
-    floor_free_bins,
+    floor_free_bins_many,
     inflate_truncated,
     to_world,
     truncated_edges,
@@ -191,10 +191,7 @@ def detect_maps(
     if len(poses) != n_frames:
         raise ValueError(f"{n_frames} depth images but {len(poses)} poses")
     # each frame's floor pass
-    free: list[NDArray[np.uint16]] = [
-        floor_free_bins(ud, camera, params, T_W_C) if ud.n_valid > 0 else ud.bins
-        for ud, T_W_C in zip(uds, poses, strict=True)
-    ]
+    free = floor_free_bins_many(uds, camera, params, [T if ud.n_valid > 0 else None for ud, T in zip(uds, poses, strict=True)])
     live = [i for i, ud in enumerate(uds) if ud.n_valid > 0]  # frames with valid pixels
     out = [FrameDetections(Cubes.empty(), True, 0) if ud.n_valid == 0 else None for ud in uds]
     if not live:
