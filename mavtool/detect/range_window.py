@@ -120,9 +120,11 @@ def column_modes(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params
     """:class:`ColumnModes` of ``boxes`` (at least one) on the windowed U-map ``counts_w``
     (one map, or the (F, n_bins, W) maps of the boxes' frames).
 
-    Per box, over its block of bins k_near .. k_far by columns (a view, no gather): the
-    largest of the keys c * S + (S - 1 - j) of count c at offset j = k - k_near (S > the
-    number of bins) gives each column's largest count and, of equal ones, the nearest bin.
+    Per box, over its block of bins k_near .. k_far by columns: the largest of the keys
+    c * S + (S - 1 - j) of count c at offset j = k - k_near (S > the number of bins) gives
+    each column's largest count and, of equal ones, the nearest bin. The columns of all
+    boxes with blocks of the same height are gathered and reduced together (a few heights
+    per batch: a handful of numpy calls instead of three per box, and no padding).
     """
     width = boxes.c_right - boxes.c_left + 1
     start = np.cumsum(width) - width
@@ -130,18 +132,25 @@ def column_modes(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params
     col = np.arange(int(width.sum())) + np.repeat(boxes.c_left - start, width)
     frame = boxes.frames()[box]
     maps = counts_w[None] if counts_w.ndim == 2 else counts_w
-    scale = counts_w.shape[-2] + 1
-    rev = np.arange(scale - 1, -1, -1, dtype=np.int64)[:, None]  # S - 1 - j
-    keys = []
-    for f, k0, k1, c0, c1 in zip(
-        boxes.frames().tolist(), boxes.k_near.tolist(), boxes.k_far.tolist(), boxes.c_left.tolist(),
-        boxes.c_right.tolist(), strict=True,
-    ):  # one iteration per obstacle, vectorised over its block of the map
-        key = maps[f, k0:k1 + 1, c0:c1 + 1] * scale  # int64 (or the map's int32: counts <= image height)
-        key += rev[:k1 + 1 - k0]
-        keys.append(key.max(axis=0))
-    best, j = np.divmod(np.concatenate(keys), scale)
-    k = boxes.k_near[box] + (scale - 1 - j)
+    n_bins, w = maps.shape[-2], maps.shape[-1]
+    scale = n_bins + 1
+    flat = maps.reshape(-1)
+    # flat index of each column's first cell (its box's k_near) and its block height
+    base = (frame * n_bins + boxes.k_near[box]) * w + col
+    height = (boxes.k_far - boxes.k_near + 1)[box]
+    best_key = np.empty(len(col), dtype=np.int64)
+    order = np.argsort(height, kind="stable")
+    h_sorted = height[order]
+    cuts = np.flatnonzero(np.diff(h_sorted)) + 1
+    for a, b in zip([0, *cuts.tolist()], [*cuts.tolist(), len(order)], strict=True):
+        h = int(h_sorted[a])
+        sel = order[a:b]
+        j = np.arange(h, dtype=np.int64)[:, None]
+        key = np.take(flat, base[sel][None, :] + j * w) * scale  # (h, columns): counts c S
+        key += scale - 1 - j  # + (S - 1 - j)
+        best_key[sel] = key.max(axis=0)
+    best, j_best = np.divmod(best_key, scale)
+    k = boxes.k_near[box] + (scale - 1 - j_best)
     ok = best > thresholds(fx, params).t_poi[k, 0]
     return ColumnModes(box, col, frame, start, k, ok)
 
