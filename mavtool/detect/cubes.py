@@ -122,8 +122,9 @@ def floor_free_bins(
 def floor_free_bins_many(
     uds: Sequence[UDepth], camera: PinholeCamera, params: DetectParams, T_W_Cs: Sequence[FloatArray | None]
 ) -> list[NDArray[np.uint16]]:
-    """:func:`floor_free_bins` of many frames (the same bins): the rays' heights and the rows
-    to test for all posed frames at once, then each frame's pixel pass."""
+    """:func:`floor_free_bins` of many frames (each frame's bins equal those of it alone): the
+    rays' heights and the rows to test for all posed frames at once, then each frame's pixel
+    pass. Frames without a pose (None) keep their bins."""
     out = [ud.bins for ud in uds]
     posed = [i for i, T in enumerate(T_W_Cs) if T is not None] if params.remove_floor else []
     if not posed:

@@ -191,7 +191,9 @@ def detect_maps(
     if len(poses) != n_frames:
         raise ValueError(f"{n_frames} depth images but {len(poses)} poses")
     # each frame's floor pass
-    free = floor_free_bins_many(uds, camera, params, [T if ud.n_valid > 0 else None for ud, T in zip(uds, poses, strict=True)])
+    free = floor_free_bins_many(
+        uds, camera, params, [T if ud.n_valid > 0 else None for ud, T in zip(uds, poses, strict=True)]
+    )
     live = [i for i, ud in enumerate(uds) if ud.n_valid > 0]  # frames with valid pixels
     out = [FrameDetections(Cubes.empty(), True, 0) if ud.n_valid == 0 else None for ud in uds]
     if not live:

@@ -130,7 +130,8 @@ class FacadeErrors:
         The detections and true boxes of a frame are matched as by :func:`match` (pairs closer
         than ``max_dist``; frames where a detection or a box has more than one such partner go
         to the solver one by one)."""
-        n_d = np.array([len(np.asarray(p).reshape(-1, 3)) for p in p_W], dtype=np.int64)
+        dets = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in p_W]
+        n_d = np.array([len(p) for p in dets], dtype=np.int64)
         n_t = np.array([len(tb) for tb in truths], dtype=np.int64)
         if not (n_d.sum() and n_t.sum()):
             return
@@ -138,7 +139,7 @@ class FacadeErrors:
         o = np.asarray(p_W_cam, dtype=np.float64).reshape(-1, 3)
         frames = np.arange(len(n_d))
         f_d, f_t = np.repeat(frames, n_d), np.repeat(frames, n_t)
-        p_H = np.einsum("ni,nij->nj", np.concatenate([np.asarray(p).reshape(-1, 3) for p in p_W]) - o[f_d], R[f_d])
+        p_H = np.einsum("ni,nij->nj", np.concatenate(dets) - o[f_d], R[f_d])
         sz = np.concatenate([np.asarray(x).reshape(-1, 3) for x in size])
         q_H = np.einsum("ni,nij->nj", np.concatenate([tb.p_W for tb in truths]) - o[f_t], R[f_t])
         # every (detection, true box) pair of a frame: detection i, box j
