@@ -109,6 +109,9 @@ def bench_frame() -> None:
     t_loop = best_time(column_loop, repeat=3, number=3)
     literal = DetectParams(poi_window=0.0, column_depths=False, occluded_depth_sigma=0.0)
     t_lit = best_time(lambda: detect_frame(frame, cam, literal, T_W_C))
+    # the read again after the rest: a 10 us copy into a fresh 400 kB array sometimes times at
+    # twice that for a while (where the allocator puts it); the best of both is the read
+    t_read = min(t_read, best_time(lambda: frame.astype(np.float32), number=200))
     n = len(detect_frame(frame, cam, par, T_W_C).cubes)
     print(f"1. one 424x240 frame ({n} cubes): frame.astype(np.float32) {t_read * 1e6:.1f} us")
     print(f"   detection, U-map to world cubes: {t_det * 1e3:.3f} ms = {t_det / t_read:.1f}x the read (goal <= 50x)")
