@@ -7,8 +7,9 @@
    and for a per-column ``np.histogram`` loop.
 2. The whole ``mavtool detect`` over a 60 Hz log (detection, tracking, evaluation) over
    merely streaming and decoding the same depth messages; goal <= 3x. ``mavtool detect``
-   reads, decodes and makes the U-depth maps in a second thread, ahead of the rest
-   (:mod:`mavtool.io.prefetch`); the ratio with everything in one thread is printed too.
+   reads, decodes and makes the U-depth maps in a forked reader process, ahead of the rest
+   (:mod:`mavtool.io.forkread`); the ratios with a reader thread instead
+   (:mod:`mavtool.io.prefetch`) and with everything in one thread are printed too.
 3. The tracker's time per frame with 10 tracks (and 10 detections).
 
 Usage: python bench/bench_detect.py [--log LOG.mcap] [--seconds 4 20]
@@ -151,12 +152,13 @@ def bench_log(log: Path | None, seconds: float, rounds: int = 5) -> None:
                     n += 1
             return n
 
-        # the four measured in turn, best of `rounds` each: the process's state (its heap, the
+        # the five measured in turn, best of `rounds` each: the process's state (its heap, the
         # page cache, the CPU clock) is then the same for the baseline and for the runs
         jobs: dict[str, Callable[[], object]] = {
             "stream": stream,
             "run": lambda: run_detection(log),
             "bare": lambda: run_detection(log, truth="none"),
+            "thread": lambda: run_detection(log, prefetch="thread"),
             "one": lambda: run_detection(log, prefetch=False),
         }
         best = {name: np.inf for name in jobs}
@@ -168,11 +170,14 @@ def bench_log(log: Path | None, seconds: float, rounds: int = 5) -> None:
                 job()
                 best[name] = min(best[name], time.perf_counter() - t0)
         t_stream, t_run, t_bare, t_one = best["stream"], best["run"], best["bare"], best["one"]
+        t_thread = best["thread"]
         n = stream()
     print(f"2. {n} depth frames at 60 Hz: stream + decode {t_stream:.2f} s, mavtool detect {t_run:.2f} s "
           f"= {t_run / t_stream:.2f}x (goal <= 3x)")
     print(f"   without the evaluation (--truth none: no MarkerArray truth decoding): {t_bare:.2f} s "
           f"= {t_bare / t_stream:.2f}x")
+    print(f"   with a reader thread instead of the process (run_detection(prefetch='thread')): {t_thread:.2f} s "
+          f"= {t_thread / t_stream:.2f}x")
     print(f"   all in one thread (no reading ahead: run_detection(prefetch=False)): {t_one:.2f} s "
           f"= {t_one / t_stream:.2f}x")
 

@@ -27,6 +27,10 @@ class BadInput(Exception):
         parts = [p for p in (self.path, topic) if p]
         super().__init__(": ".join([*parts, problem]))
 
+    def __reduce__(self) -> tuple[type[BadInput], tuple[str | None, str, str | None]]:
+        """Pickles with its fields (a reader process hands its errors over pickled)."""
+        return (type(self), (self.path, self.problem, self.topic))
+
 
 class GateFailed(Exception):
     """A computed result failed a threshold the user set (exit code 1)."""

@@ -548,6 +548,35 @@ def test_run_detection_equals_reference(scenario: str, tmp_path: Path, monkeypat
     assert_same_summary(fast.tracking.summary(), slow.tracking.summary())
 
 
+@pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2"])
+def test_reading_ahead_in_a_process_a_thread_or_not_gives_the_same_run(fmt: str, tmp_path: Path) -> None:
+    """run_detection with the reader process (the default on Linux), the reader thread and no
+    reading ahead: the same frames, cubes, tracks and evaluation, bit for bit, from an MCAP
+    file, a ROS 1 bag and a ROS 2 bag."""
+    from mavtool.detect.run import run_detection
+    from mavtool.io.forkread import fork_available
+    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.scenarios import get_scenario
+
+    scene = get_scenario("pedestrians")
+    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+    log = tmp_path / {"mcap": "p.mcap", "ros1": "p.bag", "ros2": "p"}[fmt]
+    synthesize(scene, log, SynthOptions(duration_s=2.0, seed=2, depth_rate_hz=30.0, show_progress=False, fmt=fmt))  # type: ignore[arg-type]
+    modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
+    runs = [run_detection(log, prefetch=mode) for mode in modes]
+    base = runs[0]
+    assert len(base.frames) > 50 and sum(len(f.tracks) for f in base.frames) > 0
+    for run in runs[1:]:
+        assert [f.stamp_ns for f in run.frames] == [f.stamp_ns for f in base.frames]
+        for a, b in zip(run.frames, base.frames, strict=True):
+            assert_same_cubes(a.cubes, b.cubes)
+            assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
+            for ta, tb in zip(a.tracks, b.tracks, strict=True):
+                assert np.array_equal(ta.x, tb.x) and np.array_equal(ta.P, tb.P)
+        assert run.tracking is not None and base.tracking is not None
+        assert run.tracking.summary() == base.tracking.summary()
+
+
 def test_truncated_edges_and_inflation_equal_reference() -> None:
     """Random boxes (many touching and overlapping), compared edge by edge."""
     from mavtool.detect.cubes import inflate_truncated, truncated_edges

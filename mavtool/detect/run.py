@@ -7,9 +7,12 @@ the synthetic truth metadata, else the D435i defaults of Table A-2), the camera 
 header-stamp order; a stamp going backwards is bad input.
 
 Reading ahead: with ``prefetch`` (the default) the messages are read, decoded and every depth
-frame's U-depth map made in a second thread (:func:`mavtool.io.prefetch.prefetched`; chunk
-decompression and ``np.bincount`` release the GIL), up to ``AHEAD`` messages in front of the
-detection and tracking, with the same results and errors as in one thread.
+frame's U-depth map made in a forked reader process (:func:`mavtool.io.forkread.forked`: the
+frames' arrays come over in shared memory), or where there is no ``fork`` in a second thread
+(:func:`mavtool.io.prefetch.prefetched`), ahead of the detection and tracking, with the same
+results and errors as in one thread. The process is the default because record parsing and
+deserialisation (rosbags) and the detection and tracking (many small numpy calls) are both
+mostly Python: as two threads they take turns on the interpreter lock.
 
 Per-frame overhead: frames whose pose is settled are processed in batches of
 ``BATCH_FRAMES`` (one pose interpolation and one batched detection per batch, the same
@@ -48,6 +51,7 @@ from mavtool.detect.udepth import UDepth, udepth_map
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, yaw_matrix
 from mavtool.io.extrinsics import parse_transform
+from mavtool.io.forkread import fork_available, forked
 from mavtool.io.prefetch import prefetched
 from mavtool.track.tracker import Track, Tracker
 
@@ -301,6 +305,28 @@ def add_truth_velocities(truth: dict[int, TruthBoxes]) -> dict[int, TruthBoxes]:
     return out
 
 
+def sqlite_storage(path: Path) -> bool:
+    """Whether the log at ``path`` is (or holds) rosbag2 sqlite3 storage (.db3)."""
+    return path.suffix == ".db3" or (path.is_dir() and any(path.glob("*.db3")))
+
+
+def read_ahead_mode(prefetch: bool | str, path: Path) -> str | None:
+    """'process', 'thread' or None (no reading ahead) for ``run_detection``'s ``prefetch``
+    and the log at ``path``. The reader process inherits the open log, which is safe for
+    files read with plain reads (MCAP, ROS 1 bags), not for an SQLite connection: sqlite3
+    storage is read ahead in a thread."""
+    forkable = fork_available() and not sqlite_storage(path)
+    if prefetch is True:
+        return "process" if forkable else "thread"
+    if prefetch is False:
+        return None
+    if prefetch not in ("process", "thread"):
+        raise ValueError(f"prefetch must be True, False, 'process' or 'thread', not {prefetch!r}")
+    if prefetch == "process" and not forkable:
+        raise ValueError("prefetch='process' needs fork (Linux) and a log that is not sqlite3 storage")
+    return prefetch
+
+
 def depth_image(msg: Any, path: Path, topic: str, camera: PinholeCamera) -> np.ndarray:
     """Decoded depth pixels (uint16 or float32), checked against the camera; BadInput otherwise."""
     from mavtool.io.images import decode_image
@@ -330,7 +356,7 @@ def run_detection(
     on_frame: Callable[[FrameResult, np.ndarray], None] | None = None,
     truth: str = "auto",
     obstacle_sizes: str | None = None,
-    prefetch: bool = True,
+    prefetch: bool | str = True,
 ) -> DetectionRun:
     """Detect and track obstacles over the depth frames of a log, and evaluate when truth exists.
 
@@ -348,8 +374,13 @@ def run_detection(
             when the log has them, else mocap when sizes are known, else none).
         obstacle_sizes: YAML/JSON file mapping mocap topics (or body names) to sizes
             [l, w, h] m; default for synthetic logs: the truth metadata.
-        prefetch: read and decode the messages in a background thread, ahead of the
-            detection (:func:`mavtool.io.prefetch.prefetched`; the same results).
+        prefetch: read and decode the messages (and make the depth frames' U-depth maps)
+            ahead of the detection, in a forked process (``'process'``:
+            :func:`mavtool.io.forkread.forked`) or a thread (``'thread'``:
+            :func:`mavtool.io.prefetch.prefetched`); True: the process where ``fork``
+            exists (Linux) and the log is not sqlite3 storage (:func:`read_ahead_mode`),
+            else the thread; False: in the calling thread. The same results and errors in
+            every case.
     Raises:
         BadInput: unreadable log, missing topics, bad depth, time going backwards.
     """
@@ -411,7 +442,7 @@ def run_detection(
         pose_cdr = cdr and choice.topic is not None and log.topics[choice.topic].msgtype == POSE_STAMPED
 
         def read(m: Any) -> tuple[str, Any, Any]:
-            """One message, decoded (in the reader thread when ``prefetch``): ('truth', stamp ns,
+            """One message, decoded (in the reader process or thread when ``prefetch``): ('truth', stamp ns,
             rows), ('pose', topic, (sec, nsec, x, y, z, qw, qx, qy, qz)) or ('depth', stamp ns,
             the frame with its U-depth map)."""
             if m.topic == TRUTH_OBSTACLES:
@@ -426,9 +457,19 @@ def run_detection(
             ud = udepth_map(img, par.detect)  # while the pixels are in cache
             return "depth", s_ns, PendingFrame(s_ns, img, ud, (time.perf_counter() - t0) * 1e3)
 
-        source: Iterator[tuple[str, Any, Any]] = (
-            prefetched(log.messages(topics), read) if prefetch else map(read, log.messages(topics))
-        )
+        source: Iterator[tuple[str, Any, Any]]
+        mode = read_ahead_mode(prefetch, path)
+        if mode == "process":
+            # a slot: the frame's pixels (at most 4 bytes each), pixel bins and U-map (int64), aligned
+            pixels = camera.width * camera.height
+            slot = 4 * pixels + 2 * pixels + 8 * par.detect.n_bins * camera.width + 3 * 64
+            # slots for two batches and some lead (frames held back longer for a late pose
+            # come over whole through the pipe)
+            source = forked(lambda: log.messages(topics), read, n_slots=2 * BATCH_FRAMES + 32, slot_bytes=slot)
+        elif mode == "thread":
+            source = prefetched(log.messages(topics), read)
+        else:
+            source = map(read, log.messages(topics))
         stream: Iterable[tuple[str, Any, Any]] = source
         if progress is not None:
             stream = progress(stream, sum(log.topics[t].count for t in topics))

@@ -1,0 +1,221 @@
+"""Reading ahead in a forked process: results made in a child, large arrays in shared memory.
+
+The reader thread of :mod:`mavtool.io.prefetch` shares the interpreter lock with the
+consumer. When both sides are mostly Python (a log reader parsing records and
+deserialising messages, a consumer making thousands of small numpy calls per second) the
+two threads take turns instead of running side by side. :func:`forked` runs
+``transform(item)`` for the items of ``make_items()`` in a child process made by ``fork``
+(it inherits the open log and every closure, nothing is pickled to start it) and yields
+the results in order.
+
+Transport: each result is pickled with protocol 5. Its buffers of at least ``min_shared``
+bytes (the pixels and maps of a depth frame) go out of band into a free slot of an
+anonymous shared mapping made before the fork; the pickles travel in batches through a
+pipe. In the consumer those arrays are views of the slot, which goes back to the child once
+the last view is garbage (one ``weakref.finalize`` per buffer, on the array exporting it),
+so results may be kept as long as wanted. A result with no free slot for ``slot_wait`` seconds (and every one after
+it until a slot comes back), or too large for a slot, travels whole through the pipe:
+slower, never stuck.
+
+Errors: an exception raised by ``make_items``, the iterable or ``transform`` in the child is
+pickled and raised by the consumer at its position, after every earlier result, as with
+:func:`mavtool.io.prefetch.prefetched`. Closing the generator early kills the child.
+"""
+
+from __future__ import annotations
+
+import mmap
+import multiprocessing
+import pickle
+import sys
+import warnings
+import weakref
+from collections.abc import Callable, Iterable, Iterator
+from multiprocessing.connection import Connection
+from typing import Any, TypeVar
+
+import numpy as np
+
+T = TypeVar("T")
+U = TypeVar("U")
+
+#: results per pipe message (fewer, larger writes; the child sends early when it would wait)
+BATCH = 16
+
+
+def fork_available() -> bool:
+    """Whether :func:`forked` can run here: Linux with the ``fork`` start method."""
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
+class _ChildFailure:
+    """An exception of the child, pickled (or its text when it cannot be pickled)."""
+
+    def __init__(self, exc: BaseException) -> None:
+        try:
+            self.payload = pickle.dumps(exc)
+            pickle.loads(self.payload)  # the consumer must be able to rebuild it
+        except Exception:
+            self.payload = pickle.dumps(RuntimeError(f"{type(exc).__name__}: {exc}"))
+
+    def exception(self) -> BaseException:
+        exc = pickle.loads(self.payload)
+        assert isinstance(exc, BaseException)
+        return exc
+
+
+def _pickle_split(obj: object, min_shared: int) -> tuple[bytes, list[pickle.PickleBuffer]]:
+    """``obj`` pickled (protocol 5) without its buffers of at least ``min_shared`` bytes, and those."""
+    large: list[pickle.PickleBuffer] = []
+
+    def keep_large(buf: pickle.PickleBuffer) -> bool:
+        if buf.raw().nbytes >= min_shared:
+            large.append(buf)
+            return False  # out of band
+        return True
+
+    return pickle.dumps(obj, protocol=5, buffer_callback=keep_large), large
+
+
+def _child(
+    make_items: Callable[[], Iterable[T]], transform: Callable[[T], Any], out: Connection, back: Connection,
+    shared: mmap.mmap, n_slots: int, slot_bytes: int, min_shared: int, slot_wait: float,
+) -> None:
+    """The child: results to ``out`` in batches; slot numbers handed back arrive on ``back``."""
+    view = memoryview(shared)
+    free = list(range(n_slots - 1, -1, -1))  # a stack: the fewest slots touched
+    batch: list[tuple[Any, ...]] = []
+
+    def flush() -> None:
+        if batch:
+            out.send_bytes(pickle.dumps(batch, protocol=5))
+            batch.clear()
+
+    starved = False  # waited in vain for a slot: no more waiting until one comes back
+
+    def take_slot() -> int | None:
+        nonlocal starved
+        while back.poll():
+            free.append(int.from_bytes(back.recv_bytes(), "little"))
+        if not free and not starved:
+            flush()  # the consumer may be waiting for these before it lets go of a slot
+            if back.poll(slot_wait):
+                free.append(int.from_bytes(back.recv_bytes(), "little"))
+        starved = not free
+        return free.pop() if free else None
+
+    try:
+        for item in make_items():
+            obj = transform(item)
+            data, large = _pickle_split(obj, min_shared)
+            sizes = [b.raw().nbytes for b in large]
+            spans: list[tuple[int, int]] = []
+            end = 0
+            for n in sizes:
+                spans.append((end, n))
+                end = (end + n + 63) // 64 * 64  # 64-byte aligned buffers
+            slot = take_slot() if large and end <= slot_bytes else None
+            if slot is None:
+                if large:
+                    data = pickle.dumps(obj, protocol=5)  # whole, in band
+                batch.append((data, None, None))
+            else:
+                base = slot * slot_bytes
+                for b, (o, n) in zip(large, spans, strict=True):
+                    view[base + o:base + o + n] = b.raw()
+                batch.append((data, slot, spans))
+            if len(batch) >= BATCH:
+                flush()
+        batch.append((None, "end", None))
+    except BaseException as exc:  # handed over in order, raised by the consumer
+        batch.append((None, "error", _ChildFailure(exc)))
+    flush()
+
+
+def forked(
+    make_items: Callable[[], Iterable[T]],
+    transform: Callable[[T], U],
+    n_slots: int,
+    slot_bytes: int,
+    min_shared: int = 1 << 16,
+    slot_wait: float = 0.5,
+) -> Iterator[U]:
+    """``transform(x)`` for every x of ``make_items()``, in order, computed in a forked child.
+
+    Args:
+        make_items: called in the child: the items (e.g. a log's message stream, from a
+            log opened before the call: the child inherits it; the caller must not read
+            that log while the generator runs).
+        transform: applied to every item in the child; its results must pickle.
+        n_slots, slot_bytes: the shared slots (a result's large buffers share one slot);
+            more than the consumer holds at once, or results go through the pipe.
+        min_shared: buffers of at least this many bytes go through a slot.
+        slot_wait: how long the child waits for a free slot before sending in band, s.
+    Yields:
+        the results in order; an exception of the child is raised here in its place.
+    Raises:
+        RuntimeError: if the child dies without a word (killed, out of memory).
+    """
+    if not fork_available():
+        raise RuntimeError("forked reading needs fork (Linux)")
+    shared = mmap.mmap(-1, n_slots * slot_bytes)  # MAP_SHARED | MAP_ANONYMOUS: seen by the child
+    out_r, out_w = multiprocessing.Pipe(duplex=False)
+    back_r, back_w = multiprocessing.Pipe(duplex=False)
+    ctx = multiprocessing.get_context("fork")
+    proc = ctx.Process(
+        target=_child, name="mavtool-reader", daemon=True,
+        args=(make_items, transform, out_w, back_r, shared, n_slots, slot_bytes, min_shared, slot_wait),
+    )
+    with warnings.catch_warnings():
+        # Python >= 3.12 warns on fork with threads running (numpy's BLAS pool): the child
+        # runs only the reading code above, which takes none of their locks
+        warnings.simplefilter("ignore", DeprecationWarning)
+        proc.start()
+    out_w.close()
+    back_r.close()
+    held = [0] * n_slots  # buffers of each slot still alive in the consumer
+    finished = False
+
+    def let_go(slot: int) -> None:
+        held[slot] -= 1
+        if held[slot] == 0:
+            try:
+                back_w.send_bytes(slot.to_bytes(4, "little"))
+            except (OSError, ValueError):  # the child is gone
+                pass
+
+    try:
+        while True:
+            try:
+                batch = pickle.loads(out_r.recv_bytes())
+            except EOFError:
+                proc.join(1.0)
+                raise RuntimeError(f"the reader process ended unexpectedly (exit code {proc.exitcode})") from None
+            for data, slot, spans in batch:
+                if slot == "end":
+                    finished = True
+                    return
+                if slot == "error":
+                    finished = True
+                    raise spans.exception()
+                if slot is None:
+                    yield pickle.loads(data)
+                    continue
+                base = slot * slot_bytes
+                # one exporting array per buffer: the result's arrays keep it alive (a memoryview
+                # would not be kept: numpy takes its own view of the exporter behind it)
+                bufs = [np.frombuffer(shared, dtype=np.uint8, count=n, offset=base + o) for o, n in spans]
+                held[slot] = len(bufs)
+                for b in bufs:
+                    weakref.finalize(b, let_go, slot)
+                obj = pickle.loads(data, buffers=bufs)
+                del bufs, b  # the result's arrays alone keep the slot now
+                yield obj
+    finally:
+        if finished:
+            proc.join(5.0)  # it has sent everything and is exiting
+        if proc.is_alive():  # closed early (or stuck): stop it
+            proc.kill()
+        proc.join()
+        out_r.close()
+        # back_w stays open for the finalizers of results still alive (closed with them)

@@ -1,0 +1,144 @@
+"""Reading ahead in a forked process (mavtool.io.forkread): the same results in order, arrays
+handed over through shared slots that are not reused while a result still holds them,
+errors raised where they occurred, and no child left behind."""
+
+from __future__ import annotations
+
+import itertools
+import multiprocessing
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mavtool.errors import BadInput
+from mavtool.io.forkread import fork_available, forked
+
+pytestmark = pytest.mark.skipif(not fork_available(), reason="needs fork (Linux)")
+
+SLOT = 1 << 20  # bytes
+
+
+def frame(k: int) -> dict[str, object]:
+    """A result with two large arrays (through a slot), a small one and plain values."""
+    rng = np.random.default_rng(k)
+    depth = rng.integers(0, 65535, size=(240, 424), dtype=np.uint16)
+    return {"k": k, "depth": depth, "counts": np.bincount(depth.ravel() // 700), "small": np.arange(k % 7)}
+
+
+def same(a: dict[str, object], b: dict[str, object]) -> bool:
+    return a["k"] == b["k"] and all(np.array_equal(a[x], b[x]) for x in ("depth", "counts", "small"))  # type: ignore[arg-type]
+
+
+def _children() -> list[multiprocessing.process.BaseProcess]:
+    return [p for p in multiprocessing.active_children() if p.name == "mavtool-reader"]
+
+
+def test_results_in_order_with_slots_reused() -> None:
+    # each result dropped before the next: 3 slots carry 40 frames
+    n = 0
+    for k, got in enumerate(forked(lambda: range(40), frame, n_slots=3, slot_bytes=SLOT)):
+        assert same(got, frame(k))
+        n += 1
+    assert n == 40
+    assert _children() == []
+
+
+def test_results_kept_are_not_overwritten() -> None:
+    """The consumer keeps every result: the child runs out of slots and, after waiting, sends
+    the rest whole through the pipe; none of the kept arrays changes (a slot handed back too
+    early would be overwritten by a later frame)."""
+    kept = list(forked(lambda: range(12), frame, n_slots=4, slot_bytes=SLOT, slot_wait=0.05))
+    assert len(kept) == 12
+    for k, got in enumerate(kept):
+        assert same(got, frame(k))
+    # views of a result keep its slot too
+    views = [got["depth"][10:20] for got in forked(lambda: range(10), frame, n_slots=2, slot_bytes=SLOT, slot_wait=0.05)]  # type: ignore[index]
+    for k, v in enumerate(views):
+        assert np.array_equal(v, frame(k)["depth"][10:20])  # type: ignore[index]
+
+
+def test_results_too_large_for_a_slot_go_whole() -> None:
+    got = list(forked(lambda: range(3), frame, n_slots=2, slot_bytes=1 << 16))
+    assert all(same(g, frame(k)) for k, g in enumerate(got))
+
+
+def test_error_of_the_stream_after_the_earlier_items() -> None:
+    def items() -> Iterator[int]:
+        yield from range(5)
+        raise BadInput("log.mcap", "damaged log, reading failed: bad chunk", "/depth")
+
+    got: list[int] = []
+    with pytest.raises(BadInput, match="bad chunk") as err:
+        for x in forked(items, lambda x: x, n_slots=2, slot_bytes=SLOT):
+            got.append(x)
+    assert got == [0, 1, 2, 3, 4]
+    assert (err.value.path, err.value.topic, str(err.value)) == (
+        "log.mcap", "/depth", "log.mcap: /depth: damaged log, reading failed: bad chunk")
+    assert _children() == []
+
+
+def test_error_of_the_transform_at_its_item() -> None:
+    def transform(x: int) -> int:
+        if x == 3:
+            raise ValueError("item 3")
+        return x
+
+    got: list[int] = []
+    with pytest.raises(ValueError, match="item 3"):
+        for x in forked(lambda: range(10), transform, n_slots=2, slot_bytes=SLOT):
+            got.append(x)
+    assert got == [0, 1, 2]
+
+
+class Unpicklable(Exception):
+    def __init__(self, a: int, b: int) -> None:  # pickling rebuilds it from args: fails
+        super().__init__(f"{a}-{b}")
+
+
+def test_error_that_cannot_be_pickled_arrives_as_its_text() -> None:
+    def transform(x: int) -> int:
+        raise Unpicklable(1, 2)
+
+    with pytest.raises(RuntimeError, match="Unpicklable: 1-2"):
+        list(forked(lambda: range(3), transform, n_slots=2, slot_bytes=SLOT))
+
+
+def test_child_dying_is_an_error() -> None:
+    def transform(x: int) -> int:
+        if x == 2:
+            os._exit(7)
+        return x
+
+    with pytest.raises(RuntimeError, match="exit code 7"):
+        list(forked(lambda: range(100), transform, n_slots=2, slot_bytes=SLOT))
+    assert _children() == []
+
+
+def test_closing_early_stops_the_child() -> None:
+    gen = forked(lambda: itertools.count(), frame, n_slots=2, slot_bytes=SLOT)
+    assert [next(gen)["k"] for _ in range(3)] == [0, 1, 2]
+    gen.close()
+    assert _children() == []
+
+
+def test_read_ahead_mode_of_run_detection(tmp_path: Path) -> None:
+    """The process by default; sqlite3 storage (an SQLite connection must not cross a fork)
+    in a thread; explicit choices kept, unknown ones refused."""
+    from mavtool.detect.run import read_ahead_mode
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.db3").write_bytes(b"")
+    assert read_ahead_mode(True, Path("log.mcap")) == "process"
+    assert read_ahead_mode(True, Path("log.bag")) == "process"
+    assert read_ahead_mode(True, Path("log.db3")) == "thread"
+    assert read_ahead_mode(True, bag) == "thread"
+    assert read_ahead_mode("thread", Path("log.mcap")) == "thread"
+    assert read_ahead_mode(False, Path("log.mcap")) is None
+    with pytest.raises(ValueError):
+        read_ahead_mode("process", bag)
+    with pytest.raises(ValueError):
+        read_ahead_mode("fork", Path("log.mcap"))
