@@ -142,3 +142,16 @@ def test_read_ahead_mode_of_run_detection(tmp_path: Path) -> None:
         read_ahead_mode("process", bag)
     with pytest.raises(ValueError):
         read_ahead_mode("fork", Path("log.mcap"))
+
+
+def test_on_idle_is_called_while_the_child_is_behind() -> None:
+    import time
+
+    def slow(x: int) -> int:
+        time.sleep(0.002)
+        return x
+
+    idle: list[int] = []
+    got = list(forked(lambda: range(50), slow, n_slots=2, slot_bytes=SLOT, on_idle=lambda: idle.append(1)))
+    assert got == list(range(50))
+    assert len(idle) >= 2  # at least before the first batch and once more

@@ -465,7 +465,10 @@ def run_detection(
             slot = 4 * pixels + 2 * pixels + 8 * par.detect.n_bins * camera.width + 3 * 64
             # slots for two batches and some lead (frames held back longer for a late pose
             # come over whole through the pipe)
-            source = forked(lambda: log.messages(topics), read, n_slots=2 * BATCH_FRAMES + 32, slot_bytes=slot)
+            # frames ready while the reader has nothing new are processed at once (a smaller
+            # batch, the same results): the start of a log is otherwise spent waiting for 32 frames
+            source = forked(lambda: log.messages(topics), read, n_slots=2 * BATCH_FRAMES + 32, slot_bytes=slot,
+                            on_idle=process_ready)
         elif mode == "thread":
             source = prefetched(log.messages(topics), read)
         else:

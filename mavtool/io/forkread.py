@@ -41,6 +41,8 @@ U = TypeVar("U")
 
 #: results per pipe message (fewer, larger writes; the child sends early when it would wait)
 BATCH = 16
+#: pipe buffer asked for, bytes (Linux allows up to 1 MB unprivileged)
+PIPE_BYTES = 1 << 20
 
 
 def fork_available() -> bool:
@@ -62,6 +64,18 @@ class _ChildFailure:
         exc = pickle.loads(self.payload)
         assert isinstance(exc, BaseException)
         return exc
+
+
+def _widen(conn: Connection, size: int = PIPE_BYTES) -> None:
+    """Give the pipe under ``conn`` up to ``size`` bytes of buffer (Linux; else left as is):
+    the child then runs on while the consumer is busy with a batch instead of blocking once
+    the default 64 kB are full."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(conn.fileno(), fcntl.F_SETPIPE_SZ, size)
+    except (ImportError, AttributeError, OSError):  # not Linux, or above /proc/sys/fs/pipe-max-size
+        pass
 
 
 def _pickle_split(obj: object, min_shared: int) -> tuple[bytes, list[pickle.PickleBuffer]]:
@@ -139,6 +153,7 @@ def forked(
     slot_bytes: int,
     min_shared: int = 1 << 16,
     slot_wait: float = 0.5,
+    on_idle: Callable[[], object] | None = None,
 ) -> Iterator[U]:
     """``transform(x)`` for every x of ``make_items()``, in order, computed in a forked child.
 
@@ -151,6 +166,9 @@ def forked(
             more than the consumer holds at once, or results go through the pipe.
         min_shared: buffers of at least this many bytes go through a slot.
         slot_wait: how long the child waits for a free slot before sending in band, s.
+        on_idle: called (here, in the consumer's thread) whenever the next result has not
+            arrived yet, before waiting for it: the consumer's chance to do work it holds
+            back (e.g. a partial batch) instead of idling while the child reads.
     Yields:
         the results in order; an exception of the child is raised here in its place.
     Raises:
@@ -161,6 +179,7 @@ def forked(
     shared = mmap.mmap(-1, n_slots * slot_bytes)  # MAP_SHARED | MAP_ANONYMOUS: seen by the child
     out_r, out_w = multiprocessing.Pipe(duplex=False)
     back_r, back_w = multiprocessing.Pipe(duplex=False)
+    _widen(out_w)
     ctx = multiprocessing.get_context("fork")
     proc = ctx.Process(
         target=_child, name="mavtool-reader", daemon=True,
@@ -186,6 +205,8 @@ def forked(
 
     try:
         while True:
+            if on_idle is not None and not out_r.poll():
+                on_idle()
             try:
                 batch = pickle.loads(out_r.recv_bytes())
             except EOFError:
