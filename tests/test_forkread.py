@@ -155,3 +155,42 @@ def test_on_idle_is_called_while_the_child_is_behind() -> None:
     got = list(forked(lambda: range(50), slow, n_slots=2, slot_bytes=SLOT, on_idle=lambda: idle.append(1)))
     assert got == list(range(50))
     assert len(idle) >= 2  # at least before the first batch and once more
+
+
+def test_child_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
+    """A consumer killed outright (no cleanup) leaves no reader behind: the child sees the
+    pipes close and exits instead of waiting on them forever."""
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    script = tmp_path / "consumer.py"
+    script.write_text(textwrap.dedent("""
+        import itertools, multiprocessing, sys, time
+        import numpy as np
+        from mavtool.io.forkread import forked
+        gen = forked(lambda: itertools.count(), lambda k: np.full(100_000, k, dtype=np.uint16), n_slots=2,
+                     slot_bytes=1 << 20, slot_wait=0.05)
+        next(gen)
+        print(multiprocessing.active_children()[0].pid, flush=True)
+        time.sleep(60)
+    """))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    child = int(proc.stdout.readline())
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+
+    def running() -> bool:
+        try:
+            with open(f"/proc/{child}/status") as fh:
+                return not any(line.startswith("State:") and "Z" in line for line in fh)  # a zombie has exited
+        except FileNotFoundError:
+            return False
+
+    deadline = time.monotonic() + 10.0
+    while running() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not running()

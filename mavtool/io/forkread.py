@@ -13,9 +13,9 @@ bytes (the pixels and maps of a depth frame) go out of band into a free slot of 
 anonymous shared mapping made before the fork; the pickles travel in batches through a
 pipe. In the consumer those arrays are views of the slot, which goes back to the child once
 the last view is garbage (one ``weakref.finalize`` per buffer, on the array exporting it),
-so results may be kept as long as wanted. A result with no free slot for ``slot_wait`` seconds (and every one after
-it until a slot comes back), or too large for a slot, travels whole through the pipe:
-slower, never stuck.
+so results may be kept as long as wanted. A result with no free slot for ``slot_wait``
+seconds (and every one after it until a slot comes back), or too large for a slot, travels
+whole through the pipe: slower, never stuck.
 
 Errors: an exception raised by ``make_items``, the iterable or ``transform`` in the child is
 pickled and raised by the consumer at its position, after every earlier result, as with
@@ -93,9 +93,12 @@ def _pickle_split(obj: object, min_shared: int) -> tuple[bytes, list[pickle.Pick
 
 def _child(
     make_items: Callable[[], Iterable[T]], transform: Callable[[T], Any], out: Connection, back: Connection,
-    shared: mmap.mmap, n_slots: int, slot_bytes: int, min_shared: int, slot_wait: float,
+    parent_ends: tuple[Connection, Connection], shared: mmap.mmap, n_slots: int, slot_bytes: int,
+    min_shared: int, slot_wait: float,
 ) -> None:
     """The child: results to ``out`` in batches; slot numbers handed back arrive on ``back``."""
+    for conn in parent_ends:  # inherited: closed, so that a dead parent is seen (EOF, EPIPE), not waited for
+        conn.close()
     view = memoryview(shared)
     free = list(range(n_slots - 1, -1, -1))  # a stack: the fewest slots touched
     batch: list[tuple[Any, ...]] = []
@@ -183,7 +186,8 @@ def forked(
     ctx = multiprocessing.get_context("fork")
     proc = ctx.Process(
         target=_child, name="mavtool-reader", daemon=True,
-        args=(make_items, transform, out_w, back_r, shared, n_slots, slot_bytes, min_shared, slot_wait),
+        args=(make_items, transform, out_w, back_r, (out_r, back_w), shared, n_slots, slot_bytes, min_shared,
+              slot_wait),
     )
     with warnings.catch_warnings():
         # Python >= 3.12 warns on fork with threads running (numpy's BLAS pool): the child
