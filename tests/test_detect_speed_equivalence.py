@@ -577,6 +577,47 @@ def test_reading_ahead_in_a_process_a_thread_or_not_gives_the_same_run(fmt: str,
         assert run.tracking.summary() == base.tracking.summary()
 
 
+def test_reading_ahead_with_poses_arriving_late(tmp_path: Path) -> None:
+    """The camera poses recorded 5 s after their stamps (150 depth frames at 30 Hz): frames
+    wait for them, more than the reader process has slots for (the rest come over whole
+    through the pipe) and beyond MAX_PENDING_FRAMES (pushed out with the pose known then).
+    The reader process, the thread and no reading ahead still give the same run."""
+    import shutil
+
+    from mavtool.detect.run import MAX_PENDING_FRAMES, TRUTH_CAMERA, run_detection
+    from mavtool.io.forkread import fork_available
+    from mavtool.io.log import open_log
+    from mavtool.io.writer import LogWriter
+    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.scenarios import get_scenario
+
+    scene = get_scenario("pedestrians")
+    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+    src = tmp_path / "p.mcap"
+    synthesize(scene, src, SynthOptions(duration_s=7.0, seed=3, depth_rate_hz=30.0, show_progress=False))
+    late = tmp_path / "late.mcap"
+    delay_ns = 5_000_000_000
+    with open_log(src) as log, LogWriter(late) as out:
+        for name, info in log.topics.items():
+            out.add_topic(name, info.msgtype)
+        msgs = [(m.log_time_ns + (delay_ns if m.topic == TRUTH_CAMERA else 0), m.topic, m.raw) for m in log.messages()]
+        for t_ns, topic, raw in sorted(msgs, key=lambda x: x[0]):
+            out.write(topic, t_ns, raw)
+    shutil.copy(src.with_name(src.name + ".truth.json"), late.with_name(late.name + ".truth.json"))
+    assert 150 > MAX_PENDING_FRAMES
+    modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
+    runs = [run_detection(late, prefetch=mode) for mode in modes]
+    base = runs[0]
+    assert len(base.frames) > 200 and sum(len(f.tracks) for f in base.frames) > 0
+    for run in runs[1:]:
+        assert [f.stamp_ns for f in run.frames] == [f.stamp_ns for f in base.frames]
+        for a, b in zip(run.frames, base.frames, strict=True):
+            assert_same_cubes(a.cubes, b.cubes)
+            assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
+            for ta, tb in zip(a.tracks, b.tracks, strict=True):
+                assert np.array_equal(ta.x, tb.x) and np.array_equal(ta.P, tb.P)
+
+
 def test_truncated_edges_and_inflation_equal_reference() -> None:
     """Random boxes (many touching and overlapping), compared edge by edge."""
     from mavtool.detect.cubes import inflate_truncated, truncated_edges

@@ -50,12 +50,12 @@ def test_results_kept_are_not_overwritten() -> None:
     """The consumer keeps every result: the child runs out of slots and, after waiting, sends
     the rest whole through the pipe; none of the kept arrays changes (a slot handed back too
     early would be overwritten by a later frame)."""
-    kept = list(forked(lambda: range(12), frame, n_slots=4, slot_bytes=SLOT, slot_wait=0.05))
+    kept = list(forked(lambda: range(12), frame, n_slots=4, slot_bytes=SLOT))
     assert len(kept) == 12
     for k, got in enumerate(kept):
         assert same(got, frame(k))
     # views of a result keep its slot too
-    views = [got["depth"][10:20] for got in forked(lambda: range(10), frame, n_slots=2, slot_bytes=SLOT, slot_wait=0.05)]  # type: ignore[index]
+    views = [got["depth"][10:20] for got in forked(lambda: range(10), frame, n_slots=2, slot_bytes=SLOT)]  # type: ignore[index]
     for k, v in enumerate(views):
         assert np.array_equal(v, frame(k)["depth"][10:20])  # type: ignore[index]
 
@@ -172,7 +172,7 @@ def test_child_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
         import numpy as np
         from mavtool.io.forkread import forked
         gen = forked(lambda: itertools.count(), lambda k: np.full(100_000, k, dtype=np.uint16), n_slots=2,
-                     slot_bytes=1 << 20, slot_wait=0.05)
+                     slot_bytes=1 << 20)
         next(gen)
         print(multiprocessing.active_children()[0].pid, flush=True)
         time.sleep(60)
@@ -194,3 +194,30 @@ def test_child_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
     while running() and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not running()
+
+
+@pytest.mark.parametrize("window", [1, 3, 6])
+def test_consumer_holding_a_window_of_results(window: int) -> None:
+    """The consumer keeps the last ``window`` results (as run_detection keeps frames waiting for
+    poses), sometimes more than there are slots, and is sometimes slower, sometimes faster than
+    the child: every result it held is intact when it lets go of it, and nothing stalls."""
+    import time
+
+    rng = np.random.default_rng(window)
+    pauses = rng.uniform(0, 0.002, size=(2, 60))
+
+    def slow_frame(k: int) -> dict[str, object]:
+        time.sleep(pauses[0, k])
+        return frame(k)
+
+    held: list[dict[str, object]] = []
+    t0 = time.monotonic()
+    for k, got in enumerate(forked(lambda: range(60), slow_frame, n_slots=3, slot_bytes=SLOT)):
+        held.append(got)
+        time.sleep(pauses[1, k])
+        if len(held) > window:
+            old = held.pop(0)
+            assert same(old, frame(int(old["k"])))  # type: ignore[call-overload]
+    assert [h["k"] for h in held] == list(range(60 - window, 60))
+    assert all(same(h, frame(int(h["k"]))) for h in held)  # type: ignore[call-overload]
+    assert time.monotonic() - t0 < 20.0

@@ -13,9 +13,10 @@ bytes (the pixels and maps of a depth frame) go out of band into a free slot of 
 anonymous shared mapping made before the fork; the pickles travel in batches through a
 pipe. In the consumer those arrays are views of the slot, which goes back to the child once
 the last view is garbage (one ``weakref.finalize`` per buffer, on the array exporting it),
-so results may be kept as long as wanted. A result with no free slot for ``slot_wait``
-seconds (and every one after it until a slot comes back), or too large for a slot, travels
-whole through the pipe: slower, never stuck.
+so results may be kept as long as wanted. With every slot taken the child waits until the
+consumer hands one back or says that it has had every batch sent and waits for more (it
+says so before each wait): then the result travels whole through the pipe, as does one too
+large for a slot. Slower, never stuck, and no timeouts.
 
 Errors: an exception raised by ``make_items``, the iterable or ``transform`` in the child is
 pickled and raised by the consumer at its position, after every earlier result, as with
@@ -94,7 +95,7 @@ def _pickle_split(obj: object, min_shared: int) -> tuple[bytes, list[pickle.Pick
 def _child(
     make_items: Callable[[], Iterable[T]], transform: Callable[[T], Any], out: Connection, back: Connection,
     parent_ends: tuple[Connection, Connection], shared: mmap.mmap, n_slots: int, slot_bytes: int,
-    min_shared: int, slot_wait: float,
+    min_shared: int,
 ) -> None:
     """The child: results to ``out`` in batches; slot numbers handed back arrive on ``back``."""
     for conn in parent_ends:  # inherited: closed, so that a dead parent is seen (EOF, EPIPE), not waited for
@@ -103,23 +104,40 @@ def _child(
     free = list(range(n_slots - 1, -1, -1))  # a stack: the fewest slots touched
     batch: list[tuple[Any, ...]] = []
 
+    sent = 0  # batches sent
+    hungry_at = -1  # the most batches the consumer had received when it last waited for more
+
+    def take_in(msg: bytes) -> None:
+        """What came back: a slot handed back (4 bytes) or a request for more (8 bytes: the
+        number of batches the consumer had received when it asked)."""
+        nonlocal hungry_at
+        if len(msg) == 8:
+            hungry_at = max(hungry_at, int.from_bytes(msg, "little"))
+        else:
+            free.append(int.from_bytes(msg, "little"))
+
+    def drain() -> None:
+        while back.poll():
+            take_in(back.recv_bytes())
+
     def flush() -> None:
+        nonlocal sent
         if batch:
             out.send_bytes(pickle.dumps(batch, protocol=5))
             batch.clear()
-
-    starved = False  # waited in vain for a slot: no more waiting until one comes back
+            sent += 1
+        drain()  # keeps the pipe back from filling up with requests
 
     def take_slot() -> int | None:
-        nonlocal starved
-        while back.poll():
-            free.append(int.from_bytes(back.recv_bytes(), "little"))
-        if not free and not starved:
-            flush()  # the consumer may be waiting for these before it lets go of a slot
-            if back.poll(slot_wait):
-                free.append(int.from_bytes(back.recv_bytes(), "little"))
-        starved = not free
-        return free.pop() if free else None
+        """A free slot; None when the consumer waits for results while holding every slot."""
+        drain()
+        if not free:
+            flush()  # the consumer may need these before it lets go of a slot
+        while not free:
+            if hungry_at == sent:  # it has had everything and waits for more: send in band
+                return None
+            take_in(back.recv_bytes())  # busy: wait until it hands a slot back or asks for more
+        return free.pop()
 
     try:
         for item in make_items():
@@ -146,7 +164,10 @@ def _child(
         batch.append((None, "end", None))
     except BaseException as exc:  # handed over in order, raised by the consumer
         batch.append((None, "error", _ChildFailure(exc)))
-    flush()
+    try:
+        flush()
+    except OSError:  # the consumer is gone (killed): nobody to tell
+        pass
 
 
 def forked(
@@ -155,7 +176,6 @@ def forked(
     n_slots: int,
     slot_bytes: int,
     min_shared: int = 1 << 16,
-    slot_wait: float = 0.5,
     on_idle: Callable[[], object] | None = None,
 ) -> Iterator[U]:
     """``transform(x)`` for every x of ``make_items()``, in order, computed in a forked child.
@@ -168,7 +188,6 @@ def forked(
         n_slots, slot_bytes: the shared slots (a result's large buffers share one slot);
             more than the consumer holds at once, or results go through the pipe.
         min_shared: buffers of at least this many bytes go through a slot.
-        slot_wait: how long the child waits for a free slot before sending in band, s.
         on_idle: called (here, in the consumer's thread) whenever the next result has not
             arrived yet, before waiting for it: the consumer's chance to do work it holds
             back (e.g. a partial batch) instead of idling while the child reads.
@@ -186,8 +205,7 @@ def forked(
     ctx = multiprocessing.get_context("fork")
     proc = ctx.Process(
         target=_child, name="mavtool-reader", daemon=True,
-        args=(make_items, transform, out_w, back_r, (out_r, back_w), shared, n_slots, slot_bytes, min_shared,
-              slot_wait),
+        args=(make_items, transform, out_w, back_r, (out_r, back_w), shared, n_slots, slot_bytes, min_shared),
     )
     with warnings.catch_warnings():
         # Python >= 3.12 warns on fork with threads running (numpy's BLAS pool): the child
@@ -198,6 +216,7 @@ def forked(
     back_r.close()
     held = [0] * n_slots  # buffers of each slot still alive in the consumer
     finished = False
+    received = 0  # batches received
 
     def let_go(slot: int) -> None:
         held[slot] -= 1
@@ -209,10 +228,17 @@ def forked(
 
     try:
         while True:
-            if on_idle is not None and not out_r.poll():
-                on_idle()
+            if not out_r.poll():
+                if on_idle is not None:
+                    on_idle()
+                if not out_r.poll():  # about to wait: a child waiting for a slot sends in band instead
+                    try:
+                        back_w.send_bytes(received.to_bytes(8, "little"))
+                    except OSError:  # the child is gone: recv below says how
+                        pass
             try:
                 batch = pickle.loads(out_r.recv_bytes())
+                received += 1
             except EOFError:
                 proc.join(1.0)
                 raise RuntimeError(f"the reader process ended unexpectedly (exit code {proc.exitcode})") from None
