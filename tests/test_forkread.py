@@ -126,7 +126,7 @@ def test_closing_early_stops_the_child() -> None:
 
 def test_read_ahead_mode_of_run_detection(tmp_path: Path) -> None:
     """The process by default; sqlite3 storage (an SQLite connection must not cross a fork)
-    in a thread; explicit choices kept, unknown ones refused."""
+    and callers running other threads in a thread; explicit choices kept, unknown ones refused."""
     from mavtool.detect.run import read_ahead_mode
 
     bag = tmp_path / "bag"
@@ -137,6 +137,18 @@ def test_read_ahead_mode_of_run_detection(tmp_path: Path) -> None:
     assert read_ahead_mode(True, Path("log.db3")) == "thread"
     assert read_ahead_mode(True, bag) == "thread"
     assert read_ahead_mode("thread", Path("log.mcap")) == "thread"
+    # a caller with other threads running gets the thread unless it asks for the process
+    import threading
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert read_ahead_mode(True, Path("log.mcap")) == "thread"
+        assert read_ahead_mode("process", Path("log.mcap")) == "process"
+    finally:
+        stop.set()
+        other.join()
     assert read_ahead_mode(False, Path("log.mcap")) is None
     with pytest.raises(ValueError):
         read_ahead_mode("process", bag)

@@ -314,10 +314,14 @@ def read_ahead_mode(prefetch: bool | str, path: Path) -> str | None:
     """'process', 'thread' or None (no reading ahead) for ``run_detection``'s ``prefetch``
     and the log at ``path``. The reader process inherits the open log, which is safe for
     files read with plain reads (MCAP, ROS 1 bags), not for an SQLite connection: sqlite3
-    storage is read ahead in a thread."""
+    storage is read ahead in a thread. By default (True) a caller running other Python
+    threads (a worker pool, a notebook) also gets the thread: a fork copies whatever locks
+    those threads hold at that moment."""
+    import threading
+
     forkable = fork_available() and not sqlite_storage(path)
     if prefetch is True:
-        return "process" if forkable else "thread"
+        return "process" if forkable and threading.active_count() == 1 else "thread"
     if prefetch is False:
         return None
     if prefetch not in ("process", "thread"):
@@ -378,9 +382,9 @@ def run_detection(
             ahead of the detection, in a forked process (``'process'``:
             :func:`mavtool.io.forkread.forked`) or a thread (``'thread'``:
             :func:`mavtool.io.prefetch.prefetched`); True: the process where ``fork``
-            exists (Linux) and the log is not sqlite3 storage (:func:`read_ahead_mode`),
-            else the thread; False: in the calling thread. The same results and errors in
-            every case.
+            exists (Linux), the log is not sqlite3 storage and the caller runs no other
+            thread (:func:`read_ahead_mode`), else the thread; False: in the calling thread.
+            The same results and errors in every case.
     Raises:
         BadInput: unreadable log, missing topics, bad depth, time going backwards.
     """
