@@ -136,6 +136,10 @@ def test_read_ahead_mode_of_run_detection(tmp_path: Path) -> None:
     assert read_ahead_mode(True, Path("log.bag")) == "process"
     assert read_ahead_mode(True, Path("log.db3")) == "thread"
     assert read_ahead_mode(True, bag) == "thread"
+    packed = tmp_path / "packed"
+    packed.mkdir()
+    (packed / "packed_0.db3.zstd").write_bytes(b"")
+    assert read_ahead_mode(True, packed) == "thread"
     assert read_ahead_mode("thread", Path("log.mcap")) == "thread"
     # a caller with other threads running gets the thread unless it asks for the process
     import threading

@@ -306,8 +306,10 @@ def add_truth_velocities(truth: dict[int, TruthBoxes]) -> dict[int, TruthBoxes]:
 
 
 def sqlite_storage(path: Path) -> bool:
-    """Whether the log at ``path`` is (or holds) rosbag2 sqlite3 storage (.db3)."""
-    return path.suffix == ".db3" or (path.is_dir() and any(path.glob("*.db3")))
+    """Whether the log at ``path`` is (or holds) rosbag2 sqlite3 storage (.db3, also compressed
+    per file as .db3.zstd)."""
+    files = list(path.iterdir()) if path.is_dir() else [path]
+    return any(".db3" in f.name for f in files)
 
 
 def read_ahead_mode(prefetch: bool | str, path: Path) -> str | None:
@@ -446,9 +448,9 @@ def run_detection(
         pose_cdr = cdr and choice.topic is not None and log.topics[choice.topic].msgtype == POSE_STAMPED
 
         def read(m: Any) -> tuple[str, Any, Any]:
-            """One message, decoded (in the reader process or thread when ``prefetch``): ('truth', stamp ns,
-            rows), ('pose', topic, (sec, nsec, x, y, z, qw, qx, qy, qz)) or ('depth', stamp ns,
-            the frame with its U-depth map)."""
+            """One message, decoded (in the reader process or thread when reading ahead): ('truth',
+            stamp ns, rows), ('pose', topic, (sec, nsec, x, y, z, qw, qx, qy, qz)) or ('depth',
+            stamp ns, the frame with its U-depth map)."""
             if m.topic == TRUTH_OBSTACLES:
                 return ("truth", *_truth_message(m, cdr))
             if streamed is not None and m.topic == choice.topic:
@@ -467,10 +469,10 @@ def run_detection(
             # a slot: the frame's pixels (at most 4 bytes each), pixel bins and U-map (int64), aligned
             pixels = camera.width * camera.height
             slot = 4 * pixels + 2 * pixels + 8 * par.detect.n_bins * camera.width + 3 * 64
-            # slots for two batches and some lead (frames held back longer for a late pose
-            # come over whole through the pipe)
-            # frames ready while the reader has nothing new are processed at once (a smaller
-            # batch, the same results): the start of a log is otherwise spent waiting for 32 frames
+            # slots for two batches and some lead (frames held back longer for a late pose come
+            # over whole through the pipe); frames ready while the reader has nothing new are
+            # processed at once, as a smaller batch with the same results (the start of a log
+            # would otherwise be spent waiting for 32 frames)
             source = forked(lambda: log.messages(topics), read, n_slots=2 * BATCH_FRAMES + 32, slot_bytes=slot,
                             on_idle=process_ready)
         elif mode == "thread":
