@@ -28,6 +28,7 @@ from mavtool.detect import segments as segments_mod
 from mavtool.detect.camera import R_C_B, PinholeCamera
 from mavtool.detect.cubes import main_row_runs
 from mavtool.detect.range_window import erode_depth, window_radius
+from mavtool.detect.run import DetectionRun
 from mavtool.detect.segments import Segments, UBoxes, bin_centres, poi_mask, segment_mask
 from mavtool.detect.udepth import UDepth, depth_scaled, k_min, udepth_map, units_per_bin
 from mavtool.geometry import FloatArray, se3, yaw_matrix
@@ -548,6 +549,21 @@ def test_run_detection_equals_reference(scenario: str, tmp_path: Path, monkeypat
     assert_same_summary(fast.tracking.summary(), slow.tracking.summary())
 
 
+def assert_same_runs(runs: list[DetectionRun]) -> None:
+    """The runs of run_detection all equal the first: frames, cubes, tracks (bit for bit) and
+    the tracking evaluation."""
+    base = runs[0]
+    for run in runs[1:]:
+        assert [f.stamp_ns for f in run.frames] == [f.stamp_ns for f in base.frames]
+        for a, b in zip(run.frames, base.frames, strict=True):
+            assert_same_cubes(a.cubes, b.cubes)
+            assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
+            for ta, tb in zip(a.tracks, b.tracks, strict=True):
+                assert np.array_equal(ta.x, tb.x) and np.array_equal(ta.P, tb.P)
+        assert run.tracking is not None and base.tracking is not None
+        assert run.tracking.summary() == base.tracking.summary()
+
+
 @pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2"])
 def test_reading_ahead_in_a_process_a_thread_or_not_gives_the_same_run(fmt: str, tmp_path: Path) -> None:
     """run_detection with the reader process (the default on Linux), the reader thread and no
@@ -564,17 +580,8 @@ def test_reading_ahead_in_a_process_a_thread_or_not_gives_the_same_run(fmt: str,
     synthesize(scene, log, SynthOptions(duration_s=2.0, seed=2, depth_rate_hz=30.0, show_progress=False, fmt=fmt))  # type: ignore[arg-type]
     modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
     runs = [run_detection(log, prefetch=mode) for mode in modes]
-    base = runs[0]
-    assert len(base.frames) > 50 and sum(len(f.tracks) for f in base.frames) > 0
-    for run in runs[1:]:
-        assert [f.stamp_ns for f in run.frames] == [f.stamp_ns for f in base.frames]
-        for a, b in zip(run.frames, base.frames, strict=True):
-            assert_same_cubes(a.cubes, b.cubes)
-            assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
-            for ta, tb in zip(a.tracks, b.tracks, strict=True):
-                assert np.array_equal(ta.x, tb.x) and np.array_equal(ta.P, tb.P)
-        assert run.tracking is not None and base.tracking is not None
-        assert run.tracking.summary() == base.tracking.summary()
+    assert len(runs[0].frames) > 50 and sum(len(f.tracks) for f in runs[0].frames) > 0
+    assert_same_runs(runs)
 
 
 def test_reading_ahead_with_poses_arriving_late(tmp_path: Path) -> None:
@@ -607,15 +614,8 @@ def test_reading_ahead_with_poses_arriving_late(tmp_path: Path) -> None:
     assert 150 > MAX_PENDING_FRAMES
     modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
     runs = [run_detection(late, prefetch=mode) for mode in modes]
-    base = runs[0]
-    assert len(base.frames) > 200 and sum(len(f.tracks) for f in base.frames) > 0
-    for run in runs[1:]:
-        assert [f.stamp_ns for f in run.frames] == [f.stamp_ns for f in base.frames]
-        for a, b in zip(run.frames, base.frames, strict=True):
-            assert_same_cubes(a.cubes, b.cubes)
-            assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
-            for ta, tb in zip(a.tracks, b.tracks, strict=True):
-                assert np.array_equal(ta.x, tb.x) and np.array_equal(ta.P, tb.P)
+    assert len(runs[0].frames) > 200 and sum(len(f.tracks) for f in runs[0].frames) > 0
+    assert_same_runs(runs)
 
 
 def test_truncated_edges_and_inflation_equal_reference() -> None:

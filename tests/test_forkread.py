@@ -1,19 +1,18 @@
 """Reading ahead in a forked process (mavtool.io.forkread): the same results in order, arrays
 handed over through shared slots that are not reused while a result still holds them,
-errors raised where they occurred, and no child left behind."""
+errors raised where they occurred (the contract shared with the reader thread is tested in
+test_prefetch.py), and no child left behind."""
 
 from __future__ import annotations
 
 import itertools
 import multiprocessing
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mavtool.errors import BadInput
 from mavtool.io.forkread import fork_available, forked
 
 pytestmark = pytest.mark.skipif(not fork_available(), reason="needs fork (Linux)")
@@ -63,34 +62,6 @@ def test_results_kept_are_not_overwritten() -> None:
 def test_results_too_large_for_a_slot_go_whole() -> None:
     got = list(forked(lambda: range(3), frame, n_slots=2, slot_bytes=1 << 16))
     assert all(same(g, frame(k)) for k, g in enumerate(got))
-
-
-def test_error_of_the_stream_after_the_earlier_items() -> None:
-    def items() -> Iterator[int]:
-        yield from range(5)
-        raise BadInput("log.mcap", "damaged log, reading failed: bad chunk", "/depth")
-
-    got: list[int] = []
-    with pytest.raises(BadInput, match="bad chunk") as err:
-        for x in forked(items, lambda x: x, n_slots=2, slot_bytes=SLOT):
-            got.append(x)
-    assert got == [0, 1, 2, 3, 4]
-    assert (err.value.path, err.value.topic, str(err.value)) == (
-        "log.mcap", "/depth", "log.mcap: /depth: damaged log, reading failed: bad chunk")
-    assert _children() == []
-
-
-def test_error_of_the_transform_at_its_item() -> None:
-    def transform(x: int) -> int:
-        if x == 3:
-            raise ValueError("item 3")
-        return x
-
-    got: list[int] = []
-    with pytest.raises(ValueError, match="item 3"):
-        for x in forked(lambda: range(10), transform, n_slots=2, slot_bytes=SLOT):
-            got.append(x)
-    assert got == [0, 1, 2]
 
 
 class Unpicklable(Exception):
