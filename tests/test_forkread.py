@@ -208,3 +208,30 @@ def test_consumer_holding_a_window_of_results(window: int) -> None:
     assert [h["k"] for h in held] == list(range(60 - window, 60))
     assert all(same(h, frame(int(h["k"]))) for h in held)  # type: ignore[call-overload]
     assert time.monotonic() - t0 < 20.0
+
+
+def test_results_dropped_after_the_child_ended_write_nothing(tmp_path: Path) -> None:
+    """Results kept past the end of the stream and dropped later do not hand their slots to
+    the child that has gone: in a program with SIGPIPE at its default (which some hosts set)
+    that write would kill the program."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = tmp_path / "consumer.py"
+    script.write_text(textwrap.dedent("""
+        import gc, signal, time
+        import numpy as np
+        from mavtool.io.forkread import forked
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+        kept = list(forked(lambda: range(6), lambda k: np.full(100_000, k, dtype=np.uint16), n_slots=8,
+                           slot_bytes=1 << 20))
+        time.sleep(0.3)  # the child has exited
+        assert [int(a[0]) for a in kept] == list(range(6))
+        del kept
+        gc.collect()
+        print("ok")
+    """))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"

@@ -220,10 +220,10 @@ def forked(
 
     def let_go(slot: int) -> None:
         held[slot] -= 1
-        if held[slot] == 0:
+        if held[slot] == 0 and not back_w.closed:  # closed: the child is done
             try:
                 back_w.send_bytes(slot.to_bytes(4, "little"))
-            except (OSError, ValueError):  # the child is gone
+            except OSError:  # the child died
                 pass
 
     try:
@@ -269,4 +269,4 @@ def forked(
             proc.kill()
         proc.join()
         out_r.close()
-        # back_w stays open for the finalizers of results still alive (closed with them)
+        back_w.close()  # results still alive no longer hand their slots back (nobody to take them)
