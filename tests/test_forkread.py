@@ -95,23 +95,43 @@ def test_closing_early_stops_the_child() -> None:
     assert _children() == []
 
 
-def test_read_ahead_mode_of_run_detection(tmp_path: Path) -> None:
-    """The process by default; sqlite3 storage (an SQLite connection must not cross a fork)
-    and callers running other threads in a thread; explicit choices kept, unknown ones refused."""
+def _sqlite_bag(path: Path) -> None:
+    """A one-message rosbag2 with sqlite3 storage (rosbags' writer)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    msg = store.types["std_msgs/msg/String"](data="x")
+    with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conn = w.add_connection("/chatter", "std_msgs/msg/String", typestore=store)
+        w.write(conn, 1, store.serialize_cdr(msg, "std_msgs/msg/String"))
+
+
+def test_logs_that_may_cross_a_fork(tmp_path: Path) -> None:
+    """MCAP files, ROS 1 bags and ROS 2 bags with MCAP storage may; rosbag2 sqlite3 storage,
+    as a folder or a bare .db3 file, may not (an SQLite connection must not cross a fork)."""
+    from mavtool.io.log import open_log
+    from mavtool.io.writer import LogWriter
+
+    for fmt, name in (("mcap", "a.mcap"), ("ros1", "a.bag"), ("ros2", "a2")):
+        with LogWriter(tmp_path / name, fmt) as w:  # type: ignore[arg-type]
+            w.add_topic("/x", "std_msgs/msg/String")
+        with open_log(tmp_path / name) as log:
+            assert log.fork_safe, fmt
+    _sqlite_bag(tmp_path / "sq")
+    for p in (tmp_path / "sq", next((tmp_path / "sq").glob("*.db3"))):
+        with open_log(p) as log:
+            assert not log.fork_safe, p
+
+
+def test_read_ahead_mode_of_run_detection() -> None:
+    """The process by default; logs that may not cross a fork (sqlite3 storage) and callers
+    running other threads in a thread; explicit choices kept, unknown ones refused."""
     from mavtool.detect.run import read_ahead_mode
 
-    bag = tmp_path / "bag"
-    bag.mkdir()
-    (bag / "bag_0.db3").write_bytes(b"")
-    assert read_ahead_mode(True, Path("log.mcap")) == "process"
-    assert read_ahead_mode(True, Path("log.bag")) == "process"
-    assert read_ahead_mode(True, Path("log.db3")) == "thread"
-    assert read_ahead_mode(True, bag) == "thread"
-    packed = tmp_path / "packed"
-    packed.mkdir()
-    (packed / "packed_0.db3.zstd").write_bytes(b"")
-    assert read_ahead_mode(True, packed) == "thread"
-    assert read_ahead_mode("thread", Path("log.mcap")) == "thread"
+    assert read_ahead_mode(True, True) == "process"
+    assert read_ahead_mode(True, False) == "thread"
+    assert read_ahead_mode("thread", True) == "thread"
     # a caller with other threads running gets the thread unless it asks for the process
     import threading
 
@@ -119,16 +139,16 @@ def test_read_ahead_mode_of_run_detection(tmp_path: Path) -> None:
     other = threading.Thread(target=stop.wait)
     other.start()
     try:
-        assert read_ahead_mode(True, Path("log.mcap")) == "thread"
-        assert read_ahead_mode("process", Path("log.mcap")) == "process"
+        assert read_ahead_mode(True, True) == "thread"
+        assert read_ahead_mode("process", True) == "process"
     finally:
         stop.set()
         other.join()
-    assert read_ahead_mode(False, Path("log.mcap")) is None
+    assert read_ahead_mode(False, True) is None
     with pytest.raises(ValueError):
-        read_ahead_mode("process", bag)
+        read_ahead_mode("process", False)
     with pytest.raises(ValueError):
-        read_ahead_mode("fork", Path("log.mcap"))
+        read_ahead_mode("fork", True)
 
 
 def test_on_idle_is_called_while_the_child_is_behind() -> None:

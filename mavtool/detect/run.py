@@ -305,23 +305,15 @@ def add_truth_velocities(truth: dict[int, TruthBoxes]) -> dict[int, TruthBoxes]:
     return out
 
 
-def sqlite_storage(path: Path) -> bool:
-    """Whether the log at ``path`` is (or holds) rosbag2 sqlite3 storage (.db3, also compressed
-    per file as .db3.zstd)."""
-    files = list(path.iterdir()) if path.is_dir() else [path]
-    return any(".db3" in f.name for f in files)
-
-
-def read_ahead_mode(prefetch: bool | str, path: Path) -> str | None:
-    """'process', 'thread' or None (no reading ahead) for ``run_detection``'s ``prefetch``
-    and the log at ``path``. The reader process inherits the open log, which is safe for
-    files read with plain reads (MCAP, ROS 1 bags), not for an SQLite connection: sqlite3
-    storage is read ahead in a thread. By default (True) a caller running other Python
-    threads (a worker pool, a notebook) also gets the thread: a fork copies whatever locks
-    those threads hold at that moment."""
+def read_ahead_mode(prefetch: bool | str, fork_safe_log: bool) -> str | None:
+    """'process', 'thread' or None (no reading ahead) for ``run_detection``'s ``prefetch``.
+    The reader process inherits the open log, so it needs a log that may cross a fork
+    (``fork_safe_log``: :attr:`mavtool.io.log.Log.fork_safe`; sqlite3 storage is read ahead
+    in a thread). By default (True) a caller running other Python threads (a worker pool, a
+    notebook) also gets the thread: a fork copies whatever locks those threads hold."""
     import threading
 
-    forkable = fork_available() and not sqlite_storage(path)
+    forkable = fork_available() and fork_safe_log
     if prefetch is True:
         return "process" if forkable and threading.active_count() == 1 else "thread"
     if prefetch is False:
@@ -464,7 +456,7 @@ def run_detection(
             return "depth", s_ns, PendingFrame(s_ns, img, ud, (time.perf_counter() - t0) * 1e3)
 
         source: Iterator[tuple[str, Any, Any]]
-        mode = read_ahead_mode(prefetch, path)
+        mode = read_ahead_mode(prefetch, log.fork_safe)
         if mode == "process":
             # a slot: the frame's pixels (at most 4 bytes each), pixel bins and U-map (int64), aligned
             pixels = camera.width * camera.height

@@ -99,6 +99,16 @@ class Log:
         except Exception as exc:
             raise BadInput(self.path, f"damaged log, reading failed: {rosbags_problem(exc)}") from None
 
+    @property
+    def fork_safe(self) -> bool:
+        """Whether a forked process may go on reading this open log (the parent no longer
+        reading it): true for files read with plain reads (ROS 1 bags, MCAP), false for rosbag2
+        sqlite3 storage, whose SQLite connection must not cross a fork (told by each storage
+        file's header, whatever its name)."""
+        return not any(
+            _sqlite_file(f) for b in self._backends if isinstance(b, RosbagsBackend) for f in b.storage_paths()
+        )
+
     def topics_by_role(self, role: str) -> list[str]:
         """Names of the topics with ``role`` (see :mod:`mavtool.io.roles`), sorted."""
         return [name for name, t in self.topics.items() if t.role == role]
@@ -122,6 +132,15 @@ class Log:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def _sqlite_file(path: Path) -> bool:
+    """Whether ``path`` starts like an SQLite database (unreadable: assumed so)."""
+    try:
+        with path.open("rb") as f:
+            return f.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
+    except OSError:
+        return True
 
 
 def _sniff(path: Path) -> str:
