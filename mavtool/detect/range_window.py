@@ -53,34 +53,31 @@ def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np
     column, along the bin axis (-2) of one map or of a stack of maps (F, n_bins, W).
 
     In int64, or in int32 for int32 counts (a column's sum is at most the image height).
-    The bins from the first with r > 0 on are summed from shifted slices of the zero-padded
-    map; the others are copied.
+    The bins from the first with r > 0 on are summed from shifted slices of the map; the
+    others are copied.
     """
-    n, w = counts.shape[-2], counts.shape[-1]
-    lead = counts.shape[:-2]
+    n = counts.shape[-2]
     dtype = np.int32 if counts.dtype == np.int32 else np.int64
-    out: NDArray[np.signedinteger] = counts.astype(dtype)  # a copy
     far = np.flatnonzero(radius > 0)
     if len(far) == 0:
-        return out
-    big = int(radius.max())
-    # the map's bins base .. n + big (zero outside the map), which the far rows reach
-    base = int(far[0]) - big
-    lo = max(base, 0)
-    padded = np.zeros((*lead, n + big - base, w), dtype=dtype)
-    padded[..., lo - base:n - base, :] = counts[..., lo:, :]
-    # runs of bins with the same radius (one or two runs: r grows with d^2), each summed from
-    # 2 r + 1 shifted slices
+        return counts.astype(dtype)  # a copy
     first = int(far[0])
+    out: NDArray[np.signedinteger] = np.empty(counts.shape, dtype=dtype)
+    out[..., :first, :] = counts[..., :first, :]
+    # runs of bins with the same radius (one or two runs: r grows with d^2), each summed from
+    # 2 r + 1 shifted slices clipped to the map (bins outside it count zero)
     edges = (np.flatnonzero(np.diff(radius[first:])) + first + 1).tolist()
     for a, b in zip([first, *edges], [*edges, n], strict=True):
-        r, k0, k1 = int(radius[a]), a - base, b - base
-        if r == 0:
-            continue
-        acc = padded[..., k0 - r:k1 - r, :].copy()
-        for j in range(1 - r, r + 1):
-            acc += padded[..., k0 + j:k1 + j, :]
-        out[..., k0 + base:k1 + base, :] = acc
+        r = int(radius[a])
+        acc = out[..., a:b, :]
+        acc[...] = counts[..., a:b, :]
+        for j in range(1, r + 1):
+            lo = max(a - j, 0)  # bins a - j .. b - j - 1, those inside the map
+            if b - j > lo:
+                acc[..., lo - (a - j):, :] += counts[..., lo:b - j, :]
+            hi = min(b + j, n)  # bins a + j .. b + j - 1, those inside the map
+            if hi > a + j:
+                acc[..., :hi - (a + j), :] += counts[..., a + j:hi, :]
     return out
 
 
