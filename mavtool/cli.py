@@ -12,7 +12,7 @@ from typing import Any
 import click
 
 from mavtool import __version__
-from mavtool.errors import EXIT_BAD_INPUT, EXIT_GATE, BadInput, GateFailed
+from mavtool.errors import EXIT_BAD_INPUT, EXIT_GATE, EXIT_INTERRUPTED, BadInput, GateFailed
 
 #: command name -> "module:attribute" of its click command
 COMMANDS: dict[str, str] = {
@@ -55,6 +55,11 @@ class LazyGroup(click.Group):
         except GateFailed as exc:
             click.echo(f"mavtool: gate failed: {exc}", err=True)
             ctx.exit(EXIT_GATE)
+        except KeyboardInterrupt:
+            # click's default ("Aborted!", exit 1) would read as a failed gate; outputs are
+            # written atomically, so none is left half-written
+            click.echo("\nmavtool: interrupted", err=True)
+            ctx.exit(EXIT_INTERRUPTED)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})

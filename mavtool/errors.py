@@ -1,7 +1,8 @@
 """Errors that map to the command-line exit codes.
 
 Exit codes of every command: 0 done, 1 a result failed a gate the user set,
-2 usage error (click's own), 3 bad input.
+2 usage error (click's own), 3 bad input; 130 (128 + SIGINT, the shell's convention)
+interrupted with Ctrl-C, so that an interrupted run never reads as a failed gate.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ EXIT_OK = 0
 EXIT_GATE = 1
 EXIT_USAGE = 2
 EXIT_BAD_INPUT = 3
+EXIT_INTERRUPTED = 130
 
 
 class BadInput(Exception):
