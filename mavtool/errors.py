@@ -1,19 +1,24 @@
 """Errors that map to the command-line exit codes.
 
 Exit codes of every command: 0 done, 1 a result failed a gate the user set,
-2 usage error (click's own), 3 bad input; 130 (128 + SIGINT, the shell's convention)
-interrupted with Ctrl-C, so that an interrupted run never reads as a failed gate.
+2 usage error (click's own, :class:`UsageError`, :class:`ParamError`), 3 bad input,
+4 internal error (a bug), 130 interrupted with Ctrl-C (128 + SIGINT, the shell's
+convention) and 143 terminated by SIGTERM (128 + 15), so that an interrupted run never
+reads as a failed gate.
 """
 
 from __future__ import annotations
 
 from os import PathLike
+from typing import Any
 
 EXIT_OK = 0
 EXIT_GATE = 1
 EXIT_USAGE = 2
 EXIT_BAD_INPUT = 3
+EXIT_INTERNAL = 4
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
 
 
 class BadInput(Exception):
@@ -34,5 +39,51 @@ class BadInput(Exception):
         return (type(self), (self.path, self.problem, self.topic))
 
 
+class UsageError(Exception):
+    """The command was asked for something it cannot do (exit code 2): a one-line message."""
+
+
+def _short(value: Any) -> str:
+    """A bounded repr (an aliased YAML structure may be huge once spelt out)."""
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxstring, r.maxother = 2, 4, 4, 4, 40, 40
+    r.maxlong = 40
+    try:
+        text = r.repr(value)
+    except Exception:
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+class ParamError(UsageError, ValueError):
+    """A parameter outside what is allowed (exit code 2), naming the key, the value and the rule.
+
+    ``key`` is the dotted name of the parameter (``detect.t_h``); ``source`` where the value
+    came from (a YAML file, ``--set``, a flag), when known.
+    """
+
+    def __init__(self, key: str, value: Any, allowed: str, source: str | None = None) -> None:
+        self.key = key
+        self.value = value
+        self.allowed = allowed
+        self.source = source
+        head = f"{source}: " if source else ""
+        super().__init__(f"{head}{key} = {_short(value)}: {allowed}")
+
+    def within(self, prefix: str | None = None, source: str | None = None) -> ParamError:
+        """The same error with the key under ``prefix`` (a YAML section) and its ``source``."""
+        key = f"{prefix}.{self.key}" if prefix else self.key
+        return ParamError(key, self.value, self.allowed, source or self.source)
+
+    def __reduce__(self) -> tuple[type[ParamError], tuple[str, Any, str, str | None]]:
+        return (type(self), (self.key, self.value, self.allowed, self.source))
+
+
 class GateFailed(Exception):
     """A computed result failed a threshold the user set (exit code 1)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (exit code 143). A KeyboardInterrupt, so every clean-up path runs."""

@@ -12,8 +12,9 @@ T = TypeVar("T")
 
 
 def progress(items: Iterable[T], length: int | None = None, label: str = "", enabled: bool = True) -> Iterator[T]:
-    """Yield ``items`` while drawing a progress bar on stderr (click hides it when stderr is no terminal)."""
-    if not enabled:
+    """Yield ``items`` while drawing a progress bar on stderr; nothing is drawn when stderr is no terminal
+    (a log or a CI job: click would still print the label there, which reads as a message)."""
+    if not enabled or not sys.stderr.isatty():
         yield from items
         return
     make: Any = click.progressbar

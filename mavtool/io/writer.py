@@ -39,6 +39,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.msg import get_types_from_msg
 
 from mavtool import __version__
+from mavtool.io.output import defer, make_dirs, register_temp
 
 Format = Literal["mcap", "ros1", "ros2"]
 Compression = Literal["zstd", "lz4", "none"]
@@ -417,9 +418,10 @@ class LogWriter:
         check_output_path(self.path, fmt)
         self.fmt: Format = fmt
         self.compression: Compression = compression or ("lz4" if fmt == "ros1" else "zstd")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        make_dirs(self.path.parent)
         self.tmp = self.path.parent / f".{self.path.name}.{os.getpid()}.tmp{self.path.suffix}"
         self._remove(self.tmp)
+        register_temp(self.tmp)  # removed by the command's transaction if it fails
         if fmt == "ros2":  # the bag directory keeps its final name inside a temporary parent
             self.tmp.mkdir()
             self._tmp_parent: Path | None = self.tmp
@@ -430,6 +432,7 @@ class LogWriter:
         self.counts: dict[str, int] = {}
         self._conn: dict[str, Any] = {}
         self._closed = False
+        self._moved = False
         self._ros2_meta: dict[str, str] = {}
         self._mcap: _McapFile | None = None
         self._bag: Any = None
@@ -556,6 +559,16 @@ class LogWriter:
         except BaseException:
             self._cleanup()
             raise
+        if not defer(self.tmp, self.path, self._move_into_place):
+            self._move_into_place()
+
+    @property
+    def written_path(self) -> Path:
+        """Where the closed log is now: its temporary name until the command's transaction moves it."""
+        return self.path if self._moved or not self.tmp.exists() else self.tmp
+
+    def _move_into_place(self) -> None:
+        self._moved = True
         if self.path.is_dir() and not self.path.is_symlink():
             old = self.path.parent / f".{self.path.name}.{os.getpid()}.old"
             self._remove(old)
