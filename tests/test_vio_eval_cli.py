@@ -40,7 +40,7 @@ def test_json_schema_and_values(files: tuple[Path, Path, Path], tmp_path: Path) 
     assert "ATE" in res.output and "RPE over 0.5 s" in res.output and "Scale error" in res.output
     doc = json.loads(out.read_text())
     a, b = doc["estimates"]
-    assert set(a) == {"label", "source", "matched", "alignment", "ate", "rpe", "scale_error"}
+    assert set(a) == {"label", "source", "matched", "alignment", "ate", "rpe", "scale_error", "warnings"}
     assert set(a["alignment"]) == {"method", "n", "rotation", "translation", "scale"}
     assert set(a["ate"]["trans"]) == STATS and set(a["rpe"]["rot_deg"]) == STATS
     assert set(a["rpe"]) == {"delta", "unit", "all_pairs", "trans", "rot_deg"}

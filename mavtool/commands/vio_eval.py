@@ -1,48 +1,135 @@
-"""``mavtool vio-eval``: evaluate one or more odometry estimates against ground truth."""
+"""``mavtool vio-eval``: evaluate one or more odometry estimates against ground truth.
+
+Exit codes: 0 done, 1 a gate failed, 2 a usage error (a parameter out of range, an output
+that would overwrite an input), 3 bad input (a missing or unreadable file, degenerate data:
+the one line names the file). Warnings on weak results (see :mod:`mavtool.metrics.checks`)
+go to stderr, one line each, and into the JSON of their estimate.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from mavtool.errors import BadInput, GateFailed
+from mavtool.commands.messages import say
+from mavtool.errors import BadInput, GateFailed, ParamError, UsageError
+
+if TYPE_CHECKING:
+    from mavtool.metrics.checks import Side
+    from mavtool.metrics.evaluate import EvalParams
+    from mavtool.trajectory import Trajectory
 
 
 def _n_align(value: str) -> int | None:
-    if value.lower() == "all":
+    if value.strip().lower() == "all":
         return None
     try:
-        n = int(value)
+        return int(value)
     except ValueError:
-        raise click.BadParameter("a whole number or 'all'") from None
-    if n < 2:
-        raise click.BadParameter("at least 2 poses (or 'all')")
-    return n
+        raise ParamError("n_align", value, "must be a whole number of poses or 'all'") from None
+
+
+def _gate(key: str, value: float | None) -> None:
+    if value is not None and not (math.isfinite(value) and value >= 0):
+        raise ParamError(key, value, "must be a finite number >= 0 [m]")
+
+
+def _input_file(option: str, path: str | None) -> None:
+    """BadInput (exit 3) for an input file option naming a missing file or a folder."""
+    if path is None:
+        return
+    p = Path(path)
+    if not p.exists():
+        raise BadInput(p, f"{option}: no such file")
+    if p.is_dir():
+        raise BadInput(p, f"{option}: is a folder, a file is needed")
+
+
+def resolve_params(config: str | None, flags: Mapping[str, Any]) -> tuple[EvalParams, frozenset[str]]:
+    """The parameters of ``--config`` (checked alone, errors name the file) with the flags over them,
+    and the names the user set in either. ``rpe_unit`` f without a delta anywhere takes 1 frame."""
+    from mavtool.metrics.evaluate import EvalParams
+    from mavtool.params import load_yaml
+
+    doc = load_yaml(config) if config else None
+    base = EvalParams.from_document(doc, config) if config else EvalParams()
+    given = {str(k) for k in doc} if isinstance(doc, Mapping) else set()
+    overrides = {k: v for k, v in flags.items() if v is not None}
+    given |= set(overrides)
+    if "rpe_delta" not in given:
+        unit = overrides.get("rpe_unit", base.rpe_unit)
+        overrides["rpe_delta"] = 1.0 if unit == "f" else EvalParams.rpe_delta
+    return dataclasses.replace(base, **overrides), frozenset(given)
+
+
+def frames_for_unstamped(params: EvalParams, given: frozenset[str], gt: str) -> tuple[EvalParams, str | None]:
+    """A ground truth without stamps (KITTI without times): RPE by frames unless the user chose a
+    unit; the parameters and the note that says so."""
+    if "rpe_unit" in given:
+        if params.rpe_unit == "s":
+            raise UsageError(f"{gt} has no stamps (KITTI without times), so RPE cannot go by seconds:"
+                             " give --gt-times, or --rpe-unit f (frames) or m (metres)")
+        return params, None
+    delta = params.rpe_delta if "rpe_delta" in given else 1.0
+    if delta != int(delta):
+        raise UsageError(f"{gt} has no stamps (KITTI without times), so RPE goes by frames, and --rpe-delta {delta:g}"
+                         " is not a whole number of frames: give a whole --rpe-delta, or --gt-times for seconds")
+    note = (f"{gt} has no stamps (KITTI without times): RPE over {delta:g} frame{'s' if delta != 1 else ''}"
+            " (--rpe-unit f); give --gt-times for RPE in seconds")
+    return dataclasses.replace(params, rpe_unit="f", rpe_delta=delta), note
+
+
+def bad_input(spec: str, problem: str) -> BadInput:
+    """BadInput on the trajectory ``spec``: its file, or its log and topic."""
+    from mavtool.io.trajsource import source_path
+
+    path = source_path(spec)
+    if path == Path(spec):
+        return BadInput(spec, problem)
+    return BadInput(path, problem, spec[len(str(path)) + 1:])
+
+
+def _load(spec: str, fmt: str | None, times: str | None, side: Side, said: list[tuple[str, str]]) -> Trajectory:
+    """The trajectory of ``spec``, checked (BadInput naming its file); numerical warnings go to ``said``."""
+    from mavtool.diagnostics import numeric_warnings
+    from mavtool.io.trajsource import load_trajectory
+    from mavtool.metrics.checks import EvalInputError, check_poses
+
+    with numeric_warnings() as numeric:
+        traj = load_trajectory(spec, fmt, times)  # type: ignore[arg-type]
+    try:
+        check_poses(traj, side)
+    except EvalInputError as exc:
+        raise bad_input(spec, str(exc)) from None
+    said += [("warning", f"{spec}: {w}") for w in numeric]
+    return traj
 
 
 @click.command("vio-eval")
 @click.argument("gt")
 @click.argument("estimates", nargs=-1, required=True)
 @click.option("--format", "fmt", type=click.Choice(["auto", "tum", "euroc", "kitti"]), default="auto", show_default=True, help="Format of trajectory files (auto: detect).")
-@click.option("--gt-times", type=click.Path(exists=True, dir_okay=False), help="Times file of a KITTI ground truth (seconds, one per line).")
-@click.option("--gt-extrinsic", type=click.Path(exists=True, dir_okay=False), help="Right-multiply ground-truth poses by this fixed transform (JSON/YAML: a 4x4, or T_M_C as calib-mocap and synthetic truth files give it), e.g. mocap marker -> camera.")
-@click.option("--est-extrinsic", type=click.Path(exists=True, dir_okay=False), help="Right-multiply every estimate's poses by this fixed transform (same file layouts).")
+@click.option("--gt-times", help="Times file of a KITTI ground truth (seconds, one per line).")
+@click.option("--gt-extrinsic", help="Right-multiply ground-truth poses by this fixed transform (JSON/YAML: a 4x4, or T_M_C as calib-mocap and synthetic truth files give it), e.g. mocap marker -> camera.")
+@click.option("--est-extrinsic", help="Right-multiply every estimate's poses by this fixed transform (same file layouts).")
 @click.option("--label", "labels", multiple=True, help="Label of each estimate, in order (default: file name or topic).")
-@click.option("--config", type=click.Path(exists=True, dir_okay=False), help="YAML with evaluation parameters (the options below override it).")
+@click.option("--config", help="YAML with evaluation parameters (the options below override it).")
 @click.option("--max-diff", type=float, help="Association tolerance [s].  [default: 0.01]")
 @click.option("--t-offset", type=float, help="Offset added to estimate stamps [s].  [default: 0]")
 @click.option("--sync", type=click.Choice(["nearest", "interpolate"]), help="Association: nearest stamp (evo's rule) or interpolated ground truth.  [default: nearest]")
 @click.option("--align", type=click.Choice(["none", "se3", "sim3", "scale", "posyaw"]), help="Alignment (Umeyama; posyaw = yaw + translation).  [default: se3]")
-@click.option("--n-align", help="Align over the first N associated poses, or 'all'.  [default: 100]")
-@click.option("--rpe-delta", type=float, help="RPE sub-trajectory length.  [default: 0.5]")
-@click.option("--rpe-unit", type=click.Choice(["s", "m", "f"]), help="Unit of --rpe-delta: seconds, metres, frames.  [default: s]")
+@click.option("--n-align", help="Align over the first N associated poses (se3/sim3: N >= 3, posyaw/scale: N >= 2), or 'all'.  [default: 100]")
+@click.option("--rpe-delta", type=float, help="RPE sub-trajectory length.  [default: 0.5 s, or 1 frame with --rpe-unit f]")
+@click.option("--rpe-unit", type=click.Choice(["s", "m", "f"]), help="Unit of --rpe-delta: seconds, metres, frames.  [default: s; f for a KITTI ground truth without times]")
 @click.option("--all-pairs", is_flag=True, default=None, help="RPE over overlapping pairs (one starting at every pose).")
 @click.option("--scale-k", type=int, help="Number of sub-trajectories for the scale error.  [default: 10]")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Write the results as JSON here.")
-@click.option("--plot", "plot_dir", type=click.Path(file_okay=False), help="Write PNG plots into this folder.")
+@click.option("--json", "json_path", help="Write the results as JSON here.")
+@click.option("--plot", "plot_dir", help="Write PNG plots into this folder.")
 @click.option("--fail-ate", type=float, help="Gate: exit 1 if any estimate's ATE RMSE exceeds this [m].")
 @click.option("--fail-rpe", type=float, help="Gate: exit 1 if any estimate's mean translational RPE exceeds this [m].")
 def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None, gt_extrinsic: str | None,
@@ -55,46 +142,68 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     GT and each estimate are a trajectory file (TUM, EuRoC csv, KITTI) or LOG:TOPIC, e.g.
     flight.bag:/vrpn_client_node/bebop/pose or run.mcap:/tf:world.base_link.
 
-    Prints ATE, RPE and scale-error tables (thesis Tables 4-1, 4-2, 4-4).
+    Prints ATE, RPE and scale-error tables (thesis Tables 4-1, 4-2, 4-4). Warnings on weak
+    results (an alignment window without motion, few RPE pairs, near-zero path lengths)
+    go to stderr and into the JSON.
     """
-    from mavtool.io.trajsource import load_trajectory
-    from mavtool.metrics.evaluate import EvalParams, NotEnoughMatches, evaluate
+    from mavtool.io.output import Output, guard_outputs
+    from mavtool.io.trajsource import is_log_spec, source_path
+    from mavtool.metrics.checks import EvalInputError
+    from mavtool.metrics.evaluate import evaluate
+    from mavtool.metrics.plots import PLOT_NAMES
     from mavtool.metrics.report import render_report, report_dict
 
     if labels and len(labels) != len(estimates):
-        raise click.UsageError(f"--label given {len(labels)} times for {len(estimates)} estimates")
-    params = EvalParams.from_yaml(config) if config else EvalParams()
-    given: dict[str, Any] = {
+        raise UsageError(f"--label given {len(labels)} times for {len(estimates)} estimates")
+    _gate("fail_ate", fail_ate)
+    _gate("fail_rpe", fail_rpe)
+    guard_outputs(
+        [source_path(gt), *(source_path(e) for e in estimates), gt_times, gt_extrinsic, est_extrinsic, config],
+        [Output("--json", json_path), Output("--plot", plot_dir, kind="dir", names=PLOT_NAMES)],
+    )
+    for option, path in (("--config", config), ("--gt-times", gt_times), ("--gt-extrinsic", gt_extrinsic),
+                         ("--est-extrinsic", est_extrinsic)):
+        _input_file(option, path)
+    flags: dict[str, Any] = {
         "max_diff": max_diff, "t_offset": t_offset, "sync": sync, "align": align, "rpe_delta": rpe_delta,
         "rpe_unit": rpe_unit, "all_pairs": all_pairs, "scale_k": scale_k,
+        "n_align": None if n_align is None else _n_align(n_align),
     }
-    overrides = {k: v for k, v in given.items() if v is not None}
+    params, given = resolve_params(config, {k: v for k, v in flags.items() if k != "n_align"})
     if n_align is not None:
-        overrides["n_align"] = _n_align(n_align)  # None means all poses
-    params = dataclasses.replace(params, **overrides)
-    if params.rpe_unit == "f" and params.rpe_delta != int(params.rpe_delta):
-        raise click.UsageError("--rpe-unit f needs a whole number --rpe-delta")
+        params = dataclasses.replace(params, n_align=flags["n_align"])  # None means all poses
+        given |= {"n_align"}
     file_fmt = None if fmt == "auto" else fmt
+    if gt_times is not None:
+        from mavtool.io.trajfile import detect_format
+
+        if is_log_spec(gt) or (file_fmt or detect_format(gt)) != "kitti":
+            raise UsageError(f"--gt-times is for a KITTI ground truth without stamps; {gt} has its own stamps")
 
     from mavtool.io.extrinsics import read_transform
 
-    gt_traj = load_trajectory(gt, file_fmt, gt_times)  # type: ignore[arg-type]
-    if gt_extrinsic:
-        gt_traj = gt_traj.right_multiplied(read_transform(gt_extrinsic))
+    T_gt = read_transform(gt_extrinsic) if gt_extrinsic else None
     T_est = read_transform(est_extrinsic) if est_extrinsic else None
+    said: list[tuple[str, str]] = []  # notes and warnings, printed once nothing can fail any more
+    gt_traj = _load(gt, file_fmt, gt_times, "ref", said)
+    if T_gt is not None:
+        gt_traj = gt_traj.right_multiplied(T_gt)
+    if not gt_traj.stamped:
+        params, note = frames_for_unstamped(params, given, gt)
+        said += [("note", note)] if note else []
+    ests = []
+    for spec in estimates:  # every input read before any work: a bad file fails fast, alone
+        est = _load(spec, file_fmt, None, "est", said)
+        ests.append(est.right_multiplied(T_est) if T_est is not None else est)
     results = []
-    for k, spec in enumerate(estimates):
-        est = load_trajectory(spec, file_fmt)  # type: ignore[arg-type]
-        if T_est is not None:
-            est = est.right_multiplied(T_est)
-        if not est.stamped and gt_traj.stamped and len(est) == len(gt_traj):
-            est = dataclasses.replace(est, t=gt_traj.t, stamped=True)  # KITTI: poses pair by index
-        if params.rpe_unit == "s" and not (est.stamped and gt_traj.stamped):
-            raise click.UsageError(f"{spec}: RPE by seconds needs stamps: give --gt-times for KITTI, or use --rpe-unit f")
+    for k, (spec, est) in enumerate(zip(estimates, ests, strict=True)):
         try:
             results.append(evaluate(gt_traj, est, params, labels[k] if labels else None, source=spec))
-        except NotEnoughMatches as exc:
-            raise BadInput(spec, str(exc)) from None
+        except EvalInputError as exc:
+            raise bad_input(gt if exc.side == "ref" else spec, str(exc)) from None
+    said += [("warning", f"{r.label}: {w}") for r in results for w in r.warnings]
+    for kind, text in said:  # after every estimate is evaluated: an error above stays the only line
+        say(kind, text)
 
     click.echo(render_report(gt_traj, results, params))
     if json_path:
@@ -112,7 +221,8 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
         if fail_ate is not None and not d["ate"]["trans"]["rmse"] <= fail_ate:
             failed.append(f"{r.label}: ATE RMSE {d['ate']['trans']['rmse']:.4g} m > {fail_ate:g} m")
         if fail_rpe is not None and not d["rpe"]["trans"]["mean"] <= fail_rpe:
-            failed.append(f"{r.label}: mean RPE {d['rpe']['trans']['mean']:.4g} m > {fail_rpe:g} m")
+            mean = d["rpe"]["trans"]["mean"]
+            failed.append(f"{r.label}: no RPE pairs to gate on" if math.isnan(mean) else f"{r.label}: mean RPE {mean:.4g} m > {fail_rpe:g} m")
     if failed:
         raise GateFailed("; ".join(failed))
 

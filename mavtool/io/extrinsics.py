@@ -17,6 +17,7 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
+from mavtool.io.textfile import read_text
 
 #: rotation parts rounded to ~5 decimals in hand-written files still pass
 ORTHONORMAL_ATOL = 1e-4
@@ -32,14 +33,18 @@ def parse_transform(data: Any, source: str | os.PathLike[str], keys: tuple[str, 
             return parse_transform(data["matrix"], source, ())
         wanted = f" or one of the keys {', '.join(keys)}" if keys else ""
         raise BadInput(source, f"no transform found (expected a 4x4 matrix{wanted})")
+    if not isinstance(data, list | tuple | np.ndarray):
+        raise BadInput(source, f"transform is not a 4x4 matrix of numbers (found {type(data).__name__})")
     try:
         T = np.asarray(data, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise BadInput(source, "transform is not a 4x4 matrix of numbers") from None
     if T.shape == (3, 4):
         T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
-    if T.shape != (4, 4) or not np.isfinite(T).all():
-        raise BadInput(source, f"transform must be a finite 4x4 matrix, got shape {T.shape}")
+    if T.shape != (4, 4):
+        raise BadInput(source, f"transform must be a 4x4 (or 3x4) matrix, got shape {T.shape}")
+    if not np.isfinite(T).all():
+        raise BadInput(source, "transform has a NaN or infinite entry")
     R = T[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=ORTHONORMAL_ATOL) or np.linalg.det(R) < 0:
         raise BadInput(source, "not a rigid transform (rotation part not orthonormal)")
@@ -51,17 +56,17 @@ def parse_transform(data: Any, source: str | os.PathLike[str], keys: tuple[str, 
 def read_transform(path: str | os.PathLike[str], keys: tuple[str, ...] = ("T_M_C",)) -> FloatArray:
     """The 4x4 rigid transform stored in the JSON or YAML file ``path``."""
     p = Path(path)
+    text = read_text(p, "transform file")
     try:
-        text = p.read_text()
-    except OSError as exc:
-        raise BadInput(p, f"cannot read transform file ({exc.strerror})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError:
-        import yaml
-
         try:
-            doc = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise BadInput(p, f"transform file is neither JSON nor YAML ({str(exc).splitlines()[0]})") from None
-    return parse_transform(doc, p, keys)
+            doc = json.loads(text)
+        except json.JSONDecodeError:
+            import yaml
+
+            try:
+                doc = yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                raise BadInput(p, f"transform file is neither JSON nor YAML ({str(exc).splitlines()[0]})") from None
+        return parse_transform(doc, p, keys)
+    except RecursionError:
+        raise BadInput(p, "transform file is nested too deeply") from None

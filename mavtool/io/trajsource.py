@@ -14,6 +14,22 @@ from mavtool.io.trajfile import TrajFormat, read_trajectory
 from mavtool.trajectory import Trajectory
 
 
+def source_path(spec: str) -> Path:
+    """The file (or ROS 2 bag folder) that ``spec`` reads: the log of ``LOG:TOPIC``, else ``spec`` itself."""
+    if ":" in spec and not Path(spec).is_file():
+        from mavtool.io.poses import parse_log_spec
+
+        parsed = parse_log_spec(spec)
+        if parsed is not None:
+            return parsed[0]
+    return Path(spec)
+
+
+def is_log_spec(spec: str) -> bool:
+    """Whether ``spec`` names a topic of a log (``LOG:TOPIC``) rather than a trajectory file."""
+    return source_path(spec) != Path(spec)
+
+
 def load_trajectory(
     spec: str, fmt: TrajFormat | None = None, times: str | os.PathLike[str] | None = None, name: str | None = None
 ) -> Trajectory:

@@ -19,6 +19,11 @@ from mavtool.geometry import FloatArray, yaw_matrix
 AlignMethod = Literal["none", "se3", "sim3", "scale", "posyaw"]
 ALIGN_METHODS: tuple[str, ...] = ("none", "se3", "sim3", "scale", "posyaw")
 
+#: the fewest associated poses each method is defined on: a rotation in 3-D (se3, sim3) needs
+#: three points off one line (two fix it only up to a turn about the line through them); a yaw
+#: about z (posyaw) and a scale need two distinct points
+ALIGN_MIN_POSES: dict[str, int] = {"none": 0, "se3": 3, "sim3": 3, "scale": 2, "posyaw": 2}
+
 
 @dataclass(frozen=True)
 class Alignment:
@@ -66,7 +71,7 @@ def align(p_est: FloatArray, p_ref: FloatArray, method: AlignMethod = "se3", n: 
     k = m if n is None or n <= 0 else min(n, m)
     if method == "none":
         return Alignment("none", 0)
-    need = 2 if method in ("scale", "posyaw") else 3
+    need = ALIGN_MIN_POSES[method]
     if k < need:
         raise ValueError(f"{method} alignment needs at least {need} associated poses, got {k}")
     x, y = p_est[:k], p_ref[:k]

@@ -8,9 +8,12 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from mavtool.io.output import atomic_path
+from mavtool.io.output import atomic_path, make_dirs
 from mavtool.metrics.evaluate import EstimateResult
 from mavtool.trajectory import Trajectory
+
+#: the files :func:`plot_evaluation` writes into its folder
+PLOT_NAMES: tuple[str, ...] = ("trajectories.png", "ate_over_time.png", "rpe_box.png")
 
 
 def plot_evaluation(gt: Trajectory, results: Sequence[EstimateResult], out_dir: str | os.PathLike[str]) -> list[Path]:
@@ -20,8 +23,7 @@ def plot_evaluation(gt: Trajectory, results: Sequence[EstimateResult], out_dir: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dirs(out_dir)
     written: list[Path] = []
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
@@ -38,7 +40,7 @@ def plot_evaluation(gt: Trajectory, results: Sequence[EstimateResult], out_dir: 
     method = results[0].alignment.method if results else "none"
     fig.suptitle(f"Estimates aligned to ground truth ({method}, first {results[0].alignment.n if results else 0} poses)")
     fig.tight_layout()
-    written.append(_save(fig, out / "trajectories.png"))
+    written.append(_save(fig, out / PLOT_NAMES[0]))
 
     fig, ax = plt.subplots(figsize=(10, 4))
     for r in results:
@@ -50,7 +52,7 @@ def plot_evaluation(gt: Trajectory, results: Sequence[EstimateResult], out_dir: 
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    written.append(_save(fig, out / "ate_over_time.png"))
+    written.append(_save(fig, out / PLOT_NAMES[1]))
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
     labels = [r.label for r in results]
@@ -65,7 +67,7 @@ def plot_evaluation(gt: Trajectory, results: Sequence[EstimateResult], out_dir: 
         ax.grid(True, axis="y", alpha=0.3)
         ax.tick_params(axis="x", labelrotation=20)
     fig.tight_layout()
-    written.append(_save(fig, out / "rpe_box.png"))
+    written.append(_save(fig, out / PLOT_NAMES[2]))
     return written
 
 
