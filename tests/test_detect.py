@@ -12,7 +12,7 @@ from mavtool.detect.camera import R_C_B
 from mavtool.detect.ellipsoid import SQRT3_2, cube_to_ellipsoid
 from mavtool.detect.segments import Segments, cluster_boxes, line_segments, poi_mask
 from mavtool.detect.udepth import udepth_map
-from mavtool.errors import BadInput
+from mavtool.errors import ParamError
 from mavtool.geometry import se3, yaw_matrix
 
 CAM = D435I_DEPTH
@@ -311,9 +311,9 @@ def test_params_yaml_and_overrides(tmp_path) -> None:  # type: ignore[no-untyped
     par2 = par.with_overrides(["detect.t_w=0.3", "track.min_hits=5", "detect.remove_floor=false"])
     assert par2.detect.t_w == 0.3 and par2.track.min_hits == 5 and par2.detect.remove_floor is False
     f.write_text("detect:\n  nope: 1\n")
-    with pytest.raises(BadInput, match=r"detect\.nope"):
+    with pytest.raises(ParamError, match=r"detect\.nope"):
         ObstacleParams.from_yaml(f)
-    with pytest.raises(BadInput, match="wrong type"):
+    with pytest.raises(ParamError, match=r"track\.min_hits = 1\.5: must be a whole number"):
         ObstacleParams().with_overrides(["track.min_hits=1.5"])
 
 

@@ -7,7 +7,11 @@ from typing import Any
 
 import click
 
+from mavtool.commands.messages import echo_warnings
 from mavtool.errors import BadInput, GateFailed
+
+#: the plots ``--out`` writes besides ``facades_<id>.png`` per true obstacle
+PLOT_NAMES = ("topview.png", "runtime.png")
 
 
 def frames_json(run: Any) -> list[dict[str, Any]]:
@@ -48,6 +52,7 @@ def result_json(run: Any) -> dict[str, Any]:
         "pose_source": run.pose_source,
         "truth_source": run.truth_source,
         "params": run.params.to_dict(),
+        "warnings": list(run.warnings),
         "frames": frames_json(run),
         "eval": ev,
         "runtime_ms": run.runtime_ms(),
@@ -116,32 +121,44 @@ def check_gates(run: Any, max_facade: float | None, max_position: float | None, 
         raise GateFailed("; ".join(bad))
 
 
+def gate_value(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
+    """A gate on an error is a number >= 0 (inf: no gate); NaN or a negative one would fail every run."""
+    from mavtool.errors import ParamError
+
+    if value is not None and not value >= 0:
+        raise ParamError(str(param.name), value, "must be a number >= 0 (a bound on a mean error)")
+    return value
+
+
 @click.command("detect")
-@click.option("--bag", "log_path", required=True, type=click.Path(exists=True, path_type=Path),
+@click.option("--bag", "log_path", required=True, type=click.Path(path_type=Path),
               help="Log: ROS 1 bag, ROS 2 bag or MCAP.")
 @click.option("--depth-topic", default=None, help="Depth image topic (default: found by role).")
 @click.option("--pose", default=None, metavar="SPEC",
               help="Camera pose source: mocap:TOPIC (needs T_M_C), LOG:TOPIC or a trajectory file "
                    "(default: /truth/camera_pose, else the MAV's mocap topic).")
-@click.option("--camera-in-marker", default=None, type=click.Path(exists=True, dir_okay=False),
+@click.option("--camera-in-marker", default=None, type=click.Path(),
               help="YAML/JSON with the 4x4 camera pose in the pose source's frame (T_M_C; default: truth metadata).")
-@click.option("--config", "config", default=None, type=click.Path(exists=True, dir_okay=False),
+@click.option("--config", "config", default=None, type=click.Path(),
               help="YAML parameters {detect: {...}, track: {...}}.")
 @click.option("--set", "overrides", multiple=True, metavar="SECTION.NAME=VALUE",
               help="Override one parameter, e.g. --set detect.t_h=0.4 (repeatable).")
-@click.option("--out", "out_dir", default=None, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--out", "out_dir", default=None, type=click.Path(path_type=Path),
               help="Folder for the PNG plots (facades, top view, runtime).")
-@click.option("--json", "json_path", default=None, type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--json", "json_path", default=None, type=click.Path(path_type=Path),
               help="Write all frames, the evaluation and the runtimes as JSON.")
-@click.option("--mcap-out", default=None, type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--mcap-out", default=None, type=click.Path(path_type=Path),
               help="Write detections and tracks as MarkerArray beside the depth image (Foxglove).")
 @click.option("--truth", "truth", type=click.Choice(["auto", "markers", "mocap", "none"]), default="auto",
               show_default=True, help="Obstacle ground truth: /truth/obstacles markers, mocap bodies, or none.")
-@click.option("--obstacle-sizes", default=None, type=click.Path(exists=True, dir_okay=False),
+@click.option("--obstacle-sizes", default=None, type=click.Path(),
               help="YAML {mocap topic or body name: [l, w, h]} for mocap ground truth.")
-@click.option("--max-facade-error", type=float, default=None, help="Gate: mean |error| of front/left/right/top, m.")
-@click.option("--max-position-error", type=float, default=None, help="Gate: average track position error, m.")
-@click.option("--max-velocity-error", type=float, default=None, help="Gate: average track velocity error, m/s.")
+@click.option("--max-facade-error", type=float, default=None, callback=gate_value,
+              help="Gate: mean |error| of front/left/right/top, m.")
+@click.option("--max-position-error", type=float, default=None, callback=gate_value,
+              help="Gate: average track position error, m.")
+@click.option("--max-velocity-error", type=float, default=None, callback=gate_value,
+              help="Gate: average track velocity error, m/s.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def detect(
     log_path: Path,
@@ -164,14 +181,24 @@ def detect(
     Kalman filter, and evaluate against obstacle ground truth when the log has it."""
     from mavtool.detect.params import ObstacleParams
     from mavtool.detect.run import run_detection
-    from mavtool.io.output import write_json
+    from mavtool.io.output import Output, guard_outputs, make_dirs, write_json
+    from mavtool.params import params_from_yaml, with_overrides
     from mavtool.progress import progress
 
-    params = ObstacleParams.from_yaml(config) if config else ObstacleParams()
-    try:
-        params = params.with_overrides(list(overrides))
-    except BadInput as exc:
-        raise click.BadParameter(exc.problem, param_hint="--set") from None
+    guard_outputs(
+        [log_path, config, camera_in_marker, obstacle_sizes, pose_input(pose)],
+        [Output("--json", json_path), Output("--out", out_dir, kind="dir", names=PLOT_NAMES),
+         Output("--mcap-out", mcap_out, kind="log")],
+    )
+    for option, given in (("--config", config), ("--camera-in-marker", camera_in_marker),
+                          ("--obstacle-sizes", obstacle_sizes)):
+        if given is not None and not Path(given).is_file():  # also when the run would not read it
+            raise BadInput(given, f"{option}: " + ("is a folder, a file is needed here" if Path(given).is_dir()
+                                                   else "no such file"))
+    if mcap_out is not None and mcap_out.is_dir():
+        raise BadInput(mcap_out, "--mcap-out: is a folder, an MCAP file name is needed here")
+    params = params_from_yaml(ObstacleParams, config) if config else ObstacleParams()
+    params = with_overrides(params, overrides, source="--set")
 
     writer = None
     if mcap_out is not None:
@@ -193,6 +220,7 @@ def detect(
         if writer is not None:
             writer.abort()
         raise
+    echo_warnings(run.warnings)
     if writer is not None:
         writer.close()
     if json_path is not None:
@@ -200,9 +228,22 @@ def detect(
     if out_dir is not None:
         from mavtool.detect.plots import plot_facades, plot_runtime, plot_topview
 
-        out_dir.mkdir(parents=True, exist_ok=True)
+        make_dirs(out_dir)
         plot_facades(run, out_dir)
         plot_topview(run, out_dir)
         plot_runtime(run, out_dir)
     print_tables(run)
     check_gates(run, max_facade_error, max_position_error, max_velocity_error)
+
+
+def pose_input(pose: str | None) -> str | None:
+    """The file ``--pose`` reads: a trajectory file, or the log of LOG:TOPIC (None for mocap:TOPIC,
+    a topic of the ``--bag`` log, or a file that does not exist)."""
+    if pose is None or pose.startswith("mocap:"):
+        return None
+    if Path(pose).exists():
+        return pose
+    from mavtool.io.poses import parse_log_spec
+
+    spec = parse_log_spec(pose)
+    return str(spec[0]) if spec is not None else None

@@ -17,19 +17,45 @@ and from ``key=value`` overrides such as ``detect.t_h=0.4``.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field, fields
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 from os import PathLike
-from typing import Any
+from typing import Any, ClassVar, Literal
 
-import yaml
+from mavtool.params import Params, params_from_document, params_from_mapping, params_from_yaml
+from mavtool.params import with_overrides as apply_overrides
 
-from mavtool.errors import BadInput
-from mavtool.params import load_yaml
+#: farthest depth the U-depth map may reach, m. The D435i measures to ~10 m with useful
+#: accuracy (its depth error grows with d^2: ~0.5 m at 10 m) and reports depth to 65.535 m,
+#: the largest 16UC1 value at its 1 mm depth unit; a map beyond that has bins no pixel of a
+#: D435i can fall into.
+MAX_DEPTH_M = 65.535
+#: most depth bins: every pixel's bin, the discard bin ``n_bins`` included, is a uint16
+MAX_BINS = 65535
+#: least depth-independent std of a detection, m: the D435i's depth unit (1 mm); nothing it
+#: measures is known better, and the floor keeps the measurement covariances well conditioned
+MIN_SIGMA_M = 0.001
+#: largest std of a detection's position or extent, m: beyond the camera's range
+#: (:data:`MAX_DEPTH_M`) a std says only "unknown", and wider ones (1e6 m) next to the
+#: millimetre floor make covariances that are positive definite on paper but not in floating
+#: point (the tracker's Cholesky factorisation fails)
+MAX_SIGMA_M = 100.0
+#: largest velocity std of a track, m/s: faster than anything in a MAV's surroundings (walkers
+#: ~1.5 m/s, cars, birds tens of m/s); wider ones overflow when squared into a covariance
+MAX_SPEED_M_S = 100.0
 
 
 @dataclass(frozen=True)
-class DetectParams:
+class DetectParams(Params):
     """U-depth detection (SPEC §4).
+
+    Every field is checked where it is built (:class:`~mavtool.params.Params`): the ranges are
+    in ``LIMITS``, and between fields ``min_depth < max_depth``, at least one depth bin
+    between them, at most :data:`MAX_BINS` bins (uint16 bin indices) and ``cluster_bin_gap``
+    no larger than the map. ``max_depth`` is at most :data:`MAX_DEPTH_M` (the D435i's range).
+    ``sigma_p0`` and ``sigma_s0`` are at least :data:`MIN_SIGMA_M`: they are the floors that keep
+    every detection's measurement covariance positive definite (the tracker factorises it);
+    every std of a position or an extent is at most :data:`MAX_SIGMA_M`.
 
     Attributes:
         bin_size: depth-bin width of the U-depth map, m (thesis: 5 cm).
@@ -95,6 +121,31 @@ class DetectParams:
             :func:`mavtool.detect.cubes.inflate_truncated`); 0 disables.
     """
 
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "bin_size": "> 0",
+        "max_depth": f"(0, {MAX_DEPTH_M}]",
+        "min_depth": ">= 0",
+        "depth_scale": "[1e-06, 0.01]",  # the RealSense depth units option: 1 um .. 1 cm
+        "t_h": "> 0",
+        "t_w": "> 0",
+        "segment_gap": ">= 0",
+        "cluster_bin_gap": ">= 1",  # 8-connectivity joins neighbouring bins: 1 is the least
+        "row_min_fraction": "[0, 1]",
+        "row_gap": ">= 0",
+        "floor_z": "any",
+        "floor_margin": ">= 0",
+        "sigma_p0": f"[{MIN_SIGMA_M}, {MAX_SIGMA_M}]",
+        "sigma_s0": f"[{MIN_SIGMA_M}, {MAX_SIGMA_M}]",
+        "disparity_sigma_px": ">= 0",
+        "baseline": "> 0",
+        "centre_sigma": f"[0, {MAX_SIGMA_M}]",
+        "sigma_mav": f"[0, {MAX_SIGMA_M}]",
+        "edge_sigma": f"[0, {MAX_SIGMA_M}]",
+        "poi_window": ">= 0",
+        "occluded_depth_sigma": f"[0, {MAX_SIGMA_M}]",
+        "centroid_window": ">= 0",
+    }
+
     bin_size: float = 0.05
     max_depth: float = 5.0
     min_depth: float = 0.1
@@ -110,7 +161,7 @@ class DetectParams:
     remove_floor: bool = True
     floor_z: float = 0.0
     floor_margin: float = 0.05
-    length_model: str = "spec"
+    length_model: Literal["spec", "width"] = "spec"
     sigma_p0: float = 0.05
     sigma_s0: float = 0.05
     disparity_sigma_px: float = 0.08
@@ -123,15 +174,42 @@ class DetectParams:
     column_depths: bool = True
     centroid_window: float = 3.0
 
+    def check(self) -> None:
+        """Rules between fields (see the class docstring)."""
+        self.require(self.max_depth > self.min_depth, "max_depth", f"must be > min_depth ({self.min_depth})")
+        # the ratio first: a tiny bin_size would overflow round() in n_bins
+        self.require(self.max_depth / self.bin_size < MAX_BINS + 0.5, "bin_size",
+                     f"must be >= max_depth / {MAX_BINS} = {self.max_depth / MAX_BINS:.3g} m "
+                     f"(max_depth {self.max_depth} m; bins are counted in 16 bits)")
+        n = self.n_bins
+        self.require(n > first_bin(self.min_depth, self.bin_size), "bin_size",
+                     f"must leave at least one depth bin between min_depth ({self.min_depth} m) and "
+                     f"max_depth ({self.max_depth} m); bin 0 holds the pixels without depth")
+        self.require(self.cluster_bin_gap <= n, "cluster_bin_gap", f"must be <= the number of depth bins ({n})")
+
     @property
     def n_bins(self) -> int:
         """Number of depth bins of the U-depth map."""
         return round(self.max_depth / self.bin_size)
 
 
+def first_bin(min_depth: float, bin_size: float) -> int:
+    """First valid depth bin for ``min_depth`` (m) and ``bin_size`` (m): bins below it are
+    nearer than ``min_depth``, bin 0 holds the pixels without depth."""
+    import math
+
+    return max(1, math.floor(min_depth / bin_size + 1e-9))
+
+
 @dataclass(frozen=True)
-class TrackParams:
+class TrackParams(Params):
     """Constant-velocity Kalman tracker (SPEC §5).
+
+    Checked where built (``LIMITS``): the noise densities and the new-track velocity std that
+    make the filter's covariances are positive (``size_psd`` may be 0: a constant size), the
+    gate probability is in (0, 1), velocity stds are at most :data:`MAX_SPEED_M_S`,
+    ``max_distance`` may be ``inf`` (never deleted for distance),
+    and the IMM's quiet model is quieter than its manoeuvre model.
 
     Attributes:
         accel_psd: white-acceleration process noise spectral density, m^2/s^3. Walking people:
@@ -171,6 +249,22 @@ class TrackParams:
         imm_turn_s: mean time in the manoeuvre model, s (a turn takes ~0.5 s).
     """
 
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "accel_psd": "> 0",
+        "size_psd": ">= 0",
+        "init_sigma_v": f"(0, {MAX_SPEED_M_S}]",
+        "gate_prob": "(0, 1)",
+        "max_coast": ">= 0",
+        "max_distance": "(0, inf]",
+        "min_hits": ">= 1",
+        "sigma_v_max": f"[0, {MAX_SPEED_M_S}]",
+        "report_coast": ">= 0",
+        "imm_q_low": "> 0",
+        "imm_q_high": "> 0",
+        "imm_straight_s": "> 0",
+        "imm_turn_s": "> 0",
+    }
+
     accel_psd: float = 5.0
     size_psd: float = 0.02
     init_sigma_v: float = 1.5
@@ -189,75 +283,41 @@ class TrackParams:
     imm_turn_s: float = 0.5
 
 
+    def check(self) -> None:
+        """The IMM's quiet model has the lower acceleration density."""
+        self.require(self.imm_q_low < self.imm_q_high, "imm_q_low", f"must be < imm_q_high ({self.imm_q_high})")
+
+
 @dataclass(frozen=True)
-class ObstacleParams:
-    """All parameters of ``mavtool detect``: detection and tracking."""
+class ObstacleParams(Params):
+    """All parameters of ``mavtool detect``: detection and tracking, from YAML::
+
+        detect: {t_h: 0.3, t_w: 0.2}
+        track: {gate_prob: 0.999}
+
+    (missing keys keep their defaults, unknown keys and bad values are
+    :class:`~mavtool.errors.ParamError` naming the dotted key, ``detect.t_h``) and from
+    ``section.name=value`` overrides (``detect.t_h=0.4``).
+    """
 
     detect: DetectParams = field(default_factory=DetectParams)
     track: TrackParams = field(default_factory=TrackParams)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], source: str | None = None) -> ObstacleParams:
-        """Build from ``{"detect": {...}, "track": {...}}``; unknown keys are errors."""
-        if not isinstance(data, dict):
-            raise BadInput(source, "parameters must be a mapping with 'detect' and/or 'track'")
-        unknown = set(data) - {"detect", "track"}
-        if unknown:
-            raise BadInput(source, f"unknown parameter section(s): {', '.join(sorted(unknown))}")
-        det = _build(DetectParams, data.get("detect") or {}, source, "detect")
-        trk = _build(TrackParams, data.get("track") or {}, source, "track")
-        return cls(det, trk)
+    def from_dict(cls, data: Mapping[str, Any] | None, source: str | None = None) -> ObstacleParams:
+        """Build from ``{"detect": {...}, "track": {...}}``; ParamError for unknown keys or bad values."""
+        if source is None:
+            return params_from_mapping(cls, data)
+        return params_from_document(cls, data, source)
 
     @classmethod
     def from_yaml(cls, path: str | PathLike[str]) -> ObstacleParams:
-        """Load from a YAML file (missing keys keep their defaults)."""
-        return cls.from_dict(load_yaml(path) or {}, str(path))
+        """Load from a YAML file (missing keys keep their defaults); BadInput when it cannot be read."""
+        return params_from_yaml(cls, path)
 
-    def with_overrides(self, items: list[str] | tuple[str, ...]) -> ObstacleParams:
+    def with_overrides(self, items: Iterable[str], source: str = "--set") -> ObstacleParams:
         """Apply ``section.name=value`` overrides (values parsed as YAML scalars)."""
-        det = dataclasses.asdict(self.detect)
-        trk = dataclasses.asdict(self.track)
-        for item in items:
-            key, sep, raw = item.partition("=")
-            section, dot, name = key.strip().partition(".")
-            if not sep or not dot or section not in ("detect", "track"):
-                raise BadInput(None, f"override {item!r} is not section.name=value (section detect or track)")
-            (det if section == "detect" else trk)[name.strip()] = yaml.safe_load(raw)
-        return ObstacleParams.from_dict({"detect": det, "track": trk}, "--set")
+        return apply_overrides(self, items, source)
 
     def to_dict(self) -> dict[str, Any]:
         return {"detect": dataclasses.asdict(self.detect), "track": dataclasses.asdict(self.track)}
-
-
-#: allowed values of the string parameters
-CHOICES: dict[str, tuple[str, ...]] = {"length_model": ("spec", "width")}
-
-
-def _build(kind: type[Any], values: dict[str, Any], source: str | None, section: str) -> Any:
-    if not isinstance(values, dict):
-        raise BadInput(source, f"section {section!r} must be a mapping")
-    known = {f.name: f for f in fields(kind)}
-    out: dict[str, Any] = {}
-    for name, value in values.items():
-        if name not in known:
-            raise BadInput(source, f"unknown parameter {section}.{name}")
-        default = getattr(kind(), name)
-        try:
-            if isinstance(default, str):
-                if not isinstance(value, str) or (name in CHOICES and value not in CHOICES[name]):
-                    raise TypeError
-                out[name] = value
-            elif isinstance(default, bool):
-                if not isinstance(value, bool):
-                    raise TypeError
-                out[name] = value
-            elif isinstance(default, int):
-                if isinstance(value, bool) or int(value) != value:
-                    raise TypeError
-                out[name] = int(value)
-            else:
-                out[name] = float(value)
-        except (TypeError, ValueError):
-            allowed = f" (one of {', '.join(CHOICES[name])})" if name in CHOICES else ""
-            raise BadInput(source, f"parameter {section}.{name} = {value!r} has the wrong type{allowed}") from None
-    return kind(**out)

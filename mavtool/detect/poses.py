@@ -39,6 +39,10 @@ class CameraPoses:
         object.__setattr__(self, "_t", self.traj.t[first])
         object.__setattr__(self, "_T", self.traj.T_W_X[first])
 
+    def span(self) -> tuple[float, float] | None:
+        """First and last stamp of the trajectory, s."""
+        return float(self._t[0]), float(self._t[-1])
+
     def at(self, t: FloatArray) -> tuple[FloatArray, np.ndarray]:
         """T_W_C (n, 4, 4) at stamps ``t`` (n,) seconds and a validity mask (n,).
 
@@ -73,6 +77,10 @@ class StreamingCameraPoses:
         # together when needed: rows _n_T.._n of _pq hold (p_W_X, q_W_X wxyz) not yet in _T
         self._pq = np.empty((1024, 7))
         self._n_T = 0
+
+    def span(self) -> tuple[float, float] | None:
+        """First and last stamp of the samples so far, s (None before the first)."""
+        return (float(self._t[0]), float(self._t[self._n - 1])) if self._n else None
 
     @property
     def last_t(self) -> float:

@@ -30,20 +30,28 @@ from mavtool.geometry import FloatArray
 
 IntArray = NDArray[np.int64]
 
+#: windows wider than this many bins (radius) are summed from cumulative sums
+WIDE_WINDOW = 8
+#: the column centroids of :func:`column_depths` take at most this many window cells at once
+CENTROID_CELLS = 1 << 21
+
 
 @lru_cache(maxsize=32)
 def window_radius(fx: float, params: DetectParams) -> IntArray:
     """(n_bins,) half-width r_k of the depth window of each bin, in bins (0 = bin alone).
 
     r_k = floor(poi_window * sigma_q(d_k) / b) with sigma_q(d) = d^2 sigma_disp / (f_x b_stereo),
-    d_k the bin centre (m), f_x in px; ``poi_window`` <= 0 gives all zeros.
+    d_k the bin centre (m), f_x in px; ``poi_window`` <= 0 gives all zeros. At most n_bins: a
+    window that wide already covers the whole map (the same windowed counts), and a wider
+    one would only cost time (and overflow int64 for absurd windows).
     """
     d = bin_centres(params)
     if params.poi_window <= 0:
         r: IntArray = np.zeros(len(d), dtype=np.int64)
     else:
         sigma_q = d**2 * params.disparity_sigma_px / (fx * params.baseline)
-        r = np.floor(params.poi_window * sigma_q / params.bin_size + 1e-9).astype(np.int64)
+        r_float = np.minimum(params.poi_window * sigma_q / params.bin_size + 1e-9, float(len(d)))
+        r = np.floor(r_float).astype(np.int64)
     r.setflags(write=False)  # cached
     return r
 
@@ -54,13 +62,17 @@ def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np
 
     In int64, or in int32 for int32 counts (a column's sum is at most the image height).
     The bins from the first with r > 0 on are summed from shifted slices of the map; the
-    others are copied.
+    others are copied. Windows wider than :data:`WIDE_WINDOW` bins are differences of the
+    column's cumulative sums instead (the same integers in one pass, where the slices would
+    take 2 r + 1 passes: a wide depth window or a far ``max_depth``).
     """
     n = counts.shape[-2]
     dtype = np.int32 if counts.dtype == np.int32 else np.int64
     far = np.flatnonzero(radius > 0)
     if len(far) == 0:
         return counts.astype(dtype)  # a copy
+    if int(radius.max()) > WIDE_WINDOW:
+        return _windowed_cumsum(counts, radius, dtype)
     first = int(far[0])
     out: NDArray[np.signedinteger] = np.empty(counts.shape, dtype=dtype)
     out[..., :first, :] = counts[..., :first, :]
@@ -78,6 +90,20 @@ def windowed_counts(counts: NDArray[np.integer], radius: IntArray) -> NDArray[np
             hi = min(b + j, n)  # bins a + j .. b + j - 1, those inside the map
             if hi > a + j:
                 acc[..., :hi - (a + j), :] += counts[..., a + j:hi, :]
+    return out
+
+
+def _windowed_cumsum(counts: NDArray[np.integer], radius: IntArray, dtype: type) -> NDArray[np.signedinteger]:
+    """:func:`windowed_counts` as C[min(k + r_k, n - 1) + 1] - C[max(k - r_k, 0)] with C the
+    cumulative counts along the bins (a zero first), exact in integers."""
+    n = counts.shape[-2]
+    c = np.zeros((*counts.shape[:-2], n + 1, counts.shape[-1]), dtype=dtype)
+    np.cumsum(counts, axis=-2, dtype=dtype, out=c[..., 1:, :])
+    k = np.arange(n)
+    hi = np.minimum(k + radius, n - 1) + 1
+    lo = np.maximum(k - radius, 0)
+    out: NDArray[np.signedinteger] = np.take(c, hi, axis=-2)
+    out -= np.take(c, lo, axis=-2)
     return out
 
 
@@ -235,17 +261,33 @@ def column_depths(
     if not modes.ok.any():
         return d_t, d_b
     n = counts.shape[-2]
-    m_all = np.floor(params.centroid_window * radius + 1e-9).astype(np.int64) + 1  # (n_bins,)
+    # (n_bins,); at most n: a window that wide already holds every bin of the map
+    m_all = np.floor(np.minimum(params.centroid_window * radius + 1e-9, float(n))).astype(np.int64) + 1
     # centroid of the raw counts over bins k - m .. k + m (inside the map) of each column
     m = m_all[modes.k]
-    j = np.arange(-int(m.max()), int(m.max()) + 1)[:, None]
-    idx = modes.k[None, :] + j  # (2 max(m) + 1, C)
-    inside = (np.abs(j) <= m[None, :]) & (idx >= 0) & (idx < n)
-    rows = np.clip(idx, 0, n - 1)
-    vals = np.where(inside, gather_bins(counts, modes.frame[None, :], rows, modes.col[None, :]), 0).astype(np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):  # columns without ok are not used
-        kappa = (vals * idx).sum(axis=0) / vals.sum(axis=0)
+    # columns in chunks of at most CENTROID_CELLS window cells (one chunk but for wide windows)
+    step = max(1, CENTROID_CELLS // (2 * int(m.max()) + 1))
+    kappa = np.concatenate([
+        _centroids(counts, modes.k[a:a + step], m[a:a + step], modes.frame[a:a + step], modes.col[a:a + step])
+        for a in range(0, len(m), step)
+    ])
     lo, hi, any_ok = box_extremes(kappa, modes)
     d_t[any_ok] = lo[any_ok] * b
     d_b[any_ok] = (hi[any_ok] + 1.0) * b
     return d_t, d_b
+
+
+def _centroids(
+    counts: NDArray[np.integer], k: IntArray, m: IntArray, frame: IntArray, col: IntArray,
+) -> FloatArray:
+    """(C,) centroid (bin-index units) of the counts of columns ``col`` of maps ``frame`` over
+    bins k - m .. k + m inside the map; NaN for a column without counts there."""
+    n = counts.shape[-2]
+    j = np.arange(-int(m.max()), int(m.max()) + 1)[:, None]
+    idx = k[None, :] + j  # (2 max(m) + 1, C)
+    inside = (np.abs(j) <= m[None, :]) & (idx >= 0) & (idx < n)
+    rows = np.clip(idx, 0, n - 1)
+    vals = np.where(inside, gather_bins(counts, frame[None, :], rows, col[None, :]), 0).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):  # columns without ok are not used
+        kappa: FloatArray = (vals * idx).sum(axis=0) / vals.sum(axis=0)
+    return kappa

@@ -4,7 +4,9 @@ Reads the depth topic (16UC1 mm or 32FC1 m), the camera intrinsics (camera_info,
 the synthetic truth metadata, else the D435i defaults of Table A-2), the camera poses
 (see :mod:`mavtool.detect.poses`), and, when present, the obstacle ground truth
 ``/truth/obstacles`` (CUBE markers at every depth stamp). Frames are processed in
-header-stamp order; a stamp going backwards is bad input.
+header-stamp order; a stamp going backwards or repeating is bad input, and so is a pose
+source that covers none of the frames (one that covers only some is a warning in
+:attr:`DetectionRun.warnings`).
 
 Reading ahead: with ``prefetch`` (the default) the messages are read, decoded and every depth
 frame's U-depth map made in a forked reader process (:func:`mavtool.io.forkread.forked`: the
@@ -35,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from mavtool.detect.budget import check_memory
 from mavtool.detect.camera import D435I_DEPTH, PinholeCamera
 from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, FrameDetections, check_depth, detect_maps
@@ -48,11 +51,13 @@ from mavtool.detect.poses import (
     read_camera_extrinsic,
 )
 from mavtool.detect.udepth import UDepth, udepth_map
-from mavtool.errors import BadInput
+from mavtool.errors import BadInput, UsageError
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, yaw_matrix
 from mavtool.io.extrinsics import parse_transform
 from mavtool.io.forkread import fork_available, forked
+from mavtool.io.prefetch import AHEAD as PREFETCH_AHEAD
 from mavtool.io.prefetch import prefetched
+from mavtool.metrics.checks import MAX_ABS_POSITION_M
 from mavtool.track.tracker import Track, Tracker
 
 TRUTH_OBSTACLES = "/truth/obstacles"
@@ -60,9 +65,14 @@ TRUTH_OBSTACLES = "/truth/obstacles"
 MAX_PENDING_FRAMES = 120
 #: frames whose poses are interpolated together (the per-call cost of the interpolation dominates)
 BATCH_FRAMES = 32
+#: shared slots of the forked reader: two batches and some lead (frames held back longer for a
+#: late pose come over whole through the pipe)
+READER_SLOTS = 2 * BATCH_FRAMES + 32
 TRUTH_CAMERA = "/truth/camera_pose"
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
 MAV_HINTS = ("mav", "bebop", "drone", "quad", "uav", "robot", "camera")
+#: largest obstacle edge of ``--obstacle-sizes``, m (a building; beyond the camera's range anyway)
+MAX_OBSTACLE_M = 1000.0
 
 
 @dataclass(frozen=True)
@@ -97,6 +107,8 @@ class DetectionRun:
     facades: FacadeErrors | None = None
     tracking: TrackingErrors | None = None
     truth_source: str | None = None
+    #: results that are defined but weak (a pose source covering part of the log), one line each
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def has_truth(self) -> bool:
@@ -143,18 +155,66 @@ def truth_metadata(log: Any, path: Path) -> dict[str, Any] | None:
     return None
 
 
+def image_topics(log: Any) -> list[str]:
+    """The image topics of ``log`` (Image or CompressedImage), depth ones first."""
+    from mavtool.io.roles import IMAGE_TYPES
+
+    images = [t for t, info in log.topics.items() if info.msgtype in IMAGE_TYPES]
+    depth = set(log.topics_by_role("depth"))
+    return [t for t in images if t in depth] + [t for t in images if t not in depth]
+
+
 def pick_depth_topic(log: Any, path: Path, depth_topic: str | None) -> str:
+    """``depth_topic`` (checked: in the log, an image type, with messages) or the log's one
+    depth topic; BadInput naming what would fit otherwise."""
+    from mavtool.io.roles import IMAGE_TYPES
+
     if depth_topic is not None:
+        depth = log.topics_by_role("depth")
+        have = f"depth topics in the log: {', '.join(depth)}" if depth else (
+            f"image topics in the log: {', '.join(image_topics(log)) or 'none'}")
         if depth_topic not in log.topics:
-            raise BadInput(path, "no such topic in the log", depth_topic)
-        return depth_topic
-    found = log.topics_by_role("depth")
-    found = [t for t in found if log.topics[t].msgtype.endswith("/Image")] or found
-    if not found:
-        raise BadInput(path, "no depth image topic found (give --depth-topic)")
-    if len(found) > 1:
-        raise BadInput(path, f"several depth topics ({', '.join(found)}): give --depth-topic")
-    return str(found[0])
+            raise BadInput(path, f"no such topic in the log ({have})", depth_topic)
+        msgtype = log.topics[depth_topic].msgtype
+        if msgtype not in IMAGE_TYPES:
+            fits = " or ".join(sorted(IMAGE_TYPES))
+            raise BadInput(path, f"type {msgtype or '(none)'} is not a depth image type ({fits} with 16UC1 or "
+                                 f"32FC1 depth; {have})", depth_topic)
+        found = depth_topic
+    else:
+        cands = log.topics_by_role("depth")
+        cands = [t for t in cands if log.topics[t].msgtype.endswith("/Image")] or cands
+        if not cands:
+            images = image_topics(log)
+            hint = f"; image topics: {', '.join(images)}" if images else ""
+            raise BadInput(path, f"no depth image topic found (give --depth-topic){hint}")
+        if len(cands) > 1:
+            raise BadInput(path, f"several depth topics ({', '.join(cands)}): give --depth-topic")
+        found = str(cands[0])
+    if log.topics[found].count == 0:
+        raise BadInput(path, "depth topic has no messages", found)
+    return found
+
+
+def check_camera(camera: PinholeCamera, path: Path, source: str) -> PinholeCamera:
+    """``camera`` unless its intrinsics cannot be used: a size below 1 px, a focal length that is
+    not a positive finite number, a non-finite principal point or distortion (BadInput)."""
+    import math
+
+    problems = []
+    if camera.width < 1 or camera.height < 1:
+        problems.append(f"image size {camera.width}x{camera.height}")
+    if not (math.isfinite(camera.fx) and camera.fx > 0 and math.isfinite(camera.fy) and camera.fy > 0):
+        problems.append(f"focal length fx={camera.fx:g}, fy={camera.fy:g} (must be positive pixels)")
+    if not (math.isfinite(camera.cx) and math.isfinite(camera.cy)):
+        problems.append(f"principal point cx={camera.cx:g}, cy={camera.cy:g}")
+    if not all(math.isfinite(k) for k in camera.distortion):
+        problems.append(f"distortion {camera.distortion}")
+    if problems:
+        topic = source if source.startswith("/") else None
+        where = "" if topic else f" ({source})"
+        raise BadInput(path, f"unusable camera intrinsics{where}: {'; '.join(problems)}", topic)
+    return camera
 
 
 def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | None) -> tuple[PinholeCamera, str]:
@@ -165,13 +225,19 @@ def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | 
     if beside:
         for msg in log.messages([beside[0]]):
             try:
-                return PinholeCamera.from_camera_info(msg.decode()), beside[0]
-            except (AttributeError, ValueError) as exc:
+                cam = PinholeCamera.from_camera_info(msg.decode())
+            except (AttributeError, ValueError, TypeError, OverflowError) as exc:
                 raise BadInput(path, f"unreadable camera_info: {exc}", beside[0]) from None
-    if truth and "depth" in truth.get("cameras", {}):
-        c = truth["cameras"]["depth"]
-        cam = PinholeCamera(int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]), float(c["cx"]), float(c["cy"]))
-        return cam, "truth metadata"
+            return check_camera(cam, path, beside[0]), beside[0]
+    cams = truth.get("cameras") if isinstance(truth, dict) else None
+    if isinstance(cams, dict) and "depth" in cams:
+        c = cams["depth"]
+        try:
+            cam = PinholeCamera(int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]), float(c["cx"]),
+                                float(c["cy"]))
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise BadInput(path, f"unreadable depth camera in the truth metadata: {type(exc).__name__} {exc}") from None
+        return check_camera(cam, path, "truth metadata"), "truth metadata"
     return D435I_DEPTH, "D435i defaults (Table A-2)"
 
 
@@ -185,6 +251,7 @@ class PoseChoice:
     T_X_C: FloatArray
     description: str
     traj: Any = None
+    spec: str | None = None  # the --pose of a trajectory: a file or LOG:TOPIC
 
 
 def pick_poses(
@@ -207,6 +274,7 @@ def pick_poses(
 
     if pose is None:
         if TRUTH_CAMERA in log.topics:
+            check_pose_topic(log, path, TRUTH_CAMERA)
             return PoseChoice(TRUTH_CAMERA, np.eye(4), f"{TRUTH_CAMERA} (true camera pose)")
         mocap = log.topics_by_role("mocap_pose")
         mav = [t for t in mocap if any(h in t.lower() for h in MAV_HINTS)]
@@ -214,12 +282,12 @@ def pick_poses(
         if len(cands) != 1:
             have = ", ".join(mocap) or "none"
             raise BadInput(path, f"cannot tell the camera's pose source (mocap topics: {have}): give --pose")
+        check_pose_topic(log, path, cands[0])
         T, how = marker_extrinsic(cands[0])
         return PoseChoice(cands[0], T, f"mocap {cands[0]}, {how}")
     if pose.startswith("mocap:"):
         topic = pose[len("mocap:") :]
-        if topic not in log.topics:
-            raise BadInput(path, "no such topic in the log", topic)
+        check_pose_topic(log, path, topic)
         T, how = marker_extrinsic(topic)
         return PoseChoice(topic, T, f"mocap {topic}, {how}")
     traj = load_file(pose)
@@ -227,7 +295,24 @@ def pick_poses(
         raise BadInput(pose, "pose trajectory is empty")
     T = extr if extr is not None else np.eye(4)
     how = f"T_X_C from {camera_in_marker}" if extr is not None else "taken as the camera pose"
-    return PoseChoice(None, T, f"{pose}, {how}", traj)
+    return PoseChoice(None, T, f"{pose}, {how}", traj, pose)
+
+
+def check_pose_topic(log: Any, path: Path, topic: str) -> None:
+    """BadInput unless ``topic`` is in the log, of a pose type and has messages; the message
+    names the types that would fit and the pose topics the log has."""
+    from mavtool.io.roles import POSE_TYPES
+
+    poses = [t for t, info in log.topics.items() if info.msgtype in POSE_TYPES]
+    have = f"pose topics in the log: {', '.join(poses) or 'none'}"
+    if topic not in log.topics:
+        raise BadInput(path, f"no such topic in the log ({have})", topic)
+    msgtype = log.topics[topic].msgtype
+    if msgtype not in POSE_TYPES:
+        raise BadInput(path, f"type {msgtype or '(none)'} is not a pose type ({', '.join(sorted(POSE_TYPES))}; "
+                             f"{have})", topic)
+    if log.topics[topic].count == 0:
+        raise BadInput(path, "pose topic has no messages", topic)
 
 
 #: one CUBE marker: its id and (px, py, pz, qw, qx, qy, qz, sx, sy, sz)
@@ -392,6 +477,9 @@ def run_detection(
         truth_meta = truth_metadata(log, path)
         dtopic = pick_depth_topic(log, path, depth_topic)
         camera, cam_src = pick_camera(log, path, dtopic, truth_meta)
+        mode = read_ahead_mode(prefetch, log.fork_safe)
+        ahead = {"process": READER_SLOTS, "thread": PREFETCH_AHEAD}.get(mode or "", 0)
+        check_memory(par.detect, camera, MAX_PENDING_FRAMES + BATCH_FRAMES + ahead, BATCH_FRAMES)
         choice = pick_poses(log, path, pose, camera_in_marker, truth_meta, lambda s: load_trajectory(s))
         poses: CameraPoses | StreamingCameraPoses
         streamed: StreamingCameraPoses | None = None
@@ -409,6 +497,9 @@ def run_detection(
         bodies: dict[str, FloatArray] = {}
         if truth == "mocap" or (truth == "auto" and not use_markers):
             bodies = obstacle_bodies(log, path, obstacle_sizes, truth_meta, required=truth == "mocap")
+        elif obstacle_sizes is not None:
+            why = f"the ground truth is {TRUTH_OBSTACLES}" if use_markers else "--truth is none"
+            run.warnings.append(f"{obstacle_sizes} is not used: {why} (mocap bodies are the truth with --truth mocap)")
         topics = [dtopic] + ([TRUTH_OBSTACLES] if use_markers else []) + ([choice.topic] if choice.topic else [])
         tracker = Tracker(par.track)
         last_ns: int | None = None
@@ -456,16 +547,14 @@ def run_detection(
             return "depth", s_ns, PendingFrame(s_ns, img, ud, (time.perf_counter() - t0) * 1e3)
 
         source: Iterator[tuple[str, Any, Any]]
-        mode = read_ahead_mode(prefetch, log.fork_safe)
         if mode == "process":
             # a slot: the frame's pixels (at most 4 bytes each), pixel bins and U-map (int64), aligned
             pixels = camera.width * camera.height
             slot = 4 * pixels + 2 * pixels + 8 * par.detect.n_bins * camera.width + 3 * 64
-            # slots for two batches and some lead (frames held back longer for a late pose come
-            # over whole through the pipe); frames ready while the reader has nothing new are
-            # processed at once, as a smaller batch with the same results (the start of a log
-            # would otherwise be spent waiting for 32 frames)
-            source = forked(lambda: log.messages(topics), read, n_slots=2 * BATCH_FRAMES + 32, slot_bytes=slot,
+            # frames ready while the reader has nothing new are processed at once, as a smaller
+            # batch with the same results (the start of a log would otherwise be spent waiting
+            # for 32 frames)
+            source = forked(lambda: log.messages(topics), read, n_slots=READER_SLOTS, slot_bytes=slot,
                             on_idle=process_ready)
         elif mode == "thread":
             source = prefetched(log.messages(topics), read)
@@ -484,6 +573,9 @@ def run_detection(
                     sec, nsec, *v = b
                     if not np.isfinite(v).all() or not any(v[3:]):
                         raise BadInput(path, f"NaN, infinite or zero-quaternion pose at {sec}.{nsec:09d} s", a)
+                    if not max(map(abs, v[:3])) <= MAX_ABS_POSITION_M or not max(map(abs, v[3:])) <= 1e6:
+                        raise BadInput(path, f"pose at {sec}.{nsec:09d} s is not metres near the origin and a "
+                                             f"quaternion (|position| > {MAX_ABS_POSITION_M:g} m or |q| > 1e6)", a)
                     t_pose = sec + nsec * 1e-9
                     if t_pose == streamed.last_t:
                         process_ready()  # this sample replaces the newest one the waiting frames may use
@@ -496,12 +588,16 @@ def run_detection(
                 s_ns = a
                 if last_ns is not None and s_ns < last_ns:
                     raise BadInput(path, f"depth stamps go backwards ({(last_ns - s_ns) * 1e-9:.6f} s)", dtopic)
+                if s_ns == last_ns:  # a recording fault (no camera makes two frames at one instant)
+                    raise BadInput(path, f"two depth frames have the same stamp {s_ns * 1e-9:.6f} s "
+                                         "(stamps must increase)", dtopic)
                 last_ns = s_ns
                 pending.append(b)
                 flush(streamed.last_t if streamed is not None else np.inf)
         flush(np.inf)
         process_ready()
         run.truth = dict(zip(truth_rows, truth_boxes_many(list(truth_rows.values())), strict=True))
+    check_pose_coverage(run, poses, choice, path)
     if bodies:
         run.truth = mocap_truth(path, bodies, np.array([f.stamp_ns for f in run.frames], dtype=np.int64))
         run.truth_source = "mocap bodies " + ", ".join(bodies)
@@ -513,6 +609,26 @@ def run_detection(
     return run
 
 
+def check_pose_coverage(
+    run: DetectionRun, poses: CameraPoses | StreamingCameraPoses, choice: PoseChoice, path: Path,
+) -> None:
+    """BadInput when the camera poses cover none of the run's depth frames; a warning in
+    ``run.warnings`` when they cover only some (the others have no detections)."""
+    n = len(run.frames)
+    missing = sum(f.no_pose for f in run.frames)
+    if n == 0 or missing == 0:
+        return
+    span = poses.span()
+    depth = f"depth stamps {run.frames[0].t:.3f}..{run.frames[-1].t:.3f} s"
+    have = f"poses {span[0]:.3f}..{span[1]:.3f} s" if span is not None else "no poses"
+    if missing == n:
+        where: str | Path = path if choice.topic is not None or choice.spec is None else choice.spec
+        raise BadInput(where, f"the camera poses cover none of the {n} depth frames ({depth}, {have}); "
+                              "the pose source must be on the log's clock", choice.topic)
+    run.warnings.append(f"the camera poses ({choice.description}) cover {n - missing} of {n} depth frames "
+                        f"({depth}, {have}): {missing} frames without pose have no detections")
+
+
 def obstacle_bodies(
     log: Any, path: Path, sizes_file: str | None, truth_meta: dict[str, Any] | None, required: bool
 ) -> dict[str, FloatArray]:
@@ -521,29 +637,32 @@ def obstacle_bodies(
     From ``sizes_file`` (mapping of topic or body name -> size), else from the synthetic
     truth metadata (obstacle names are the vrpn body names). Topics of the MAV are skipped.
     """
-    import yaml
+    from mavtool.params import load_yaml
 
     named: dict[str, Any] = {}
     if sizes_file is not None:
-        try:
-            with open(sizes_file) as fh:
-                named = yaml.safe_load(fh) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise BadInput(sizes_file, f"cannot read obstacle sizes: {exc}".splitlines()[0]) from None
+        named = load_yaml(sizes_file) or {}
         if not isinstance(named, dict):
             raise BadInput(sizes_file, "obstacle sizes must map mocap topics (or body names) to [l, w, h]")
     elif truth_meta is not None:
-        for ob in truth_meta.get("scene", {}).get("obstacles", []):
-            named[str(ob["name"])] = ob["size_m"]
+        try:
+            for ob in truth_meta.get("scene", {}).get("obstacles", []):
+                named[str(ob["name"])] = ob["size_m"]
+        except (AttributeError, KeyError, TypeError):
+            raise BadInput(path, "truth metadata: scene.obstacles must be a list of {name, size_m}") from None
     out: dict[str, FloatArray] = {}
     mocap = log.topics_by_role("mocap_pose") + log.topics_by_role("pose")
     for key, size in named.items():
         topic = key if key in log.topics else next((t for t in mocap if f"/{key}/" in t + "/"), None)
         if topic is None:
             raise BadInput(sizes_file or path, f"no mocap topic for obstacle {key!r}")
-        arr = np.asarray(size, dtype=np.float64)
-        if arr.shape != (3,) or not np.all(arr > 0):
-            raise BadInput(sizes_file or path, f"size of {key!r} must be three positive lengths [l, w, h]")
+        try:
+            arr = np.asarray(size, dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = np.zeros(0)
+        if arr.shape != (3,) or not np.all((arr > 0) & (arr <= MAX_OBSTACLE_M)):
+            raise BadInput(sizes_file or path, f"size of {key!r} must be three lengths [l, w, h] in (0, "
+                                               f"{MAX_OBSTACLE_M:g}] m, not {size!r}"[:300])
         out[str(topic)] = arr
     if required and not out:
         raise BadInput(path, "mocap ground truth needs the obstacle sizes (--obstacle-sizes FILE)")
@@ -610,10 +729,26 @@ def _process_batch(
     dets = detect_maps([frames[k].ud for k in posed], camera, par.detect, [T_all[k] for k in posed])
     batch_ms = (time.perf_counter() - t0) * 1e3 / max(len(posed), 1)
     by_frame = dict(zip(posed, dets, strict=True))
-    return [
-        (_process(by_frame.get(k), f.stamp_ns, t, T_all[k] if ok[k] else None, tracker, f.umap_ms + batch_ms), f.img)
-        for k, (f, t) in enumerate(zip(frames, ts, strict=True))
-    ]
+    try:
+        return [
+            (_process(by_frame.get(k), f.stamp_ns, t, T_all[k] if ok[k] else None, tracker, f.umap_ms + batch_ms), f.img)
+            for k, (f, t) in enumerate(zip(frames, ts, strict=True))
+        ]
+    except np.linalg.LinAlgError as exc:  # each parameter is in range, their combination is not
+        raise UsageError(noise_problem(par, str(exc))) from None
+
+
+def noise_problem(par: ObstacleParams, what: str) -> str:
+    """The usage error of noise parameters that, though each is in range, make covariances the
+    tracker cannot factorise in floating point (``what``: numpy's message)."""
+    d, k = par.detect, par.track
+    names = {"detect.sigma_p0": d.sigma_p0, "detect.sigma_s0": d.sigma_s0, "detect.disparity_sigma_px":
+             d.disparity_sigma_px, "detect.baseline": d.baseline, "detect.centre_sigma": d.centre_sigma,
+             "detect.edge_sigma": d.edge_sigma, "detect.occluded_depth_sigma": d.occluded_depth_sigma,
+             "track.accel_psd": k.accel_psd, "track.size_psd": k.size_psd, "track.init_sigma_v": k.init_sigma_v}
+    listed = ", ".join(f"{n} = {v:g}" for n, v in names.items())
+    return (f"the tracker's covariances are not positive definite in floating point ({what}): the noise "
+            f"parameters span too many orders of magnitude ({listed})")
 
 
 def _process(

@@ -165,23 +165,51 @@ def compact_rows(seg: Segments, gap: int, shape: tuple[int, int]) -> tuple[IntAr
     order, on a map of a few rows (most of a U-map's bins, and all separator rows of a
     stacked map, are empty).
 
+    Work and memory grow with the cells painted, ``gap`` x the segments' length, or, when
+    that is more than the compact map holds (a wide gap over many segments), with the map:
+    the grown segments are then rectangles summed from a difference array (the same cells).
+
     Returns:
         rows: (n_rows + 1,) row of the compact map of every map row (meaningful for the
         rows kept; the last entry is padding); the compact map (h, W) bool.
     """
     n_rows, w = shape
     g = max(1, gap)
-    grown_rows = (seg.row[None, :] + np.arange(g)[:, None]).ravel()  # every segment's g rows
-    cols = (np.tile(seg.start, g), np.tile(seg.end, g))
-    inside = grown_rows < n_rows
-    occupied = np.zeros(n_rows + 1, dtype=bool)
-    occupied[grown_rows[inside]] = True
+    # rows covered by some segment's g rows: a difference array over the rows
+    cover = np.zeros(n_rows + 1, dtype=np.int64)
+    np.add.at(cover, seg.row, 1)
+    np.add.at(cover, np.minimum(seg.row + g, n_rows), -1)
+    occupied = np.cumsum(cover) > 0
+    occupied[n_rows] = False
     keep = occupied.copy()
     keep[1:] |= occupied[:-1]  # the (empty) row after each occupied one separates it from the next
     rows = np.cumsum(keep) - 1
     h = int(rows[-1]) + 1
-    painted = Segments(rows[grown_rows[inside]], cols[0][inside], cols[1][inside])
-    return rows, segment_mask(painted, (h, w))
+    if g * int((seg.end - seg.start + 1).sum()) <= h * w:
+        grown_rows = (seg.row[None, :] + np.arange(g)[:, None]).ravel()  # every segment's g rows
+        cols = (np.tile(seg.start, g), np.tile(seg.end, g))
+        inside = grown_rows < n_rows
+        painted = Segments(rows[grown_rows[inside]], cols[0][inside], cols[1][inside])
+        return rows, segment_mask(painted, (h, w))
+    return rows, _grown_mask(seg, rows, g, n_rows, (h, w))
+
+
+def _grown_mask(seg: Segments, rows: IntArray, g: int, n_rows: int, shape: tuple[int, int]) -> NDArray[np.bool_]:
+    """:func:`compact_rows`'s map from a 2-D difference array: segment i covers the compact rows
+    rows[row_i] .. rows[row_i] + g_i - 1 (its g_i = min(g, n_rows - row_i) map rows, all kept and
+    so consecutive) and its columns; a cell is painted when some segment covers it."""
+    h, w = shape
+    top = rows[seg.row]
+    bottom = top + np.minimum(g, n_rows - seg.row)  # exclusive
+    diff = np.zeros((h + 1, w + 1), dtype=np.int32)
+    np.add.at(diff, (top, seg.start), 1)
+    np.add.at(diff, (top, seg.end + 1), -1)
+    np.add.at(diff, (bottom, seg.start), -1)
+    np.add.at(diff, (bottom, seg.end + 1), 1)
+    np.cumsum(diff, axis=0, out=diff)
+    np.cumsum(diff, axis=1, out=diff)
+    mask: NDArray[np.bool_] = diff[:h, :w] > 0
+    return mask
 
 
 def segment_clusters(seg: Segments, params: DetectParams, shape: tuple[int, int] | None = None) -> NDArray[np.int64]:

@@ -19,7 +19,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.detect.params import DetectParams
+from mavtool.detect.params import DetectParams, first_bin
 
 IntArray = NDArray[np.intp]
 
@@ -56,15 +56,21 @@ def depth_scaled(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np
         (H, W) float32 in [0, n_bins]. Pixels in bins below ``k_min`` (no data, or nearer
         than ``min_depth``) or in bin ``n_bins`` (at or beyond ``max_depth``) are invalid.
     """
-    n = float(params.n_bins)
+    return _scaled(depth, params.depth_scale, params.bin_size, params.n_bins)
+
+
+def _scaled(depth: NDArray[np.generic], depth_scale: float, bin_size: float, n_bins: int) -> NDArray[np.float32]:
+    """:func:`depth_scaled` with the three parameters it uses: ``depth_scale`` (m per 16UC1
+    unit), ``bin_size`` (m) and ``n_bins``."""
+    n = float(n_bins)
     if depth.dtype == np.uint16:
         # integer units: floor((d + 1/2) / units) equals floor(d / units) with a safe margin
         x = depth.astype(np.float32)
         x += np.float32(0.5)
-        x *= np.float32(params.depth_scale / params.bin_size)
+        x *= np.float32(depth_scale / bin_size)
         np.clip(x, 0.0, n, out=x)  # far -> discard bin n_bins
     else:
-        x = np.multiply(depth, np.float32(1.0 / params.bin_size), dtype=np.float32)
+        x = np.multiply(depth, np.float32(1.0 / bin_size), dtype=np.float32)
         # NaN and negative -> bin 0 (invalid); far and +inf -> discard bin n_bins.
         # (array operands: numpy's scalar fmin/fmax path is several times slower)
         w = depth.shape[-1]
@@ -89,21 +95,21 @@ def depth_units(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np.
 def units_per_bin(depth_scale: float, bin_size: float, n_bins: int) -> int | None:
     """q when a bin holds exactly q 16UC1 units and ``min(d // q, n_bins)`` equals the bin of
     :func:`depth_scaled` for all 65536 values d (checked exhaustively), else None."""
-    q = round(bin_size / depth_scale)
+    ratio = bin_size / depth_scale
+    if not ratio < 65535.5:
+        return None
+    q = round(ratio)
     if q < 1 or q > 65535 or abs(q * depth_scale - bin_size) > 1e-12 * bin_size:
         return None
     d = np.arange(65536, dtype=np.uint16)
-    par = DetectParams(bin_size=bin_size, max_depth=n_bins * bin_size, depth_scale=depth_scale)
-    if par.n_bins != n_bins:
-        return None
-    ref = depth_scaled(d[None, :], par).astype(np.intp)[0]
+    ref = _scaled(d[None, :], depth_scale, bin_size, n_bins).astype(np.intp)[0]
     fast = np.minimum(d // np.uint16(q), np.uint16(n_bins))
     return q if np.array_equal(ref, fast) else None
 
 
 def k_min(params: DetectParams) -> int:
     """First valid depth bin (bins below it are nearer than ``min_depth``; bin 0 = no data)."""
-    return max(1, int(np.floor(params.min_depth / params.bin_size + 1e-9)))
+    return first_bin(params.min_depth, params.bin_size)
 
 
 def udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:

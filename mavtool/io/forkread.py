@@ -12,7 +12,9 @@ Transport: each result is pickled with protocol 5. Its buffers of at least ``min
 bytes (the pixels and maps of a depth frame) go out of band into a free slot of an
 anonymous shared mapping made before the fork; the pickles travel in batches through a
 pipe. In the consumer those arrays are views of the slot, which goes back to the child once
-the last view is garbage (one ``weakref.finalize`` per buffer, on the array exporting it),
+the last view is garbage (one weak reference per buffer, on the array exporting it; its
+callback is a C method that only notes it, the consumer hands the slot back at its next
+result or wait, so that no Python code runs in a callback, where a Ctrl-C would be lost),
 so results may be kept as long as wanted. With every slot taken the child waits until the
 consumer hands one back or says that it has had every batch sent and waits for more (it
 says so before each wait): then the result travels whole through the pipe, as does one too
@@ -21,6 +23,16 @@ large for a slot. Slower, never stuck, and no timeouts.
 Errors: an exception raised by ``make_items``, the iterable or ``transform`` in the child is
 pickled and raised by the consumer at its position, after every earlier result, as with
 :func:`mavtool.io.prefetch.prefetched`. Closing the generator early kills the child.
+
+Signals: the child inherits the parent's Python handlers of SIGINT and SIGTERM (the command
+line's turn them into KeyboardInterrupt and :class:`~mavtool.errors.Terminated`); in the
+child they would stop the reading with a traceback of its own or be handed over as an error.
+So the child runs with the default actions (a signal ends it quietly; a signal the parent
+ignores stays ignored), set before it runs any Python code of its own: the two signals are
+blocked around the fork and unblocked in the child once its handlers are reset. The
+consumer handles them: Ctrl-C in a terminal reaches both processes, the consumer raises
+KeyboardInterrupt and kills the child; a signal that ended the child alone (``kill`` of its
+pid) is raised by the consumer as that interruption.
 """
 
 from __future__ import annotations
@@ -28,6 +40,7 @@ from __future__ import annotations
 import mmap
 import multiprocessing
 import pickle
+import signal
 import sys
 import warnings
 import weakref
@@ -44,6 +57,8 @@ U = TypeVar("U")
 BATCH = 16
 #: pipe buffer asked for, bytes (Linux allows up to 1 MB unprivileged)
 PIPE_BYTES = 1 << 20
+#: the signals that stop a command (see the module docstring)
+STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
 
 def fork_available() -> bool:
@@ -79,6 +94,25 @@ def _widen(conn: Connection, size: int = PIPE_BYTES) -> None:
         pass
 
 
+def _quiet_signals() -> None:
+    """In the child: the default action for SIGINT and SIGTERM (unless ignored), then unblocked."""
+    for sig in STOP_SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            signal.signal(sig, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+def _interruption(exitcode: int | None) -> BaseException | None:
+    """The interruption to raise for a child ended by SIGINT or SIGTERM (exit code -signum)."""
+    from mavtool.errors import Terminated
+
+    if exitcode == -signal.SIGINT:
+        return KeyboardInterrupt()
+    if exitcode == -signal.SIGTERM:
+        return Terminated()
+    return None
+
+
 def _pickle_split(obj: object, min_shared: int) -> tuple[bytes, list[pickle.PickleBuffer]]:
     """``obj`` pickled (protocol 5) without its buffers of at least ``min_shared`` bytes, and those."""
     large: list[pickle.PickleBuffer] = []
@@ -98,6 +132,7 @@ def _child(
     min_shared: int,
 ) -> None:
     """The child: results to ``out`` in batches; slot numbers handed back arrive on ``back``."""
+    _quiet_signals()
     for conn in parent_ends:  # inherited: closed, so that a dead parent is seen (EOF, EPIPE), not waited for
         conn.close()
     view = memoryview(shared)
@@ -207,30 +242,48 @@ def forked(
         target=_child, name="mavtool-reader", daemon=True,
         args=(make_items, transform, out_w, back_r, (out_r, back_w), shared, n_slots, slot_bytes, min_shared),
     )
-    with warnings.catch_warnings():
-        # Python >= 3.12 warns on fork with threads running (numpy's BLAS pool): the child
-        # runs only the reading code above, which takes none of their locks
-        warnings.simplefilter("ignore", DeprecationWarning)
-        proc.start()
+    # SIGINT and SIGTERM wait until the child has its own handlers (see the module docstring);
+    # one that arrives meanwhile is raised below, where the finally clause stops the child
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns on fork with threads running (numpy's BLAS pool): the child
+            # runs only the reading code above, which takes none of their locks
+            warnings.simplefilter("ignore", DeprecationWarning)
+            proc.start()
+    except BaseException:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        raise
     out_w.close()
     back_r.close()
     held = [0] * n_slots  # buffers of each slot still alive in the consumer
     finished = False
     received = 0  # batches received
 
-    def let_go(slot: int) -> None:
-        held[slot] -= 1
-        if held[slot] == 0 and not back_w.closed:  # closed: the child is done
-            try:
-                back_w.send_bytes(slot.to_bytes(4, "little"))
-            except OSError:  # the child died
-                pass
+    # the exporting arrays that became garbage, appended by their weak references' callback
+    freed: list[weakref.ref[np.ndarray]] = []
+    # by id (a reference hashes as its array, which does not hash); keeps the references alive
+    slot_of: dict[int, tuple[weakref.ref[np.ndarray], int]] = {}
+
+    def hand_back() -> None:
+        """Slots whose buffers are all garbage go back to the child."""
+        while freed:
+            _, slot = slot_of.pop(id(freed.pop()))
+            held[slot] -= 1
+            if held[slot] == 0:
+                try:
+                    back_w.send_bytes(slot.to_bytes(4, "little"))
+                except OSError:  # the child died
+                    pass
 
     try:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a signal that came meanwhile is raised here
         while True:
+            hand_back()
             if not out_r.poll():
                 if on_idle is not None:
                     on_idle()
+                hand_back()
                 if not out_r.poll():  # about to wait: a child waiting for a slot sends in band instead
                     try:
                         back_w.send_bytes(received.to_bytes(8, "little"))
@@ -241,8 +294,12 @@ def forked(
                 received += 1
             except EOFError:
                 proc.join(1.0)
+                stop = _interruption(proc.exitcode)
+                if stop is not None:  # the child alone got the signal
+                    raise stop from None
                 raise RuntimeError(f"the reader process ended unexpectedly (exit code {proc.exitcode})") from None
             for data, slot, spans in batch:
+                hand_back()
                 if slot == "end":
                     finished = True
                     return
@@ -258,7 +315,8 @@ def forked(
                 bufs = [np.frombuffer(shared, dtype=np.uint8, count=n, offset=base + o) for o, n in spans]
                 held[slot] = len(bufs)
                 for b in bufs:
-                    weakref.finalize(b, let_go, slot)
+                    ref = weakref.ref(b, freed.append)
+                    slot_of[id(ref)] = (ref, slot)
                 obj = pickle.loads(data, buffers=bufs)
                 del bufs, b  # the result's arrays alone keep the slot now
                 yield obj
