@@ -119,12 +119,12 @@ def test_cli_sim_json_schema_and_errors(tmp_path: Path, monkeypatch: pytest.Monk
     assert r.exit_code == 2
     r = CliRunner().invoke(plan, ["sim", "nowhere"])
     assert r.exit_code == 2
-    # bad parameters file: exit 3 with one line naming the file
+    # bad parameters file: a usage error (exit 2) with one line naming the file and the key
     bad = tmp_path / "bad.yaml"
     bad.write_text("mpc:\n  no_such_weight: 1\n")
     monkeypatch.setitem(cli_mod.COMMANDS, "plan", "mavtool.commands.plan:plan")
     r = CliRunner().invoke(cli_mod.cli, ["plan", "sim", "forest", "--params", str(bad)])
-    assert r.exit_code == 3
+    assert r.exit_code == 2
     assert "bad.yaml" in r.output and "no_such_weight" in r.output
 
 

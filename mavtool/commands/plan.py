@@ -2,14 +2,24 @@
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import click
+
+from mavtool.commands.options import InputPath
 
 if TYPE_CHECKING:
     from mavtool.plan.params import PlanParams
 
 SCENARIO_NAMES = ("forest", "two-humans", "corridor")
+#: the files ``plan sim --out`` writes
+PLOT_NAMES = ("distance_time.png", "distance_hist.png", "solve_times.png", "top_view.png")
+#: runs of one ``plan sim`` and the samples they may hold together (about 0.5 kB each with --json)
+MAX_RUNS = 1000
+MAX_BATCH_SAMPLES = 2_000_000
+#: the planner's workspace is |x|, |y| <= 1e4 m (:meth:`mavtool.plan.planner.CcMpcPlanner.workspace`)
+GOAL_LIMIT_M = 1e4
 
 
 def with_jit(params: PlanParams, jit: bool | None) -> PlanParams:
@@ -22,6 +32,36 @@ def with_jit(params: PlanParams, jit: bool | None) -> PlanParams:
     return dataclasses.replace(params, mpc=dataclasses.replace(params.mpc, jit=jit)) if jit != params.mpc.jit else params
 
 
+def parse_goal(text: str) -> tuple[float, float, float]:
+    """``X,Y,Z`` (m, world frame) -> three finite numbers within the planner's workspace; BadParameter otherwise."""
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise click.BadParameter("expected three numbers X,Y,Z", param_hint="--goal")
+    if not all(abs(v) <= GOAL_LIMIT_M for v in vals):
+        raise click.BadParameter(f"{text}: each coordinate must be within +-{GOAL_LIMIT_M:g} m (the planner's workspace)",
+                                 param_hint="--goal")
+    return vals[0], vals[1], vals[2]
+
+
+def check_batch_size(scenario: str, seed: int, runs: int, params: PlanParams) -> None:
+    """UsageError when ``runs`` runs of ``scenario`` would hold more samples than :data:`MAX_BATCH_SAMPLES`;
+    ParamError (from :meth:`SimParams.check_run_size`) when one run is too large."""
+    from mavtool.errors import UsageError
+    from mavtool.plan.scenarios import make_scenario
+
+    sim = params.sim
+    limit = make_scenario(scenario, seed).time_limit
+    limit = min(limit, sim.time_limit) if sim.time_limit > 0 else limit
+    sim.check_run_size(limit, "sim.time_limit", sim.time_limit)
+    samples = sim.run_size(limit)[1]
+    if runs * samples > MAX_BATCH_SAMPLES:
+        raise UsageError(f"--runs {runs}: {runs} runs of {samples} samples ({limit:g} s of {scenario}) are more than "
+                         f"{MAX_BATCH_SAMPLES} samples in memory; use at most {MAX_BATCH_SAMPLES // samples} runs")
+
+
 @click.group("plan")
 def plan() -> None:
     """Chance-constrained MPC for the Bebop 2 (thesis Ch. 6, paper Sec. IV)."""
@@ -29,19 +69,20 @@ def plan() -> None:
 
 @plan.command("sim")
 @click.argument("scenario", type=click.Choice(SCENARIO_NAMES))
-@click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True, help="Number of runs (seeds S, S+1, ...).")
-@click.option("--seed", type=int, default=0, show_default=True, help="First seed.")
+@click.option("--runs", type=click.IntRange(1, MAX_RUNS), default=1, show_default=True,
+              help="Number of runs (seeds S, S+1, ...).")
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="First seed (>= 0).")
 @click.option("--solver", type=click.Choice(["fatrop", "ipopt"]), default=None, help="NLP solver [default: fatrop].")
 @click.option("--jit/--no-jit", default=None,
               help="Compile the MPC to machine code with gcc (about 2.5x faster solves; the first build per parameter set "
                    "takes about a minute, then it is cached in ~/.cache/mavtool).  [default: on when gcc is on PATH]")
 @click.option("--perception", type=click.Choice(["truth", "depth"]), default="truth", show_default=True,
               help="Obstacle estimates: truth plus Table 5-1 noise, or detector+tracker on rendered depth.")
-@click.option("--params", "params_path", type=click.Path(exists=True, dir_okay=False, path_type=str),
+@click.option("--params", "params_path", type=InputPath(dir_okay=False, path_type=str),
               help="YAML with sections model / mpc / sim (missing keys keep the thesis defaults).")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=str), help="Folder for the PNG plots.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=str), help="Write all results as JSON here.")
-@click.option("--mcap-out", "mcap_path", type=click.Path(dir_okay=False, path_type=str),
+@click.option("--out", "out_dir", type=click.Path(path_type=str), help="Folder for the PNG plots.")
+@click.option("--json", "json_path", type=click.Path(path_type=str), help="Write all results as JSON here.")
+@click.option("--mcap-out", "mcap_path", type=click.Path(path_type=str),
               help="Write MAV poses, plans (nav_msgs/Path) and obstacle markers to this MCAP file.")
 def sim(
     scenario: str,
@@ -62,15 +103,26 @@ def sim(
     solver failures; then a summary. --out writes distance_time.png (Fig. 6a),
     distance_hist.png (Fig. 6b), solve_times.png (Fig. 6c) and top_view.png.
     """
-    from pathlib import Path
-
-    from mavtool.io.output import write_json
+    from mavtool.errors import ParamError
+    from mavtool.io.output import Output, guard_outputs, make_dirs, write_json
     from mavtool.plan.params import load_plan_params, plan_params_to_dict
     from mavtool.plan.report import TABLE_HEADER, run_to_json, summary, table_rows
     from mavtool.plan.simulate import run_batch
     from mavtool.table import render_table
 
+    guard_outputs(
+        [params_path],
+        [
+            Output("--json", json_path),
+            Output("--mcap-out", mcap_path),
+            Output("--out", out_dir, kind="dir", names=PLOT_NAMES),
+        ],
+    )
     params = with_jit(load_plan_params(params_path), jit)
+    try:
+        check_batch_size(scenario, seed, runs, params)
+    except ParamError as exc:  # the values came from --params (or are the defaults)
+        raise exc.within(None, params_path) from None
     solver_name = solver or params.mpc.solver
     results = run_batch(
         scenario,
@@ -101,14 +153,14 @@ def sim(
     if out_dir:
         from mavtool.plan.plots import plot_distance_hist, plot_distance_time, plot_solve_times, plot_top_view
 
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        plot_distance_time(results, out / "distance_time.png", params.mpc.r_mav)
-        plot_distance_hist(results, out / "distance_hist.png", params.mpc.r_mav)
+        out = make_dirs(out_dir)
+        time_png, hist_png, solve_png, top_png = (out / n for n in PLOT_NAMES)
+        plot_distance_time(results, time_png, params.mpc.r_mav)
+        plot_distance_hist(results, hist_png, params.mpc.r_mav)
         import numpy as np
 
-        plot_solve_times({solver_name: np.concatenate([r.solve_ms for r in results])}, out / "solve_times.png", params.mpc.dt * 1e3)
-        plot_top_view(results, out / "top_view.png")
+        plot_solve_times({solver_name: np.concatenate([r.solve_ms for r in results])}, solve_png, params.mpc.dt * 1e3)
+        plot_top_view(results, top_png)
     click.echo(render_table(TABLE_HEADER, table_rows(results), f"plan sim {scenario} ({solver_name}, perception {perception})"))
     sm = summ["solve_ms"]
     click.echo(
@@ -129,44 +181,52 @@ def sim(
 
 
 @plan.command("replay")
-@click.argument("log", type=click.Path(exists=True, path_type=str))
+@click.argument("log", type=InputPath(path_type=str))
 @click.option("--goal", type=str, default=None, help="Goal X,Y,Z in the world frame (m) [default: the MAV's last position].")
 @click.option("--solver", type=click.Choice(["fatrop", "ipopt"]), default=None, help="NLP solver [default: fatrop].")
 @click.option("--jit/--no-jit", default=None,
               help="Compile the MPC to machine code with gcc (about 2.5x faster solves; the first build per parameter set "
                    "takes about a minute, then it is cached in ~/.cache/mavtool).  [default: on when gcc is on PATH]")
-@click.option("--params", "params_path", type=click.Path(exists=True, dir_okay=False, path_type=str),
+@click.option("--params", "params_path", type=InputPath(dir_okay=False, path_type=str),
               help="YAML with sections model / mpc / sim.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=str), help="Write the results as JSON here.")
-@click.option("--mcap-out", "mcap_path", type=click.Path(dir_okay=False, path_type=str),
+@click.option("--depth-topic", default=None, help="Depth image topic (default: found by role, as by mavtool detect).")
+@click.option("--pose", default=None, metavar="SPEC",
+              help="Camera pose source: mocap:TOPIC (needs T_M_C), LOG:TOPIC or a trajectory file "
+                   "(default: /truth/camera_pose, else the MAV's mocap topic).")
+@click.option("--camera-in-marker", default=None, type=InputPath(dir_okay=False, path_type=str),
+              help="YAML/JSON with the 4x4 camera pose in the pose source's frame (T_M_C; default: truth metadata).")
+@click.option("--json", "json_path", type=click.Path(path_type=str), help="Write the results as JSON here.")
+@click.option("--mcap-out", "mcap_path", type=click.Path(path_type=str),
               help="Write MAV poses, plans (nav_msgs/Path) and the obstacles fed to the MPC to this MCAP file.")
-def replay(log: str, goal: str | None, solver: str | None, jit: bool | None, params_path: str | None, json_path: str | None,
+def replay(log: str, goal: str | None, solver: str | None, jit: bool | None, params_path: str | None,
+           depth_topic: str | None, pose: str | None, camera_in_marker: str | None, json_path: str | None,
            mcap_path: str | None) -> None:
     """Re-solve the MPC at each MAV state of LOG (15 Hz) with the obstacles the detector/tracker finds in it.
 
-    Depth frames, camera intrinsics and camera poses are read as by ``mavtool detect``.
+    Depth frames, camera intrinsics and camera poses are read as by ``mavtool detect``
+    (--depth-topic, --pose and --camera-in-marker choose them as there).
     Prints per-step solve-time statistics, failures and the highest predicted collision
     probability; --json has every step (state, input, cmd_vel, plan, probabilities, solve
     time), --mcap-out the plans as nav_msgs/Path.
     """
     import numpy as np
 
-    from mavtool.io.output import write_json
+    from mavtool.io.output import Output, guard_outputs, write_json
     from mavtool.plan.params import load_plan_params
     from mavtool.plan.replay import replay_log, replay_to_json, write_replay_mcap
     from mavtool.progress import progress
     from mavtool.table import render_table
 
-    goal_W = None
-    if goal is not None:
-        try:
-            goal_W = np.array([float(v) for v in goal.split(",")])
-        except ValueError:
-            goal_W = np.zeros(0)
-        if goal_W.shape != (3,) or not np.all(np.isfinite(goal_W)):
-            raise click.BadParameter("expected three numbers X,Y,Z", param_hint="--goal")
+    goal_W = None if goal is None else np.array(parse_goal(goal))
+    pose_inputs = [pose, pose.rsplit(":", 1)[0]] if pose else []  # a trajectory file, or the LOG of LOG:TOPIC
+    guard_outputs(
+        [log, params_path, camera_in_marker, *pose_inputs],
+        [Output("--json", json_path), Output("--mcap-out", mcap_path)],
+    )
     params = with_jit(load_plan_params(params_path), jit)
-    res = replay_log(log, params, goal_W, solver, progress=lambda it, n: progress(it, n, "detect"))
+    res = replay_log(log, params, goal_W, solver, progress=lambda it, n: progress(it, n, "detect"),
+                     depth_topic=depth_topic, pose=pose, camera_in_marker=camera_in_marker,
+                     step_progress=lambda it, n: progress(it, n, "plan replay"))
     doc = replay_to_json(res)
     if json_path:
         write_json(json_path, doc)

@@ -37,9 +37,11 @@ from typing import Any
 
 import numpy as np
 
+from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray
 from mavtool.plan.model import NU, NX, casadi_functions
-from mavtool.plan.params import BebopParams, MpcParams
+from mavtool.plan.params import SOLVERS, BebopParams, MpcParams, check_rk4_step
+from mavtool.plan.signals import held_signals
 
 _SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 N_FOV = 5
@@ -143,6 +145,12 @@ class CcMpc:
     """The NLP of Eq. 7 built once; :meth:`solve` for each new set of parameters.
 
     ``solver`` 'fatrop' (stage-structured interior point, default) or 'ipopt' (reference).
+    Every casadi call runs under :func:`mavtool.plan.signals.held_signals`: Ctrl-C or SIGTERM
+    during a build or a solve is raised when casadi returns, never taken for a failed solve.
+
+    Raises:
+        ParamError: an unknown solver, or an MPC step ``dt`` that RK4 cannot integrate stably
+            for the model (:func:`mavtool.plan.params.check_rk4_step`).
     """
 
     def __init__(self, params: MpcParams | None = None, model: BebopParams | None = None, solver: str | None = None) -> None:
@@ -150,10 +158,12 @@ class CcMpc:
         self.params = params
         self.model = model or BebopParams()
         self.solver_name = solver or params.solver
-        if self.solver_name not in ("fatrop", "ipopt"):
-            raise ValueError(f"unknown solver {self.solver_name!r} (fatrop or ipopt)")
+        if self.solver_name not in SOLVERS:
+            raise ParamError("solver", self.solver_name, "must be one of " + ", ".join(repr(s) for s in SOLVERS))
+        check_rk4_step(self.model, params.dt, "dt")
         self.layout = MpcLayout(params.n_steps, params.n_obstacles)
-        self._build()
+        with held_signals(capture_stderr=not params.jit):  # a JIT build prints its progress
+            self._build()
 
     # -- building -----------------------------------------------------------------------
     def _build(self) -> None:
@@ -309,11 +319,17 @@ class CcMpc:
         )
 
     def solve(self, P: FloatArray, w0: FloatArray) -> MpcResult:
-        """Solve for parameters ``P`` from the initial guess ``w0``."""
+        """Solve for parameters ``P`` from the initial guess ``w0``.
+
+        A failed solve is a result with ``success`` False; an interruption (SIGINT, SIGTERM)
+        inside the solver raises KeyboardInterrupt (:class:`~mavtool.errors.Terminated`)
+        instead, whatever status casadi reports for it.
+        """
         t0 = time.perf_counter()
-        res = self._solver(x0=w0, p=P, lbg=self._lbg, ubg=self._ubg)
+        with held_signals():  # casadi swallows Ctrl-C / SIGTERM: raised here after the solve
+            res = self._solver(x0=w0, p=P, lbg=self._lbg, ubg=self._ubg)
+            stats = self._solver.stats()
         dt = time.perf_counter() - t0
-        stats = self._solver.stats()
         w = np.asarray(res["x"], dtype=np.float64).ravel()
         xs, us, slacks = self.layout.unpack(w)
         ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
@@ -331,7 +347,8 @@ class CcMpc:
 
     def cost(self, w: FloatArray, P: FloatArray) -> float:
         """The objective at ``w`` for parameters ``P``."""
-        return float(self._cost_fn(w, P))
+        with held_signals():
+            return float(self._cost_fn(w, P))
 
 
 def _cache_dir() -> Path:
@@ -355,7 +372,8 @@ def _jit_cached(nlp: dict[str, Any], opts: dict[str, Any], solver: str, prm: Mpc
     path = _cache_dir() / f"ccmpc_{solver}_{key}.casadi"
     if path.exists():
         try:
-            return ca.Function.load(str(path))
+            with held_signals(capture_stderr=False):  # an interruption is not a corrupt entry
+                return ca.Function.load(str(path))
         except Exception:  # a corrupt cache entry: rebuild it
             path.unlink(missing_ok=True)
     jit_opts = dict(opts)
@@ -363,15 +381,34 @@ def _jit_cached(nlp: dict[str, Any], opts: dict[str, Any], solver: str, prm: Mpc
     print(f"mavtool: compiling the {solver} MPC with gcc (once for these parameters, about a minute; cached in {path.parent})",
           file=sys.stderr, flush=True)
     try:
-        s = ca.nlpsol("ccmpc", solver, nlp, jit_opts)
+        with held_signals(capture_stderr=False):  # an interruption is not a failed compiler
+            s = ca.nlpsol("ccmpc", solver, nlp, jit_opts)
     except RuntimeError as exc:  # no working compiler: solve without machine code
         print(f"mavtool: compiling failed ({str(exc).splitlines()[0][:120]}); solving without JIT", file=sys.stderr)
         return ca.nlpsol("ccmpc", solver, nlp, opts)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    s.save(str(tmp))
-    os.replace(tmp, path)
+    save_cache_entry(s, path)
     return s
+
+
+def save_cache_entry(fn: Any, path: Path) -> None:
+    """Write the casadi Function ``fn`` to ``path`` through a temporary file beside it.
+
+    The temporary file is removed when the write fails or is interrupted (Ctrl-C, SIGTERM),
+    so the cache never holds a partial entry or a stray ``.tmp``. A cache that cannot be
+    written (read-only home) is skipped with a note: it only costs the next compile.
+    """
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with held_signals(capture_stderr=False):
+            fn.save(str(tmp))
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        print(f"mavtool: cannot cache the compiled MPC in {path.parent} ({exc.strerror or exc})", file=sys.stderr)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _split(gk: list[Any], lo: list[float], hi: list[float]) -> tuple[list[list[float]], list[list[float]]]:

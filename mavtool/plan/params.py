@@ -4,6 +4,14 @@ Every value has the thesis's default where the thesis gives one; the tuning weig
 thesis does not print are chosen here and named as such. All three dataclasses load from
 one YAML file with sections ``model``, ``mpc`` and ``sim`` (:func:`load_plan_params`).
 
+Each class checks its fields where it is built (:class:`mavtool.params.Params`): type,
+finite, the range in ``LIMITS`` (chosen from what the quantity means: a time constant or a
+step is > 0, a weight >= 0, a probability bound in (0, 0.5)), and rules between fields
+(``z_min < z_max``; the RK4 steps of the MPC and of the simulation must be stable for the
+fastest loop of the model, see :func:`check_rk4_step`). A violation is a
+:class:`~mavtool.errors.ParamError` (exit code 2) naming the dotted key (``mpc.dt``) and,
+from a file, the file.
+
 Units: metres, seconds, radians (degrees only where a name says ``_deg``).
 """
 
@@ -11,24 +19,43 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from os import PathLike
-from typing import Any
+from typing import Any, ClassVar, Literal
 
-from mavtool.errors import BadInput
-from mavtool.params import load_yaml, params_from_mapping
+from mavtool.errors import ParamError
+from mavtool.params import Params, load_yaml, params_from_document
+
+#: the stability interval of classical RK4 on the negative real axis is (-RK4_STABLE, 0):
+#: the root of 1 + z + z^2/2 + z^3/6 + z^4/24 = 1 (|R(z)| < 1 inside)
+RK4_STABLE = 2.785293563
+#: samples (state + distances) one simulated run may hold: about 0.3 kB each
+MAX_RUN_SAMPLES = 1_000_000
+#: MPC solves one simulated run may make (a kept plan is about 2 kB)
+MAX_RUN_SOLVES = 100_000
+
+SolverName = Literal["fatrop", "ipopt"]
+SOLVERS: tuple[str, ...] = ("fatrop", "ipopt")
 
 
 @dataclass(frozen=True)
-class BebopParams:
+class BebopParams(Params):
     """Bebop 2 dynamics parameters (Table A-3) and gravity.
 
     Attributes:
-        k_vz, k_phi, k_theta: static gains of the vertical-speed, roll and pitch loops (-).
-        tau_vz, tau_phi, tau_theta: their first-order time constants (s).
-        a_x, a_y: linear drag coefficients in the yaw-aligned frame (1/s).
-        g: gravity (m/s^2).
+        k_vz, k_phi, k_theta: static gains of the vertical-speed, roll and pitch loops (-, > 0).
+        tau_vz, tau_phi, tau_theta: their first-order time constants (s, > 0).
+        a_x, a_y: linear drag coefficients in the yaw-aligned frame (1/s, >= 0).
+        g: gravity (m/s^2, > 0).
     """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "k_vz": "> 0", "k_phi": "> 0", "k_theta": "> 0",
+        "tau_vz": "> 0", "tau_phi": "> 0", "tau_theta": "> 0",
+        "a_x": ">= 0", "a_y": ">= 0",
+        "g": "> 0",
+    }
 
     k_vz: float = 1.2270
     k_phi: float = 1.0181
@@ -40,9 +67,32 @@ class BebopParams:
     a_y: float = 0.2007
     g: float = 9.81
 
+    def fastest_rate(self) -> tuple[str, float]:
+        """The largest decay rate of the model's linear parts (1/s) and the field that sets it:
+        1/tau of the three first-order loops and the drag coefficients."""
+        rates = {"tau_vz": 1.0 / self.tau_vz, "tau_phi": 1.0 / self.tau_phi, "tau_theta": 1.0 / self.tau_theta,
+                 "a_x": self.a_x, "a_y": self.a_y}
+        name = max(rates, key=lambda k: rates[k])
+        return name, rates[name]
+
+
+def check_rk4_step(model: BebopParams, h: float, key: str, value: Any = None, what: str = "the step") -> None:
+    """ParamError on ``key`` unless an RK4 step of ``h`` seconds is stable for the model's fastest loop.
+
+    A first-order loop ``dx/dt = -x / tau`` under RK4 with step h decays only while
+    ``h / tau < RK4_STABLE``; beyond, the integration grows without bound and the solver
+    spins on NaN.
+    """
+    name, rate = model.fastest_rate()
+    if not h * rate < RK4_STABLE:
+        limit = RK4_STABLE / rate
+        shown = getattr(model, name)
+        raise ParamError(key, h if value is None else value,
+                         f"{what} must be < {limit:.4g} s: RK4 diverges beyond for model.{name} = {shown:g}")
+
 
 @dataclass(frozen=True)
-class MpcParams:
+class MpcParams(Params):
     """The chance-constrained MPC of Eq. 7 (paper) / Eq. 6-1 (thesis).
 
     Thesis values: ``n_steps`` 25, ``dt`` 60 ms (1.5 s horizon), ``r_mav`` 0.4 m, two closest
@@ -66,7 +116,25 @@ class MpcParams:
     solves, the first build of a parameter set takes tens of seconds).
     ``w_process_*`` (m^2 per step) and ``sigma0_pos`` (m) are the EKF process noise W and
     the initial MAV position std of Eq. 17.
+
+    Ranges: ``delta`` in (0, 0.5) (at 0.5 the chance tightening is zero, beyond it loosens);
+    weights >= 0 except the slack weights (> 0: a free slack makes the NLP unbounded);
+    sigmoid widths, limits, ``dt``, ``tol`` and ``mu_init`` > 0; the tilt limit below 90 deg
+    (tan diverges); ``n_steps`` [1, 1000], ``n_obstacles`` [1, 20] and ``max_iter``
+    [1, 10000] bound the size of the NLP and of one solve.
     """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "n_steps": "[1, 1000]", "dt": "> 0", "r_mav": "> 0", "n_obstacles": "[1, 20]", "delta": "(0, 0.5)",
+        "max_tilt_deg": "(0, 90)", "max_vz": "> 0", "max_yaw_rate_deg": "> 0",
+        "q_goal": ">= 0", "goal_norm_min": "> 0", "q_u": ">= 0",
+        "q_obs": ">= 0", "lambda_obs": "> 0", "r_obs": ">= 0",
+        "q_vel": ">= 0", "v_max": "> 0", "lambda_vel": "> 0", "q_yaw": ">= 0",
+        "w_slack_obs": "> 0", "w_slack_fov": "> 0",
+        "fov_range": "> 0", "fov_margin": ">= 0", "z_min": "any", "z_max": "any",
+        "tol": "> 0", "max_iter": "[1, 10000]", "mu_init": "> 0",
+        "w_process_pos": ">= 0", "w_process_vel": ">= 0", "sigma0_pos": ">= 0",
+    }
 
     n_steps: int = 25
     dt: float = 0.06
@@ -93,7 +161,7 @@ class MpcParams:
     fov_margin: float = 0.3
     z_min: float = 0.3
     z_max: float = 2.5
-    solver: str = "fatrop"
+    solver: SolverName = "fatrop"
     tol: float = 1e-4
     max_iter: int = 100
     mu_init: float = 0.1
@@ -101,7 +169,10 @@ class MpcParams:
     w_process_pos: float = 1e-4
     w_process_vel: float = 1e-3
     sigma0_pos: float = 0.05
-    obstacle_cov_growth: str = "spec"
+    obstacle_cov_growth: Literal["spec", "exact"] = "spec"
+
+    def check(self) -> None:
+        self.require(self.z_min < self.z_max, "z_min", f"must be < z_max ({self.z_max})")
 
     @property
     def u_max(self) -> tuple[float, float, float, float]:
@@ -118,7 +189,7 @@ class MpcParams:
 
 
 @dataclass(frozen=True)
-class SimParams:
+class SimParams(Params):
     """Closed-loop simulation: rates, noise, obstacle-estimate errors, run limits.
 
     The obstacle estimate (truth perception) is truth plus an Ornstein-Uhlenbeck error with
@@ -129,9 +200,22 @@ class SimParams:
 
     ``time_limit`` (s) caps a run; 0 uses the scenario's own limit. A run succeeds when the
     MAV centre comes within ``goal_tol`` (m) of the goal. ``sense_range`` (m): obstacles
-    whose surface is farther are not reported to the planner (truth perception).
-    ``depth_max_coast`` (s): how long the tracker keeps an unseen track (depth perception).
+    whose surface is farther are not reported to the planner (truth perception; ``.inf``
+    reports all). ``depth_max_coast`` (s): how long the tracker keeps an unseen track
+    (depth perception).
+
+    Ranges: rates, substeps, time constants and ``goal_tol`` > 0; noise levels and errors
+    >= 0; ``control_rate_hz`` up to 1 kHz, ``substeps`` up to 100 and a ``time_limit`` of at
+    most a day, with at most :data:`MAX_RUN_SOLVES` solves and :data:`MAX_RUN_SAMPLES`
+    samples in one run.
     """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "control_rate_hz": "(0, 1000]", "substeps": "[1, 100]",
+        "process_noise_acc": ">= 0", "est_noise_pos": ">= 0", "est_noise_vel": ">= 0",
+        "obs_pos_err": ">= 0", "obs_vel_err": ">= 0", "obs_noise_tau": "> 0", "sigma_v_max": ">= 0",
+        "sense_range": "[0, inf]", "goal_tol": "> 0", "depth_max_coast": ">= 0", "time_limit": "[0, 86400]",
+    }
 
     control_rate_hz: float = 15.0
     substeps: int = 4
@@ -147,31 +231,63 @@ class SimParams:
     depth_max_coast: float = 1.0
     time_limit: float = 0.0
 
+    def check(self) -> None:
+        if self.time_limit > 0:
+            self.check_run_size(self.time_limit, "time_limit", self.time_limit)
+
+    def run_size(self, time_limit: float) -> tuple[int, int]:
+        """Solves and samples of a run of ``time_limit`` seconds."""
+        solves = math.ceil(time_limit * self.control_rate_hz)
+        return solves, solves * self.substeps + 1
+
+    def check_run_size(self, time_limit: float, key: str, value: Any) -> None:
+        """ParamError on ``key`` when a run of ``time_limit`` s would be too large to hold."""
+        solves, samples = self.run_size(time_limit)
+        if solves > MAX_RUN_SOLVES or samples > MAX_RUN_SAMPLES:
+            raise ParamError(key, value, (
+                f"a {time_limit:g} s run at {self.control_rate_hz:g} Hz with {self.substeps} substeps makes "
+                f"{solves} solves and {samples} samples; at most {MAX_RUN_SOLVES} and {MAX_RUN_SAMPLES}"))
+
 
 @dataclass(frozen=True)
-class PlanParams:
-    """All planner parameters: ``model``, ``mpc`` and ``sim`` sections."""
+class PlanParams(Params):
+    """All planner parameters: ``model``, ``mpc`` and ``sim`` sections.
+
+    Rules between sections: the MPC step ``mpc.dt`` and the simulation step
+    ``1 / (sim.control_rate_hz * sim.substeps)`` are stable RK4 steps for the model
+    (:func:`check_rk4_step`).
+    """
 
     model: BebopParams = field(default_factory=BebopParams)
     mpc: MpcParams = field(default_factory=MpcParams)
     sim: SimParams = field(default_factory=SimParams)
 
+    def check(self) -> None:
+        check_rk4_step(self.model, self.mpc.dt, "mpc.dt")
+        h = 1.0 / (self.sim.control_rate_hz * self.sim.substeps)
+        check_rk4_step(self.model, h, "sim.substeps", self.sim.substeps,
+                       f"the simulation step 1 / (control_rate_hz substeps) = {h:.4g} s")
 
-def plan_params_from_dict(data: dict[str, Any], source: str | None = None) -> PlanParams:
-    """Build from ``{"model": {...}, "mpc": {...}, "sim": {...}}``; unknown keys are errors."""
-    if not isinstance(data, dict):
-        raise BadInput(source, "parameters must be a mapping with sections model/mpc/sim")
-    try:
-        return params_from_mapping(PlanParams, data)
-    except ValueError as exc:
-        raise BadInput(source, str(exc)) from None
+
+def plan_params_from_dict(data: Any, source: str | PathLike[str] | None = None) -> PlanParams:
+    """Build from ``{"model": {...}, "mpc": {...}, "sim": {...}}`` (missing keys keep the defaults).
+
+    Raises:
+        ParamError: an unknown key or a bad value, naming the dotted key (``mpc.dt``) and ``source``.
+    """
+    return params_from_document(PlanParams, data, source or "", None)
 
 
 def load_plan_params(path: str | PathLike[str] | None) -> PlanParams:
-    """Parameters from a YAML file (missing keys keep the defaults); defaults for ``None``."""
+    """Parameters from a YAML file (missing keys keep the defaults); defaults for ``None``.
+
+    Raises:
+        BadInput: the file cannot be read or is not UTF-8 YAML.
+        ParamError: a bad value, naming the file and the dotted key.
+    """
     if path is None:
         return PlanParams()
-    return plan_params_from_dict(load_yaml(path) or {}, str(path))
+    return plan_params_from_dict(load_yaml(path), path)
 
 
 def plan_params_to_dict(params: PlanParams) -> dict[str, Any]:

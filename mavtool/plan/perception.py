@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray
 from mavtool.plan.ellipsoid_distance import point_ellipsoid_distance
 from mavtool.plan.fov import camera_pose_W
@@ -157,4 +158,4 @@ def make_perception(kind: str, scenario: Scenario, params: PlanParams, rng: np.r
         return TruthPerception(scenario, params, rng)
     if kind == "depth":
         return DepthPerception(scenario, params, rng)
-    raise ValueError(f"unknown perception {kind!r} (truth or depth)")
+    raise ParamError("perception", kind, "must be one of 'truth', 'depth'")

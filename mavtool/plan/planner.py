@@ -9,7 +9,8 @@ first input. From the previous solution (shifted by one stage) it takes:
 - the EKF covariance propagation ``Gamma_{k+1} = F_k Gamma_k F_k^T + W`` (Eq. 17) with
   ``F_k = dF/dx`` at its states and inputs; ``Sigma_k`` is the position block.
 A failed solve is counted and answered with a brake-to-hover command (never an exception);
-the next solve then starts from a hover guess.
+the next solve then starts from a hover guess. Ctrl-C or SIGTERM inside a solve is not a
+failed solve: it is raised (:mod:`mavtool.plan.signals`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from mavtool.plan.obstacles import (
     stage_arrays,
 )
 from mavtool.plan.params import BebopParams, MpcParams
+from mavtool.plan.signals import held_signals
 
 YAW_SPEED_MIN = 0.3
 
@@ -88,8 +90,9 @@ class CcMpcPlanner:
 
     def __post_init__(self) -> None:
         self._mpc = CcMpc(self.params, self.model, self.solver)
-        _, _, J = casadi_functions(self.model, self.params.dt)
-        self._jac = J.map(self.params.n_steps)
+        with held_signals():
+            _, _, J = casadi_functions(self.model, self.params.dt)
+            self._jac = J.map(self.params.n_steps)
 
     @property
     def mpc(self) -> CcMpc:
@@ -127,7 +130,9 @@ class CcMpcPlanner:
         """MAV position covariances Sigma_k (N, 3, 3), k = 1..N, along (xs, us) (Eq. 17)."""
         prm = self.params
         N = prm.n_steps
-        Fk = np.asarray(self._jac(xs[:-1].T, us.T)).reshape(NX, N, NX).transpose(1, 0, 2)
+        with held_signals():  # a signal inside a casadi call: raised, not a bogus argument error
+            jac = self._jac(xs[:-1].T, us.T)
+        Fk = np.asarray(jac).reshape(NX, N, NX).transpose(1, 0, 2)
         W = np.diag([prm.w_process_pos] * 3 + [prm.w_process_vel] * 3 + [1e-5] * 3)
         G = np.diag([prm.sigma0_pos**2] * 3 + [0.01] * 3 + [1e-4] * 3) if self.sigma0 is None else self.sigma0
         out = np.empty((N, 3, 3))

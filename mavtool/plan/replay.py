@@ -74,14 +74,27 @@ def replay_log(
     goal: FloatArray | None = None,
     solver: str | None = None,
     progress: Any = None,
+    depth_topic: str | None = None,
+    pose: str | None = None,
+    camera_in_marker: str | None = None,
+    step_progress: Any = None,
 ) -> ReplayResult:
-    """Re-solve the MPC along the log (see the module docstring)."""
+    """Re-solve the MPC along the log (see the module docstring).
+
+    ``progress`` wraps the detection's frame iterator, ``step_progress`` the control steps
+    (both get (iterable, length), e.g. a progress bar).
+
+    ``depth_topic``, ``pose`` and ``camera_in_marker`` choose the depth frames and the camera
+    poses as in :func:`mavtool.detect.run.run_detection` (``plan replay --depth-topic``,
+    ``--pose``, ``--camera-in-marker``); the obstacle ground truth is not read.
+    """
     from mavtool.detect.params import ObstacleParams
     from mavtool.detect.run import run_detection
 
     params = params or PlanParams()
     obs_params = ObstacleParams()
-    run = run_detection(Path(log), obs_params, progress=progress)
+    run = run_detection(Path(log), obs_params, depth_topic=depth_topic, pose=pose, camera_in_marker=camera_in_marker,
+                        progress=progress, truth="none")
     frames = [f for f in run.frames if f.T_W_C is not None and not f.no_pose]
     if len(frames) < 2:
         raise BadInput(log, "fewer than two depth frames with a camera pose: nothing to replay")
@@ -96,7 +109,8 @@ def replay_log(
     planner = CcMpcPlanner(params.mpc, params.model, solver)
     mpc = params.mpc
     rows: dict[str, list[Any]] = {k: [] for k in ("plans", "u", "fb", "prob", "ids", "ms", "obs")}
-    for i in keep:
+    steps = keep if step_progress is None else step_progress(keep, len(keep))
+    for i in steps:
         x_hat = X_all[i]
         preds = tracks_to_predictions(frames[i].tracks, x_hat[:3], mpc.n_steps, mpc.dt, obs_params.track.sigma_v_max)
         step = planner.step(x_hat, goal_W, preds)

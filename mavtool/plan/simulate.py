@@ -91,6 +91,11 @@ def simulate_run(
 
     ``perception`` 'truth' (truth plus estimation noise) or 'depth' (rendered depth,
     detector and tracker in the loop), see :mod:`mavtool.plan.perception`.
+
+    Raises:
+        ParamError: a run of the scenario's time limit would hold more than
+            :data:`~mavtool.plan.params.MAX_RUN_SOLVES` solves or
+            :data:`~mavtool.plan.params.MAX_RUN_SAMPLES` samples; an unknown ``perception``.
     """
     sim, mpc = params.sim, params.mpc
     rng = np.random.default_rng([seed, 7])
@@ -103,6 +108,7 @@ def simulate_run(
     yaws = np.array([o.yaw for o in scenario.obstacles])
     box = (scenario.box_lo, scenario.box_hi)
     time_limit = min(scenario.time_limit, sim.time_limit) if sim.time_limit > 0 else scenario.time_limit
+    sim.check_run_size(time_limit, "sim.time_limit", sim.time_limit)  # before holding the samples
 
     x = scenario.start.copy()
     ts: list[float] = [0.0]
