@@ -334,9 +334,9 @@ def test_synth_refuses_to_replace_a_foreign_folder(tmp_path: Path) -> None:
     victim = tmp_path / "photos"
     victim.mkdir()
     (victim / "keep.jpg").write_bytes(b"x")
-    for fmt in ("mcap", "ros2"):
+    for fmt, code in (("mcap", 3), ("ros2", 2)):  # a file's place taken by a folder; a folder that is no bag
         res = CliRunner().invoke(cli, ["synth", "imu-static", "--out", str(victim), "--format", fmt, "--duration", "1", "--quiet"])
-        assert res.exit_code == 2, res.output
+        assert res.exit_code == code, res.output
     assert (victim / "keep.jpg").read_bytes() == b"x"
     # a ROS 2 bag is replaced by a new one
     bag = tmp_path / "bag"
@@ -360,7 +360,7 @@ def test_cli_config_yaml_sets_parameters(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("imu: {accel_whit: 1}\n")
     res = CliRunner().invoke(cli, ["synth", "imu-static", "--out", str(out), "--duration", "1", "--config", str(bad), "--quiet"])
-    assert res.exit_code == 3 and "accel_whit" in res.output
+    assert res.exit_code == 2 and "accel_whit" in res.output
 
 
 @pytest.mark.parametrize(("name", "bodies"), [("static-obstacles", {"mav", "box1", "box2"}), ("vio-lab", {"mav"})])

@@ -477,7 +477,7 @@ def test_parameters_load_from_yaml(tmp_path):
     ir = InfraredParams.from_yaml(f, "infrared")
     assert ir.light_dir_W == (0, 0, 1) and ir.exposure_noise_std == 2.0
     assert TextureParams.from_mapping({"contrast": 2.0}).contrast == 2.0
-    with pytest.raises(ValueError, match="unknown DepthNoise parameter"):
+    with pytest.raises(ValueError, match="not a parameter of DepthNoise"):
         DepthNoise.from_mapping({"sigma": 1.0})
     # a depth with sigma_d from the file: the noise scales as declared
     assert noise.sigma_z(3.0, FX) == pytest.approx(9.0 * 0.12 / (FX * 0.05))

@@ -1,9 +1,20 @@
-"""``mavtool synth``: write a synthetic D435i + IMU + OptiTrack log with exact ground truth."""
+"""``mavtool synth``: write a synthetic D435i + IMU + OptiTrack log with exact ground truth.
+
+Before anything is generated: the flags are checked (``--duration``, ``--seed``,
+``--depth-rate`` as :class:`~mavtool.sim.generate.SynthOptions`), the outputs (``--out`` with
+its ``.truth.json`` sidecar, ``--json``) against the inputs (``--config``) and for being
+writable, the config's sections as parameter classes, and the memory and disk space the log
+needs against the machine (:mod:`mavtool.sim.budget`). The log, its sidecar and the JSON
+summary appear together when the command finishes, or not at all.
+"""
 
 from __future__ import annotations
 
+import errno
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -11,33 +22,37 @@ from mavtool.sim.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
     from mavtool.sim.depth_sensor import DepthNoise
+    from mavtool.sim.generate import SynthOptions
     from mavtool.sim.scene import Scene
 
 #: scenarios with a generator of their own (module, function, default duration s): the
 #: calibration board flight of App. A-3 and the excitation flight of App. A-4
 SPECIAL_SCENARIOS = {
-    "calib-mocap": ("mavtool.sim.calib_log", "write_calib_mocap_log", 40.0),
-    "sysid": ("mavtool.sim.sysid_log", "write_sysid_log", 120.0),
+    "calib-mocap": ("mavtool.sim.calib_log", "generate_calib_mocap_log", 40.0),
+    "sysid": ("mavtool.sim.sysid_log", "generate_sysid_log", 120.0),
 }
+
+#: SynthOptions field -> the option that sets it
+OPTION_OF = {"duration_s": "--duration", "seed": "--seed", "depth_rate_hz": "--depth-rate", "compression": "--compression"}
 
 
 @click.command("synth")
 @click.argument("scenario", type=click.Choice(sorted([*SCENARIOS, *SPECIAL_SCENARIOS])))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=True, path_type=Path), help="Log to write.")
 @click.option("--format", "fmt", type=click.Choice(["mcap", "ros1", "ros2"]), default="mcap", show_default=True)
-@click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, help="Seconds (default: the scenario's).")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--duration", type=float, default=None, help="Seconds, > 0 (default: the scenario's).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Random seed, 0 <= seed < 2^32.")
 @click.option("--imu", "imu_mode", type=click.Choice(["separate", "united"]), default="separate", show_default=True)
-@click.option("--depth-rate", type=click.FloatRange(min=0.0, min_open=True, max=90.0), default=None, help="Depth frame rate, Hz (default 60).")
+@click.option("--depth-rate", type=float, default=None, help="Depth frame rate, Hz, in (0, 90] (default 60).")
 @click.option("--compression", type=click.Choice(["zstd", "lz4", "none"]), default=None, help="Chunk compression (default: zstd; lz4 for ros1).")
 @click.option(
     "--config",
     "config_path",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     default=None,
     help="YAML with sensor parameters (sections imu, accel_clock, gyro_clock, mocap, camera, depth_noise).",
 )
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Write a JSON summary.")
+@click.option("--json", "json_path", type=click.Path(path_type=Path), default=None, help="Write a JSON summary.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def synth(
     scenario: str,
@@ -58,41 +73,28 @@ def synth(
     calib-mocap (camera views a landmark board, App. A-3), sysid (excitation commands flown
     through the Bebop 2 model, App. A-4).
     """
-    if scenario in SPECIAL_SCENARIOS:
-        if imu_mode != "separate" or depth_rate is not None or compression is not None or config_path is not None:
-            raise click.UsageError(f"{scenario}: --imu, --depth-rate, --compression and --config do not apply")
-        _special(scenario, out, fmt, duration, seed, json_path, quiet)
+    from mavtool.errors import UsageError
+
+    special = scenario in SPECIAL_SCENARIOS
+    if special and (imu_mode != "separate" or depth_rate is not None or compression is not None or config_path is not None):
+        raise UsageError(f"synth {scenario}: --imu, --depth-rate, --compression and --config do not apply")
+    opts = _options(fmt, duration, seed, imu_mode, depth_rate, compression, quiet)
+    _guard(out, fmt, config_path, json_path)
+    if special:
+        _special(scenario, out, opts, json_path)
         return
     from mavtool.io.output import write_json
-    from mavtool.sim.depth_sensor import DepthNoise
-    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.generate import synthesize
     from mavtool.sim.scenarios import get_scenario
     from mavtool.table import render_table
 
     scene = get_scenario(scenario)
-    depth_noise = DepthNoise()
     if config_path is not None:
         scene, depth_noise = _apply_config(scene, config_path)
-
-    if fmt == "ros1" and compression == "zstd":
-        raise click.BadParameter("ROS 1 bags support lz4 or none", param_hint="--compression")
-    opts = SynthOptions(
-        fmt=fmt,  # type: ignore[arg-type]
-        duration_s=duration,
-        seed=seed,
-        imu_mode=imu_mode,  # type: ignore[arg-type]
-        depth_rate_hz=depth_rate,
-        compression=compression,  # type: ignore[arg-type]
-        depth_noise=depth_noise,
-        show_progress=not quiet,
-    )
-    from mavtool.io.writer import check_output_path
-
-    try:
-        check_output_path(out, opts.fmt)
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), param_hint="--out") from None
-    summary = synthesize(scene, out, opts)
+        opts = _replace_options(opts, depth_noise=depth_noise)
+    _check_budget(scene, opts, out)
+    with _disk_full(out):
+        summary = synthesize(scene, out, opts)
     rows = [[name, mtype, count] for name, (mtype, count) in summary.topics.items()]
     click.echo(render_table(["topic", "type", "messages"], rows, title=f"{summary.path} ({summary.fmt})"))
     click.echo(
@@ -106,60 +108,139 @@ def synth(
         write_json(json_path, summary.to_dict())
 
 
-def _special(scenario: str, out: Path, fmt: str, duration: float | None, seed: int, json_path: Path | None, quiet: bool) -> None:
+@contextmanager
+def _disk_full(out: Path) -> Iterator[None]:
+    """A full disk (or quota, or file size limit) while writing is bad input for ``--out`` (exit 3), not a bug."""
+    from mavtool.errors import BadInput
+
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+            raise BadInput(out, f"--out: cannot write the log ({exc.strerror or exc})") from exc
+        raise
+
+
+def _options(
+    fmt: str, duration: float | None, seed: int, imu_mode: str, depth_rate: float | None, compression: str | None, quiet: bool
+) -> SynthOptions:
+    """The flags as SynthOptions; a bad value is a ParamError naming its option."""
+    from mavtool.errors import ParamError
+    from mavtool.sim.generate import SynthOptions
+
+    try:
+        return SynthOptions(
+            fmt=fmt,  # type: ignore[arg-type]
+            duration_s=duration,
+            seed=seed,
+            imu_mode=imu_mode,  # type: ignore[arg-type]
+            depth_rate_hz=depth_rate,
+            compression=compression,  # type: ignore[arg-type]
+            show_progress=not quiet,
+        )
+    except ParamError as exc:
+        raise ParamError(OPTION_OF.get(exc.key, exc.key), exc.value, exc.allowed) from None
+
+
+def _replace_options(opts: SynthOptions, **changes: Any) -> SynthOptions:
+    from dataclasses import replace
+
+    return replace(opts, **changes)
+
+
+def _guard(out: Path, fmt: str, config_path: Path | None, json_path: Path | None) -> None:
+    """Outputs against inputs and writable (exit 2 / 3), and ``--out`` a log of this kind (exit 2)."""
+    from mavtool.errors import UsageError
+    from mavtool.io.output import Output, guard_outputs
+    from mavtool.io.writer import check_output_path
+
+    guard_outputs(
+        [config_path],
+        [Output("--out", out, kind="log", sidecars=(".truth.json",), folder=fmt == "ros2"), Output("--json", json_path)],
+    )
+    try:
+        check_output_path(out, fmt)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise UsageError(f"--out {out}: {exc}") from None
+
+
+def _check_budget(scene: Scene, opts: SynthOptions, out: Path) -> None:
+    """Refuse (exit 2) a log that does not fit in this machine's memory or in the output's folder."""
+    from mavtool.sim.budget import check_need, synth_need
+
+    rig = scene.rig
+    duration = float(opts.duration_s if opts.duration_s is not None else scene.duration_s)
+    depth_rate = (opts.depth_rate_hz or rig.depth_rate_hz) if rig.depth_rate_hz is not None else None
+    need = synth_need(
+        duration,
+        rig.imu.accel_clock.period_s,
+        rig.imu.gyro_clock.period_s,
+        rig.ir_rate_hz,
+        depth_rate,
+        rig.mocap.rate_hz if rig.mocap is not None else None,
+        1 + len(scene.obstacles),
+        scene.truth_imu_decimation,
+        (opts.imu_mode or rig.imu_mode) == "united",
+        opts.compression != "none",
+    )
+    check_need(need, duration, out)
+
+
+def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | None) -> None:
     """Run one of :data:`SPECIAL_SCENARIOS` and print what it wrote."""
     import importlib
     import time
 
-    from mavtool.io.log import open_log
     from mavtool.io.output import write_json
-    from mavtool.io.writer import check_output_path
+    from mavtool.sim.budget import calib_need, check_need, sysid_need
     from mavtool.table import render_table
 
     module, func, default_s = SPECIAL_SCENARIOS[scenario]
-    try:
-        check_output_path(out, fmt)  # type: ignore[arg-type]
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), param_hint="--out") from None
-    write = getattr(importlib.import_module(module), func)
-    duration_s = duration if duration is not None else default_s
+    duration_s = opts.duration_s if opts.duration_s is not None else default_s
+    mod = importlib.import_module(module)
+    kwargs: dict[str, Any] = {}
+    if scenario == "calib-mocap":
+        from mavtool.sim.mocap import MocapParams
+
+        p = mod.CalibLogParams()
+        need = calib_need(duration_s, p.image_rate_hz, p.depth_every, MocapParams().rate_hz)
+        kwargs["show_progress"] = opts.show_progress
+    else:
+        p = mod.SysidLogParams()
+        need = sysid_need(duration_s, p.cmd_rate_hz, p.sim_rate_hz, p.mocap_rate_hz)
+    check_need(need, duration_s, out)
     t0 = time.perf_counter()
-    if not quiet:
+    if opts.show_progress:
         click.echo(f"writing {scenario} ({duration_s:g} s) to {out} ...", err=True)
-    write(out, fmt, seed, duration_s)
+    with _disk_full(out):
+        _, log = getattr(mod, func)(out, opts.fmt, opts.seed, duration_s, **kwargs)
     wall = time.perf_counter() - t0
-    with open_log(out) as log:
-        topics = {name: (info.msgtype, info.count) for name, info in log.topics.items()}
-    click.echo(render_table(["topic", "type", "messages"], [[n, t, c] for n, (t, c) in topics.items()], title=f"{out} ({fmt})"))
-    click.echo(render_table(["scenario", "seed", "log s", "wall s", "real-time factor"], [[scenario, seed, duration_s, wall, duration_s / wall]]))
+    topics = log.topics
+    click.echo(render_table(["topic", "type", "messages"], [[n, t, c] for n, (t, c) in topics.items()], title=f"{out} ({opts.fmt})"))
+    click.echo(render_table(["scenario", "seed", "log s", "wall s", "real-time factor"], [[scenario, opts.seed, duration_s, wall, duration_s / wall]]))
     truth = Path(f"{out}.truth.json")
     click.echo(f"truth: {truth}")
     if json_path is not None:
         write_json(json_path, {
-            "path": str(out), "truth_path": str(truth), "scenario": scenario, "format": fmt, "seed": seed,
+            "path": str(out), "truth_path": str(truth), "scenario": scenario, "format": opts.fmt, "seed": opts.seed,
             "duration_s": duration_s, "wall_s": wall, "realtime_factor": duration_s / wall,
-            "size_bytes": sum(f.stat().st_size for f in ([out] if out.is_file() else out.rglob("*"))),
+            "size_bytes": log.size_bytes,
             "topics": {n: {"type": t, "count": c} for n, (t, c) in topics.items()},
         })
 
 
 def _apply_config(scene: Scene, path: Path) -> tuple[Scene, DepthNoise]:
-    """The scene with its rig parameters from the YAML file, and the depth noise model."""
-    import yaml
+    """The scene with its rig parameters from the YAML file, and the depth noise model.
 
-    from mavtool.errors import BadInput
+    BadInput (exit 3) for a file that cannot be read or parsed; ParamError (exit 2) naming the
+    file and the dotted key (``gyro_clock.rate_hz``) for an unknown section or key or a bad value.
+    """
+    from mavtool.params import load_yaml, params_from_document
     from mavtool.sim.depth_sensor import DepthNoise
     from mavtool.sim.scene import rig_with_overrides
 
-    try:
-        doc = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise BadInput(path, f"not valid YAML: {str(exc).splitlines()[0]}") from None
-    if not isinstance(doc, dict):
-        raise BadInput(path, "the config must be a YAML mapping of sections")
-    try:
-        rig = rig_with_overrides(scene.rig, doc)
-        depth = DepthNoise.from_mapping(dict(doc.get("depth_noise") or {}))
-    except (ValueError, TypeError) as exc:
-        raise BadInput(path, str(exc)) from None
+    doc = load_yaml(path)
+    doc = {} if doc is None else doc
+    rig = rig_with_overrides(scene.rig, doc, str(path))
+    depth = params_from_document(DepthNoise, doc.get("depth_noise"), path, "depth_noise")
     return scene.with_(rig=rig), depth

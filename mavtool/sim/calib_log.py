@@ -29,9 +29,10 @@ Image stamps are the exposure times (camera and mocap synchronised for the calib
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,11 +41,12 @@ from mavtool.geometry import FloatArray, se3, se3_inverse
 from mavtool.io.output import to_jsonable, write_json
 from mavtool.io.writer import LogWriter
 from mavtool.lie import so3_exp
+from mavtool.params import Params
 from mavtool.sim import mocap as mocap_model
 from mavtool.sim import truth as tr
 from mavtool.sim.camera import PinholeCamera
 from mavtool.sim.depth_sensor import depth_from_render
-from mavtool.sim.generate import EPOCH_NS, camera_info_message, image_message
+from mavtool.sim.generate import EPOCH_NS, WrittenLog, camera_info_message, image_message, written_log
 from mavtool.sim.render import render, shade_infrared
 from mavtool.sim.shapes import Box, Primitive, Room
 
@@ -55,11 +57,27 @@ DEPTH_INFO = "/camera/depth/camera_info"
 MAV = "/vrpn_client_node/mav/pose"
 MARKERS = tuple(f"/vrpn_client_node/landmark_{k}/pose" for k in ("centre", "right", "top"))
 
+ROOM_SIZE_M = (6.0, 6.0, 3.0)
+ROOM_ORIGIN_M = (-2.5, -3.0, 0.0)
+"""The room of the calibration log (m, frame W): x in [-2.5, 3.5], y in [-3, 3], z in [0, 3]."""
+
 
 @dataclass(frozen=True)
-class CalibLogParams:
-    """Scene and rates of the synthetic calibration log (lengths m, angles rad, rates Hz)."""
+class CalibLogParams(Params):
+    """Scene and rates of the synthetic calibration log (lengths m, angles rad, rates Hz).
 
+    The board (``cols`` x ``rows`` >= 2 inner corners) and the camera in front of it stay inside
+    the room; grey levels are 0..255 with dark < light; ``depth_every`` / ``blur_every`` 0 switch
+    depth frames / blurred frames off.
+    """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "cols": ">= 2", "rows": ">= 2", "square_m": "> 0", "margin_m": ">= 0",
+        # inside the room; the camera stands 0.75..1.15 m in front of the board (-x_W, camera_trajectory)
+        "board_x_m": "(-1.35, 3.49)", "board_left_y_m": "(-3, 3)", "board_bottom_z_m": "[0, 3)",
+        "image_rate_hz": "(0, 90]", "depth_every": ">= 0", "blur_every": ">= 0", "blur_px": ">= 1", "dark_dn": "[0, 255]", "light_dn": "[0, 255]",
+        "exposure_noise_dn": ">= 0", "supersample": "[1, 16]", "T_M_C_rot_std_rad": ">= 0", "T_M_C_trans_std_m": ">= 0",
+    }
     cols: int = 9
     rows: int = 6
     square_m: float = 0.06
@@ -77,6 +95,16 @@ class CalibLogParams:
     supersample: int = 4
     T_M_C_rot_std_rad: float = float(np.deg2rad(3.0))
     T_M_C_trans_std_m: float = 0.01
+
+    def check(self) -> None:
+        lo = list(ROOM_ORIGIN_M)
+        hi = [o + d for o, d in zip(ROOM_ORIGIN_M, ROOM_SIZE_M, strict=True)]
+        bw, bh = self.board_size_m
+        self.require(lo[1] < self.board_left_y_m - bw, "board_left_y_m",
+                     f"must put the {bw:g} m wide board inside the room (y > {lo[1]:g})")
+        self.require(self.board_bottom_z_m + bh < hi[2], "board_bottom_z_m",
+                     f"must put the {bh:g} m high board below the ceiling ({hi[2]:g} m)")
+        self.require(self.dark_dn < self.light_dn, "dark_dn", f"must be < light_dn ({self.light_dn:g})")
 
     @property
     def board_size_m(self) -> tuple[float, float]:
@@ -176,6 +204,14 @@ def write_calib_mocap_log(
     The truth (also the metadata record ``mavtool.truth``) has ``T_M_C`` (4x4), ``T_L_P``,
     ``T_W_L``, the pattern, topics, ``blurred_stamps_ns`` and the seed.
     """
+    return generate_calib_mocap_log(out, fmt, seed, duration, params, show_progress)[0]
+
+
+def generate_calib_mocap_log(
+    out: Path, fmt: str = "mcap", seed: int = 0, duration: float = 40.0, params: CalibLogParams = CalibLogParams(),
+    show_progress: bool = False,
+) -> tuple[dict[str, Any], WrittenLog]:
+    """:func:`write_calib_mocap_log` that also returns what it wrote (topics, counts, size)."""
     from mavtool.progress import progress
 
     out = Path(out)
@@ -191,7 +227,7 @@ def write_calib_mocap_log(
     board_centre = T_W_L @ np.array([0.5 * bw, 0.5 * bh, 0.0, 1.0])
     # thin box behind the board's front face (front face = plane z_L = 0, facing -x_W)
     board = Box((float(board_centre[0]) + 0.005, float(board_centre[1]), float(board_centre[2])), (0.01, bw, bh), 0.0)
-    prims: list[Primitive] = [Room((6.0, 6.0, 3.0), (-2.5, -3.0, 0.0)), board]
+    prims: list[Primitive] = [Room(ROOM_SIZE_M, ROOM_ORIGIN_M), board]
     markers_W = (T_W_L @ np.array([[0, 0, 0, 1.0], [bw, 0, 0, 1.0], [0, bh, 0, 1.0]]).T).T[:, :3]
 
     n_img = int(np.floor(duration * p.image_rate_hz - 1e-9)) + 1
@@ -255,6 +291,7 @@ def write_calib_mocap_log(
                 depth = depth_from_render(rr, prims, T_W_C, cam, rng_depth)
                 writer.write(DEPTH, stamp, image_message(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
                 writer.write(DEPTH_INFO, stamp, camera_info_message(stamp, tr.DEPTH_FRAME, cam))
+    log = written_log(writer)
     write_json(Path(str(out) + ".truth.json"), truth_json)
     out_truth: dict[str, Any] = truth_json
-    return out_truth
+    return out_truth, log

@@ -33,15 +33,15 @@ edges, holes on textureless or dark surfaces, emitter-pattern effects.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.params import params_from_mapping, params_from_yaml
+from mavtool.params import Params, params_from_mapping, params_from_yaml
 from mavtool.sim.camera import D435I_BASELINE_M, PinholeCamera
 from mavtool.sim.render import RenderResult, intersect, rect_pixels, render, screen_rect, standard_normal16
 from mavtool.sim.shapes import Primitive, Room, aabb_corners_W
@@ -50,9 +50,15 @@ FloatArray = NDArray[np.floating[Any]]
 
 
 @dataclass(frozen=True)
-class DepthNoise:
-    """Depth model parameters: disparity noise sigma_d (px), range limits (m), grazing limit (deg),
-    stereo baseline (m) and whether to apply the occlusion band."""
+class DepthNoise(Params):
+    """Depth model parameters: disparity noise sigma_d (px, >= 0), range limits (m,
+    0 <= min < max, max within the 65.535 m of a 16UC1 millimetre image), grazing limit
+    (deg, in (0, 90]), stereo baseline (m, > 0) and whether to apply the occlusion band."""
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "sigma_d": ">= 0", "max_range_m": "(0, 65.535]", "min_range_m": ">= 0", "grazing_deg": "(0, 90]",
+        "baseline_m": "> 0",
+    }
 
     sigma_d: float = 0.08
     max_range_m: float = 10.0
@@ -60,6 +66,9 @@ class DepthNoise:
     grazing_deg: float = 80.0
     baseline_m: float = D435I_BASELINE_M
     occlusion: bool = True
+
+    def check(self) -> None:
+        self.require(self.min_range_m < self.max_range_m, "min_range_m", f"must be < max_range_m ({self.max_range_m:g})")
 
     @classmethod
     def from_mapping(cls, m: dict[str, Any] | None) -> DepthNoise:

@@ -31,9 +31,10 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,6 +42,7 @@ from numpy.typing import NDArray
 from mavtool import __version__
 from mavtool.io.output import write_json
 from mavtool.io.writer import Format, LogWriter
+from mavtool.params import Params
 from mavtool.progress import progress
 from mavtool.sim import imu as imu_model
 from mavtool.sim import mocap as mocap_model
@@ -58,10 +60,19 @@ CAMERA_PHASE_S = 0.010
 T_ = tr.T
 
 
-@dataclass(frozen=True)
-class SynthOptions:
-    """Options of one generation run (None: the scene's default)."""
+SEED_LIMIT = "[0, 4294967296)"
+"""Seeds: the 32-bit unsigned integers (numpy's SeedSequence takes any non-negative integer)."""
 
+
+@dataclass(frozen=True)
+class SynthOptions(Params):
+    """Options of one generation run (None: the scene's default).
+
+    ``duration_s`` (s, > 0), ``seed`` (0 <= seed < 2^32), ``depth_rate_hz`` (Hz, in (0, 90], the
+    D435i's rates at 424 x 240); ROS 1 bags take lz4 or no compression.
+    """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {"duration_s": "> 0", "seed": SEED_LIMIT, "depth_rate_hz": "(0, 90]"}
     fmt: Format = "mcap"
     duration_s: float | None = None
     seed: int = 0
@@ -70,6 +81,29 @@ class SynthOptions:
     compression: Literal["zstd", "lz4", "none"] | None = None
     depth_noise: DepthNoise = field(default_factory=DepthNoise)
     show_progress: bool = True
+
+    def check(self) -> None:
+        self.require(not (self.fmt == "ros1" and self.compression == "zstd"), "compression", "ROS 1 bags support lz4 or none")
+
+
+@dataclass(frozen=True)
+class WrittenLog:
+    """What a generator wrote: topic -> (type, message count), and the size of the log (bytes)."""
+
+    topics: dict[str, tuple[str, int]]
+    size_bytes: int
+
+
+def written_log(writer: LogWriter) -> WrittenLog:
+    """Topics, counts and size of a closed :class:`~mavtool.io.writer.LogWriter`'s log.
+
+    Inside an output transaction the log still sits at its temporary name until the command
+    finishes, so the size is read from wherever the finished log is now.
+    """
+    topics = {k: (writer.topics[k], writer.counts[k]) for k in writer.topics}
+    where = writer.written_path
+    size = sum(p.stat().st_size for p in where.rglob("*") if p.is_file()) if where.is_dir() else where.stat().st_size
+    return WrittenLog(topics, size)
 
 
 @dataclass(frozen=True)
@@ -258,8 +292,6 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
     if rig.depth_rate_hz is None:
         depth_rate = None
     duration = float(opts.duration_s if opts.duration_s is not None else scene.duration_s)
-    if not duration > 0:
-        raise ValueError("duration must be > 0")
     imu = rig.imu
     shift = imu.time_shift_cam_imu_s
     ss_imu, ss_mocap, ss_ir, ss_depth = np.random.SeedSequence(opts.seed).spawn(4)
@@ -414,12 +446,11 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                         writer.write(tp.INFO1, stamp, camera_info_message(stamp, tr.INFRA1_FRAME, cam1))
                         writer.write(tp.INFO2, stamp, camera_info_message(stamp, tr.INFRA2_FRAME, cam2, D435I_BASELINE_M))
             writer.flush()
-        topics = {k: (writer.topics[k], writer.counts[k]) for k in writer.topics}
+    log = written_log(writer)
     truth_path = Path(str(out) + ".truth.json")
     write_json(truth_path, truth)
-    size = sum(p.stat().st_size for p in out.rglob("*")) if out.is_dir() else out.stat().st_size
     wall = time.perf_counter() - wall0
-    return SynthSummary(str(out), str(truth_path), scene.name, opts.fmt, opts.seed, duration, wall, topics, size)
+    return SynthSummary(str(out), str(truth_path), scene.name, opts.fmt, opts.seed, duration, wall, log.topics, log.size_bytes)
 
 
 def truth_json_ready(obj: Any) -> Any:

@@ -24,23 +24,32 @@ Model (SPEC §1, thesis App. A-1, Kalibr's discrete-time convention), per axis:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.params import Params
 from mavtool.sim.motion import BodyState, G, MavMotion
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class ImuNoise:
+class ImuNoise(Params):
     """Table A-1 noise densities and the initial-bias spread.
 
     accel_white: m/s^2/sqrt(Hz); accel_walk: m/s^3/sqrt(Hz); gyro_white: rad/s/sqrt(Hz);
     gyro_walk: rad/s^2/sqrt(Hz); initial biases: std of the per-axis start value (m/s^2, rad/s).
+    Densities and spreads are >= 0 (0 switches that noise off).
     """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "accel_white": ">= 0", "accel_walk": ">= 0", "gyro_white": ">= 0", "gyro_walk": ">= 0",
+        "accel_bias_init_std": ">= 0", "gyro_bias_init_std": ">= 0",
+    }
 
     accel_white: float = 1.317e-3
     accel_walk: float = 3.163e-4
@@ -55,17 +64,33 @@ class ImuNoise:
 
 
 @dataclass(frozen=True)
-class ImuClock:
-    """One sensor clock: nominal rate (Hz), start phase (s), rate error (ppm), jitter std (s)."""
+class ImuClock(Params):
+    """One sensor clock: nominal rate (Hz, > 0; by default the D435i accelerometer's 250 Hz), start
+    phase (s, within the first sample period), rate error (ppm, a period that stays > 0) and jitter
+    std of the sample instants (s, below the sample period: the stamps stay increasing)."""
 
-    rate_hz: float
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "rate_hz": "> 0", "phase_s": ">= 0", "rate_error_ppm": "(-1e6, 1e6)", "jitter_s": ">= 0",
+    }
+    rate_hz: float = 250.0
     phase_s: float = 0.0
     rate_error_ppm: float = 0.0
     jitter_s: float = 0.0
 
+    @property
+    def period_s(self) -> float:
+        """The actual sample period (s): the nominal one stretched by the rate error."""
+        return (1.0 + 1e-6 * self.rate_error_ppm) / self.rate_hz
+
+    def check(self) -> None:
+        period = self.period_s
+        self.require(period > 0.0 and np.isfinite(period), "rate_hz", "must give a finite sample period")
+        self.require(self.phase_s < period, "phase_s", f"must be < the sample period ({period:g} s)")
+        self.require(self.jitter_s < period, "jitter_s", f"must be < the sample period ({period:g} s)")
+
     def stamps(self, t0: float, t1: float, rng: np.random.Generator) -> FloatArray:
         """Sample instants in [t0, t1) (true time, s), strictly increasing."""
-        dt = (1.0 + 1e-6 * self.rate_error_ppm) / self.rate_hz
+        dt = self.period_s
         n = max(int(np.floor((t1 - t0 - self.phase_s) / dt)), 0)
         t: FloatArray = t0 + self.phase_s + dt * np.arange(n, dtype=np.float64)
         if self.jitter_s > 0.0 and n:
@@ -75,8 +100,11 @@ class ImuClock:
 
 
 @dataclass(frozen=True)
-class ImuParams:
-    """The IMU: two clocks, the noise model and the camera-IMU time shift (s, t_imu = t_cam + shift)."""
+class ImuParams(Params):
+    """The IMU: two clocks, the noise model and the camera-IMU time shift (s, t_imu = t_cam + shift;
+    within +-1 s, the size of an offset a calibration estimates)."""
+
+    LIMITS: ClassVar[Mapping[str, str]] = {"time_shift_cam_imu_s": "[-1, 1]"}
 
     accel_clock: ImuClock = ImuClock(250.0, 0.0011, 12.0, 20e-6)
     gyro_clock: ImuClock = ImuClock(400.0, 0.0003, -7.0, 15e-6)

@@ -15,11 +15,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
+
+from mavtool.params import Params
 
 FloatArray = NDArray[np.float64]
 
@@ -28,8 +32,13 @@ R_B_C: FloatArray = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0
 
 
 @dataclass(frozen=True)
-class MocapParams:
-    """Rate (Hz), noise (m, rad) and the marker-to-camera offset T_M_C (translation m, rpy rad of M in B)."""
+class MocapParams(Params):
+    """Rate (Hz, > 0), noise std (m, rad; >= 0) and the marker-to-camera offset T_M_C
+    (translation m, rpy rad of M in B; any finite values)."""
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "rate_hz": "> 0", "position_noise_m": ">= 0", "rotation_noise_rad": ">= 0", "p_C_M": "any", "rpy_B_M": "any",
+    }
 
     rate_hz: float = 150.0
     position_noise_m: float = 3e-4

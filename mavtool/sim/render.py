@@ -61,15 +61,16 @@ Pixels without a hit read ``dark``.
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.params import params_from_mapping, params_from_yaml
+from mavtool.params import Params, params_from_mapping, params_from_yaml
 from mavtool.sim.camera import PinholeCamera
 from mavtool.sim.shapes import (
     T_MIN,
@@ -156,14 +157,23 @@ class RenderResult:
 
 
 @dataclass(frozen=True)
-class InfraredParams:
-    """Infrared shading: DN levels, ambient fraction, light direction in W, exposure noise (DN)."""
+class InfraredParams(Params):
+    """Infrared shading: DN levels (0..255 of a mono8 image), ambient fraction (0..1), light
+    direction in W (any non-zero vector, normalised when shading), exposure noise std (DN, >= 0)."""
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "dark_dn": "[0, 255]", "gain_dn": ">= 0", "ambient": "[0, 1]", "light_dir_W": "any", "exposure_noise_std": ">= 0",
+    }
 
     dark_dn: float = 12.0
     gain_dn: float = 230.0
     ambient: float = 0.55
     light_dir_W: tuple[float, float, float] = (0.35, 0.25, 0.90)
     exposure_noise_std: float = 2.0
+
+    def check(self) -> None:
+        norm = math.hypot(*self.light_dir_W)
+        self.require(norm > 0.0 and math.isfinite(norm), "light_dir_W", "must be a non-zero direction")
 
     @classmethod
     def from_mapping(cls, m: dict[str, Any] | None) -> InfraredParams:
@@ -264,7 +274,7 @@ def world_rays(T_W_C: FloatArray, cam: PinholeCamera) -> tuple[FloatArray, Float
     sep = _separable_grid(cam)
     x, y = sep if sep is not None else _grid32(cam)
     if sep is not None:
-        return tuple((R[i][0] * x + R[i][2]) + R[i][1] * y for i in range(3))  # type: ignore[return-value]
+        return tuple((R[i][0] * x + R[i][2]) + R[i][1] * y for i in range(3))
     return tuple(R[i][0] * x + R[i][1] * y + R[i][2] for i in range(3))  # type: ignore[return-value]
 
 

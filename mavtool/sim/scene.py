@@ -12,13 +12,17 @@ re-orthonormalised; translation in mm converted to m): p_C = R_C_I p_I + t_C.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.sim.imu import ImuParams
+from mavtool.errors import ParamError
+from mavtool.params import Params, params_from_document
+from mavtool.sim.imu import ImuNoise, ImuParams
 from mavtool.sim.mocap import MocapParams
 from mavtool.sim.motion import MavMotion, ObstacleMotion
 from mavtool.sim.shapes import Box, Cylinder, Ellipsoid, Primitive, Room
@@ -44,8 +48,11 @@ def table_a2_T_C_I() -> FloatArray:
 
 
 @dataclass(frozen=True)
-class SensorRig:
-    """Rates and models of the D435i + mocap rig. Rates in Hz; ``None`` switches a stream off."""
+class SensorRig(Params):
+    """Rates and models of the D435i + mocap rig. Rates in Hz, within the D435i's 90 Hz at
+    424 x 240; ``None`` switches a stream off."""
+
+    LIMITS: ClassVar[Mapping[str, str]] = {"ir_rate_hz": "(0, 90]", "depth_rate_hz": "(0, 90]", "exposure_noise_std": ">= 0"}
 
     ir_rate_hz: float | None = 15.0
     depth_rate_hz: float | None = 60.0
@@ -116,6 +123,15 @@ class Scene:
     truth_imu_decimation: int = 1
     """Write /truth/imu_state and /truth/imu_bias every n-th IMU stamp (1 = every stamp)."""
 
+    def __post_init__(self) -> None:
+        # a description, not a parameter set: only the two numbers the generator divides by
+        d = self.duration_s
+        if isinstance(d, bool) or not isinstance(d, int | float) or not (math.isfinite(d) and d > 0):
+            raise ParamError("duration_s", d, "must be a finite number > 0")
+        n = self.truth_imu_decimation
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ParamError("truth_imu_decimation", n, "must be a whole number >= 1")
+
     def with_(self, **changes: object) -> Scene:
         return replace(self, **changes)  # type: ignore[arg-type]
 
@@ -179,15 +195,32 @@ __all__ = [
 ]
 
 
-def _replace_fields(obj: Any, m: dict[str, Any], where: str) -> Any:
-    names = {f.name for f in fields(obj)}
-    unknown = set(m) - names
-    if unknown:
-        raise ValueError(f"{where}: unknown keys {sorted(unknown)} (known: {sorted(names)})")
-    return replace(obj, **{k: type(getattr(obj, k))(v) if isinstance(getattr(obj, k), float) else v for k, v in m.items()})
+#: sections of a rig configuration (``mavtool synth --config``)
+RIG_SECTIONS = ("imu", "accel_clock", "gyro_clock", "mocap", "camera", "depth_noise")
+_CAMERA_KEYS = ("ir_rate_hz", "depth_rate_hz", "exposure_noise_std")
 
 
-def rig_with_overrides(rig: SensorRig, m: dict[str, Any]) -> SensorRig:
+def _section(doc: Mapping[str, Any], name: str, source: str | None) -> dict[str, Any] | None:
+    sec = doc.get(name)
+    if sec is None:
+        return None
+    if not isinstance(sec, Mapping):
+        raise ParamError(name, sec, "must be a mapping of parameters", source)
+    return dict(sec)
+
+
+def _merged(cls: type[Any], current: Any, sec: dict[str, Any], name: str, source: str | None) -> Any:
+    """``current`` (a parameter dataclass) with the keys of the section ``sec`` replaced."""
+    return params_from_document(cls, {**{f.name: getattr(current, f.name) for f in fields(current)}, **sec}, source or "", name)
+
+
+def _only(sec: dict[str, Any], known: tuple[str, ...], name: str, source: str | None) -> None:
+    for k in sec:
+        if k not in known:
+            raise ParamError(f"{name}.{k}", sec[k], f"not a parameter of the {name} section (known: {', '.join(known)})", source)
+
+
+def rig_with_overrides(rig: SensorRig, m: Mapping[str, Any], source: str | None = None) -> SensorRig:
     """A rig with parameters replaced from a mapping (a YAML document), e.g.::
 
         imu: {accel_white: 1.317e-3, gyro_walk: 3.013e-6, time_shift_cam_imu_s: 0.0068}
@@ -196,29 +229,43 @@ def rig_with_overrides(rig: SensorRig, m: dict[str, Any]) -> SensorRig:
         mocap: {rate_hz: 150, position_noise_m: 3.0e-4}
         camera: {ir_rate_hz: 15, depth_rate_hz: 60, exposure_noise_std: 2.0}
 
-    ``imu`` takes the :class:`ImuNoise` fields and ``time_shift_cam_imu_s``. Unknown sections or
-    keys raise ValueError. (Depth noise: :meth:`mavtool.sim.depth_sensor.DepthNoise.from_mapping`.)
+    ``imu`` takes the :class:`ImuNoise` fields and ``time_shift_cam_imu_s``; the other keys of a
+    section keep the rig's values. A ``mocap`` section is checked also when the rig has no mocap
+    (it then stays off). Unknown sections or keys and bad values raise
+    :class:`~mavtool.errors.ParamError` naming the dotted key and ``source`` (the file).
+    (Depth noise: :meth:`mavtool.sim.depth_sensor.DepthNoise.from_mapping`.)
     """
-    known = {"imu", "accel_clock", "gyro_clock", "mocap", "camera", "depth_noise"}
-    unknown = set(m) - known
-    if unknown:
-        raise ValueError(f"unknown sections {sorted(unknown)} (known: {sorted(known)})")
+    if not isinstance(m, Mapping):
+        raise ParamError("config", m, f"must be a mapping of sections ({', '.join(RIG_SECTIONS)})", source)
+    for k in m:
+        if k not in RIG_SECTIONS:
+            raise ParamError(str(k), m[k], f"not a section of the rig configuration (known: {', '.join(RIG_SECTIONS)})", source)
     imu = rig.imu
-    if "imu" in m:
-        sec = dict(m["imu"])
+    sec = _section(m, "imu", source)
+    if sec is not None:
+        noise_keys = tuple(f.name for f in fields(ImuNoise))
+        _only(sec, (*noise_keys, "time_shift_cam_imu_s"), "imu", source)
         shift = sec.pop("time_shift_cam_imu_s", imu.time_shift_cam_imu_s)
-        imu = replace(imu, noise=_replace_fields(imu.noise, sec, "imu"), time_shift_cam_imu_s=float(shift))
-    if "accel_clock" in m:
-        imu = replace(imu, accel_clock=_replace_fields(imu.accel_clock, dict(m["accel_clock"]), "accel_clock"))
-    if "gyro_clock" in m:
-        imu = replace(imu, gyro_clock=_replace_fields(imu.gyro_clock, dict(m["gyro_clock"]), "gyro_clock"))
+        noise = _merged(ImuNoise, imu.noise, sec, "imu", source)
+        try:
+            imu = replace(imu, noise=noise, time_shift_cam_imu_s=shift)
+        except ParamError as exc:
+            raise exc.within("imu", source) from None
+    for name in ("accel_clock", "gyro_clock"):
+        sec = _section(m, name, source)
+        if sec is not None:
+            imu = replace(imu, **{name: _merged(type(getattr(imu, name)), getattr(imu, name), sec, name, source)})
     out = replace(rig, imu=imu)
-    if "mocap" in m and out.mocap is not None:
-        out = replace(out, mocap=_replace_fields(out.mocap, dict(m["mocap"]), "mocap"))
-    if "camera" in m:
-        cam = dict(m["camera"])
-        allowed = {"ir_rate_hz", "depth_rate_hz", "exposure_noise_std"}
-        if set(cam) - allowed:
-            raise ValueError(f"camera: unknown keys {sorted(set(cam) - allowed)} (known: {sorted(allowed)})")
-        out = replace(out, **cam)
+    sec = _section(m, "mocap", source)
+    if sec is not None:
+        mocap = _merged(MocapParams, out.mocap if out.mocap is not None else MocapParams(), sec, "mocap", source)
+        if out.mocap is not None:
+            out = replace(out, mocap=mocap)
+    sec = _section(m, "camera", source)
+    if sec is not None:
+        _only(sec, _CAMERA_KEYS, "camera", source)
+        try:
+            out = replace(out, **sec)
+        except ParamError as exc:
+            raise exc.within("camera", source) from None
     return out

@@ -25,9 +25,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,11 +36,12 @@ from numpy.typing import NDArray
 from mavtool.geometry import FloatArray, se3
 from mavtool.io.output import to_jsonable, write_json
 from mavtool.io.writer import TYPESTORE, LogWriter
+from mavtool.params import Params
 from mavtool.plan.model import attitude_matrix, inputs_to_cmd_vel, rhs_components
 from mavtool.plan.params import BebopParams, MpcParams
 from mavtool.sim import mocap as mocap_model
 from mavtool.sim import truth as tr
-from mavtool.sim.generate import EPOCH_NS
+from mavtool.sim.generate import EPOCH_NS, WrittenLog, written_log
 
 CMD = "/bebop/cmd_vel"
 BODY = "/vrpn_client_node/bebop/pose"
@@ -49,9 +51,19 @@ TABLE_NAMES = {"K_vz": "k_vz", "K_phi": "k_phi", "K_theta": "k_theta", "tau_vz":
 
 
 @dataclass(frozen=True)
-class SysidLogParams:
-    """Excitation, feedback, noise and rates (SI units, angles rad)."""
+class SysidLogParams(Params):
+    """Excitation, feedback, noise and rates (SI units, angles rad).
 
+    Rates > 0 with the integration rate at least the command and the mocap rate (each command
+    and mocap sample spans a whole number of steps, rounded); step hold times 0 < min <= max (s); amplitudes, gains and
+    noise >= 0, the tilt amplitude below 90 deg; ``chirp_fraction`` of the log in [0, 1].
+    """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "cmd_rate_hz": "> 0", "sim_rate_hz": "> 0", "mocap_rate_hz": "> 0", "step_hold_s": "> 0",
+        "tilt_amp_rad": "[0, 1.5707963267948966)", "vz_amp": ">= 0", "wz_amp": ">= 0", "chirp_fraction": "[0, 1]",
+        "kp_pos": ">= 0", "kd_pos": ">= 0", "kp_z": ">= 0", "z_ref": "any", "sigma_acc": ">= 0", "sigma_att_rate": ">= 0",
+    }
     cmd_rate_hz: float = 20.0
     sim_rate_hz: float = 300.0
     mocap_rate_hz: float = 150.0
@@ -66,6 +78,14 @@ class SysidLogParams:
     z_ref: float = 1.5
     sigma_acc: float = 0.01
     sigma_att_rate: float = float(np.deg2rad(0.5))
+
+    def check(self) -> None:
+        self.require(self.sim_rate_hz >= self.cmd_rate_hz, "sim_rate_hz",
+                     f"must be >= cmd_rate_hz ({self.cmd_rate_hz:g}): integration steps per command")
+        self.require(self.sim_rate_hz >= self.mocap_rate_hz, "sim_rate_hz",
+                     f"must be >= mocap_rate_hz ({self.mocap_rate_hz:g}): integration steps per mocap sample")
+        lo, hi = self.step_hold_s
+        self.require(lo <= hi, "step_hold_s", "must be (min, max) with min <= max")
 
 
 def rk4_scalar(x: list[float], u: list[float], h: float, model: BebopParams) -> list[float]:
@@ -147,6 +167,14 @@ def write_sysid_log(
     params: SysidLogParams = SysidLogParams(),
 ) -> dict[str, Any]:
     """Write the identification log ``out`` and ``out.truth.json``; return the truth dict."""
+    return generate_sysid_log(out, fmt, seed, duration, model, params)[0]
+
+
+def generate_sysid_log(
+    out: Path, fmt: str = "mcap", seed: int = 0, duration: float = 120.0, model: BebopParams | None = None,
+    params: SysidLogParams = SysidLogParams(),
+) -> tuple[dict[str, Any], WrittenLog]:
+    """:func:`write_sysid_log` that also returns what it wrote (topics, counts, size)."""
     out = Path(out)
     model = model or BebopParams()
     u_max = MpcParams().u_max
@@ -187,6 +215,7 @@ def write_sysid_log(
         for t_ns, c in zip(ns(sim["t_cmd"]).tolist(), cmd.tolist(), strict=True):  # one message object each
             msg = Twist(linear=Vector3(x=c[0], y=c[1], z=c[2]), angular=Vector3(x=0.0, y=0.0, z=c[3]))
             writer.write(CMD, int(t_ns), msg)
+    log = written_log(writer)
     write_json(Path(str(out) + ".truth.json"), truth_json)
     out_truth: dict[str, Any] = truth_json
-    return out_truth
+    return out_truth, log

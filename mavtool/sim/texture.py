@@ -31,24 +31,30 @@ mip-mapping).
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.params import params_from_mapping, params_from_yaml
+from mavtool.params import Params, params_from_mapping, params_from_yaml
 from mavtool.sim.shapes import Cylinder, Primitive, Room, local_frame
 
 FloatArray = NDArray[np.floating[Any]]
 
 
 @dataclass(frozen=True)
-class TextureParams:
-    """Procedural texture: texel size (m), tile size (texels, power of two), band, contrast, seed."""
+class TextureParams(Params):
+    """Procedural texture: texel size (m, > 0), tile size (texels, a power of two in 16..8192),
+    band of wavelengths (texels, 2 <= min < max <= tile size, holding at least one frequency
+    of the tile), contrast (>= 0, 0 = uniform grey), smoothing (texels, >= 0), seed (>= 0)."""
 
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "texel_m": "> 0", "tile_size": "[16, 8192]", "min_wavelength_texels": ">= 2", "max_wavelength_texels": "> 0",
+        "contrast": ">= 0", "smooth_texels": ">= 0", "seed": ">= 0",
+    }
     texel_m: float = 0.01
     tile_size: int = 1024
     min_wavelength_texels: float = 4.0
@@ -56,6 +62,15 @@ class TextureParams:
     contrast: float = 1.6
     smooth_texels: float = 0.8
     seed: int = 20240611
+
+    def check(self) -> None:
+        n = self.tile_size
+        self.require(n & (n - 1) == 0, "tile_size", "must be a power of two")
+        lo, hi = self.min_wavelength_texels, self.max_wavelength_texels
+        self.require(lo < hi, "min_wavelength_texels", f"must be < max_wavelength_texels ({hi:g})")
+        self.require(hi <= n, "max_wavelength_texels", f"must be <= tile_size ({n})")
+        self.require(band_has_frequency(n, lo, hi), "max_wavelength_texels",
+                     f"the band {lo:g}..{hi:g} texels holds no frequency of a {n}-texel tile; widen it")
 
     @classmethod
     def from_mapping(cls, m: dict[str, Any] | None) -> TextureParams:
@@ -65,6 +80,24 @@ class TextureParams:
     @classmethod
     def from_yaml(cls, path: str | Path, section: str | None = None) -> TextureParams:
         return params_from_yaml(cls, path, section)
+
+
+def band_has_frequency(n: int, min_wavelength: float, max_wavelength: float) -> bool:
+    """Whether a frequency of the n x n tile's spectrum, ``|k| = sqrt(ky^2 + kx^2)`` (cycles per
+    texel, ``k = (i, j) / n``), lies in the band ``[1 / max_wavelength, 1 / min_wavelength]``
+    that :func:`mip_levels` keeps (an empty band would give a texture of NaN).
+
+    For every column ``j`` the smallest row ``|i|`` that reaches the band is the only candidate;
+    it is tested with the comparison :func:`mip_levels` makes (and its neighbours, for rounding).
+    """
+    j = np.arange(n // 2 + 1, dtype=np.float64)
+    r1 = n / max_wavelength
+    i0 = np.ceil(np.sqrt(np.maximum(r1 * r1 - j * j, 0.0)))
+    i = np.stack([i0 - 1.0, i0, i0 + 1.0])
+    ky, kx = i * (1.0 / n), j[None, :] * (1.0 / n)
+    kr = np.sqrt(ky * ky + kx * kx)
+    inside = (i >= 0) & (i <= n // 2) & (kr >= 1.0 / max_wavelength) & (kr <= 1.0 / min_wavelength)
+    return bool(inside.any())
 
 
 DEFAULT_TEXTURE = TextureParams()
@@ -315,7 +348,7 @@ def texture_albedo(
 
 
 @dataclass(frozen=True)
-class EmitterParams:
+class EmitterParams(Params):
     """Active infrared projector (off unless a projector pose is given to the shader).
 
     A fixed pseudo-random pattern of ``n_dots`` Gaussian dots in the projector's normalised
@@ -326,8 +359,15 @@ class EmitterParams:
     white surface facing the projector). The projector sits ``offset_m`` along x_C of the
     left imager (between the two imagers) with the camera's orientation. Shadows cast by
     solids on the projector side are not modelled.
+
+    Ranges: ``n_dots`` 1..1e7, ``half_x``/``half_y`` in (0, 10] (up to a 84 deg half field),
+    ``dot_sigma`` in (0, 0.1], ``gain_dn`` >= 0, ``offset_m`` any, ``seed`` >= 0.
     """
 
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "n_dots": "[1, 10000000]", "half_x": "(0, 10]", "half_y": "(0, 10]", "dot_sigma": "(0, 0.1]", "gain_dn": ">= 0",
+        "offset_m": "any", "seed": ">= 0",
+    }
     n_dots: int = 5000
     half_x: float = 1.3
     half_y: float = 0.85
