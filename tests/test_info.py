@@ -77,9 +77,9 @@ def test_info_roles_on_ros1_example(shared_data: Path) -> None:
     assert s["kind"] == "ros1" and s["message_count"] == 8647
 
 
-def test_info_usage_errors_exit_2(tmp_path: Path) -> None:
+def test_info_usage_errors_exit_2_and_a_missing_log_3(tmp_path: Path) -> None:
     res = CliRunner().invoke(cli, ["info", str(tmp_path / "missing.bag")])
-    assert res.exit_code == 2
+    assert res.exit_code == 3 and res.stderr.strip() == f"mavtool: error: {tmp_path / 'missing.bag'}: LOG: no such file or folder"
     res = CliRunner().invoke(cli, ["info"])
     assert res.exit_code == 2
 

@@ -15,9 +15,10 @@ densities as in thesis Table A-1 and Kalibr; the discrete-time sigmas at rate f 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,11 +31,14 @@ from mavtool.calib.imu_stream import (
     ImuStreams,
     StampReport,
     check_finite,
+    check_magnitude,
     check_stamps,
+    check_varies,
     remove_duplicates,
 )
+from mavtool.diagnostics import collect_numeric_warnings
 from mavtool.errors import BadInput
-from mavtool.params import load_yaml, params_from_document, params_from_mapping
+from mavtool.params import Params, load_yaml, params_from_document, params_from_mapping
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -61,36 +65,36 @@ UNITS: dict[str, dict[str, str]] = {
 
 
 @dataclass(frozen=True)
-class AllanParams:
+class AllanParams(Params):
     """Analysis parameters (defaults: thesis App. A-1 / IEEE Std 952 reading, Stable32 tau range).
 
-    taus_per_decade: log-spaced taus per decade before rounding to integer averaging factors;
-    max_tau_fraction: longest tau as a fraction of the longest gap-free segment (T/4);
-    confidence: level of the ADEV intervals; gap_factor: an interval longer than this times the
-    median is a gap; gaps: 'split' (pool gap-free segments) or 'refuse'; combine: 'max' or
+    taus_per_decade: log-spaced taus per decade before rounding to integer averaging factors
+    (each tau is one pass over the samples: at most 100);
+    max_tau_fraction: longest tau as a fraction of the longest gap-free segment (T/4; above
+    T/2 no term is left); confidence: level of the ADEV intervals, in (0, 1); gap_factor: an
+    interval longer than this times the median is a gap (> 1: the median interval itself is
+    never one); gaps: 'split' (pool gap-free segments) or 'refuse'; combine: 'max' or
     'mean' over the axes for the Kalibr values; held_fraction: share of exact row repeats above
     which a sensor of a united topic (or a table) is taken to be held (realsense-ros ``copy``
-    repeats 1/3 to 2/3 of the rows; quantised real samples repeat far less often).
+    repeats 1/3 to 2/3 of the rows; quantised real samples repeat far less often; 1: never).
     """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "taus_per_decade": "[1, 100]",
+        "max_tau_fraction": "(0, 0.5]",
+        "confidence": "(0, 1)",
+        "gap_factor": "> 1",
+        "held_fraction": "[0, 1]",
+    }
 
     taus_per_decade: int = 16
     max_tau_fraction: float = 0.25
     confidence: float = 0.683
     gap_factor: float = 1.5
-    gaps: str = "split"
-    combine: str = "max"
+    gaps: Literal["split", "refuse"] = "split"
+    combine: Literal["max", "mean"] = "max"
     held_fraction: float = 0.2
     fit: FitParams = field(default_factory=FitParams)
-
-    def __post_init__(self) -> None:
-        if self.gaps not in ("split", "refuse"):
-            raise ValueError(f"gaps must be 'split' or 'refuse', got {self.gaps!r}")
-        if self.combine not in ("max", "mean"):
-            raise ValueError(f"combine must be 'max' or 'mean', got {self.combine!r}")
-        if not 0 < self.max_tau_fraction <= 0.5:
-            raise ValueError("max_tau_fraction must be in (0, 0.5]")
-        if self.taus_per_decade < 1:
-            raise ValueError("taus_per_decade must be >= 1")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> AllanParams:
@@ -98,9 +102,15 @@ class AllanParams:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> AllanParams:
-        """From a YAML file: the parameters, or an ``allan`` section holding them."""
+        """From a YAML file: the parameters, or an ``allan`` section holding them.
+
+        Raises BadInput for a file that is not UTF-8 YAML, ParamError (naming the file and the
+        dotted key) for a bad value.
+        """
         doc = load_yaml(path)
-        return params_from_document(cls, doc["allan"] if isinstance(doc, dict) and "allan" in doc else doc, path)
+        if isinstance(doc, dict) and "allan" in doc:
+            return params_from_document(cls, doc["allan"], path, "allan")
+        return params_from_document(cls, doc, path)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -140,6 +150,8 @@ class SensorResult:
     ci: AdevInterval
     axes: tuple[AxisReading, ...]
     combined: Combined
+    warnings: tuple[str, ...] = ()
+    """One-line texts on what makes this sensor's result weak (gaps, a line not found or extrapolated)."""
 
     @property
     def rate_hz(self) -> float:
@@ -160,6 +172,8 @@ class AllanResult:
     accel: SensorResult
     gyro: SensorResult
     params: AllanParams
+    warnings: tuple[str, ...] = ()
+    """Both sensors' warnings and any numerical warning of the computation."""
 
     def sensors(self) -> tuple[SensorResult, SensorResult]:
         return self.accel, self.gyro
@@ -187,13 +201,55 @@ def combine_axes(readings: tuple[AxisReading, ...], method: str) -> Combined:
     return Combined(method, _combine(white, method), _combine(rw, method), b, rw_axes)
 
 
+#: a line read further than this factor (half a decade) outside its fitted tau range is warned about
+FAR_EXTRAPOLATION = 10**0.5
+
+
+def sensor_warnings(sensor: str, stamps: StampReport, readings: tuple[AxisReading, ...], gaps: str) -> tuple[str, ...]:
+    """What makes a sensor's result weak: pooled gaps, a -1/2 line not found or read far outside its fit."""
+    out: list[str] = []
+    if stamps.n_gaps and gaps == "split":
+        out.append(
+            f"{sensor}: {stamps.n_gaps} gap(s) in the stamps (largest {stamps.largest_gap_s:.3g} s, "
+            f"~{stamps.dropped_samples} dropped samples): the Allan deviation pools {len(stamps.segments)} gap-free segments"
+        )
+    for a, r in zip(AXES, readings, strict=False):
+        if r.white is None:
+            out.append(f"{sensor} {a}: no -1/2 slope region: white noise density not identifiable "
+                       "(was the IMU stationary? is the log long enough?)")
+        elif not r.white.tau_lo_s / FAR_EXTRAPOLATION <= r.white.read_tau_s <= r.white.tau_hi_s * FAR_EXTRAPOLATION:
+            out.append(f"{sensor} {a}: white noise density read by extrapolating the -1/2 line fitted on "
+                       f"tau {r.white.tau_lo_s:.3g}-{r.white.tau_hi_s:.3g} s to tau = {r.white.read_tau_s:g} s "
+                       "(more than half a decade beyond the fit)")
+    return tuple(out)
+
+
+def check_not_constant(sensor: str, taus: FloatArray, adev: FloatArray, source: str, topic: str | None) -> None:
+    """BadInput when an axis' Allan deviation is zero: its samples do not vary, there is no noise to read."""
+    zero = adev <= 0
+    if np.any(zero):
+        i, k = (int(v[0]) for v in np.nonzero(zero))
+        raise BadInput(
+            source,
+            f"{sensor} {AXES[k]}: the samples do not vary (Allan deviation 0 at tau = {taus[i]:.4g} s): "
+            "a constant or coarsely quantised signal has no noise to identify",
+            topic,
+        )
+
+
 def analyse_sensor(series: ImuSeries, source: str, params: AllanParams, detect_held: bool = True) -> SensorResult:
     """Stamp checks, ADEV and the reading of one sensor's (n, 3) samples.
 
     ``detect_held``: look for held (copied) samples; only for united topics and tables, never for
     a sensor's own topic, whose exact repeats are real quantised samples.
+
+    Raises:
+        BadInput: NaN, absurd values, stamps going backwards, a refused gap, a record too short
+            for two averaging times, an axis whose samples do not vary.
     """
     check_finite(series, source)
+    check_magnitude(series, source)
+    check_varies(series, source)
     clean = remove_duplicates(series, source, params.held_fraction if detect_held else np.inf)
     stamps = check_stamps(clean.t_ns, source, clean.topic, params.gap_factor, params.gaps)
     longest = max(b - a for a, b in stamps.segments)
@@ -207,6 +263,7 @@ def analyse_sensor(series: ImuSeries, source: str, params: AllanParams, detect_h
         )
     pieces = [clean.values[a:b] for a, b in stamps.segments if b - a >= 2]
     taus, adev, counts = overlapping_adev_segments(pieces, stamps.rate_hz, taus)
+    check_not_constant(clean.sensor, taus, adev, source, clean.topic)
     m = np.round(taus * stamps.rate_hz)
     n_phase = counts + 2 * m  # one record with the same number of terms
     slopes0 = np.stack([local_slopes(taus, adev[:, k], counts.astype(np.float64), params.fit.slope_window_decades)
@@ -234,23 +291,30 @@ def analyse_sensor(series: ImuSeries, source: str, params: AllanParams, detect_h
         ci=ci,
         axes=readings,
         combined=combine_axes(readings, params.combine),
+        warnings=sensor_warnings(clean.sensor, stamps, readings, params.gaps),
     )
 
 
 def analyse_streams(streams: ImuStreams, params: AllanParams | None = None) -> AllanResult:
     """Analyse both sensors of ``streams``; the Kalibr update rate is the united topic's message
-    rate when there is one (or a table's row rate), else the faster sensor's rate."""
+    rate when there is one (or a table's row rate), else the faster sensor's rate.
+
+    numpy's RuntimeWarnings become entries of ``warnings`` (never printed by numpy).
+    """
     p = params or AllanParams()
-    held = streams.united_topic is not None or streams.accel.topic is None
-    accel = analyse_sensor(streams.accel, streams.source, p, held)
-    gyro = analyse_sensor(streams.gyro, streams.source, p, held)
-    if streams.united_topic is not None or streams.accel.topic is None:
-        t = streams.accel.t_ns
-        span = (t[-1] - t[0]) * 1e-9
-        rate = float((t.size - 1) / span) if span > 0 else max(accel.rate_hz, gyro.rate_hz)
-    else:
-        rate = max(accel.rate_hz, gyro.rate_hz)
-    return AllanResult(streams.source, streams.united_topic, rate, accel, gyro, p)
+    numeric: list[str] = []
+    with collect_numeric_warnings(numeric, streams.source):
+        held = streams.united_topic is not None or streams.accel.topic is None
+        accel = analyse_sensor(streams.accel, streams.source, p, held)
+        gyro = analyse_sensor(streams.gyro, streams.source, p, held)
+        if streams.united_topic is not None or streams.accel.topic is None:
+            t = streams.accel.t_ns
+            span = (t[-1] - t[0]) * 1e-9
+            rate = float((t.size - 1) / span) if span > 0 else max(accel.rate_hz, gyro.rate_hz)
+        else:
+            rate = max(accel.rate_hz, gyro.rate_hz)
+    return AllanResult(streams.source, streams.united_topic, rate, accel, gyro, p,
+                       (*accel.warnings, *gyro.warnings, *numeric))
 
 
 def allan_from_path(

@@ -26,21 +26,41 @@ quadrature with the weighted residual scatter of the points about the line, time
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.calib.allan_ci import AdevInterval
-from mavtool.params import params_from_mapping
+from mavtool.params import Params, params_from_mapping
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class FitParams:
-    """Parameters of the curve reading (thesis / IEEE 952 defaults)."""
+class FitParams(Params):
+    """Parameters of the curve reading (thesis / IEEE 952 defaults).
+
+    white_read_tau_s, rw_read_tau_s: averaging times [s] at which the -1/2 and +1/2 lines are
+    read (1 s and 3 s by IEEE Std 952); slope_tol: how far a local slope may be from -1/2 or
+    +1/2 and still belong to that region (below 0.5, so that no point can belong to both);
+    slope_window_decades: width of the local-slope window [decades of tau]; min_fit_points:
+    fewest curve points a line is fitted to; trim_sigma: an end point further than this many
+    of its own confidence half-widths off the line is trimmed; bias_instability_factor: ratio
+    of the flicker floor of the ADEV to B (0.664 = sqrt(2 ln 2 / pi); 1 reports the minimum).
+    """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "white_read_tau_s": "> 0",
+        "rw_read_tau_s": "> 0",
+        "slope_tol": "(0, 0.5)",
+        "slope_window_decades": "> 0",
+        "min_fit_points": ">= 1",
+        "trim_sigma": "> 0",
+        "bias_instability_factor": "(0, 1]",
+    }
 
     white_read_tau_s: float = 1.0
     rw_read_tau_s: float = 3.0

@@ -21,7 +21,8 @@ JSON keys (stable; units in ``units``; null where a value does not exist)::
                      "bias_instability": {...}, "discrete": {...}},
         "curve": {"tau_s": [...], "n_terms": [...], "adev": {"x": [...], ...},
                   "adev_lower": {...}, "adev_upper": {...}, "confidence"}},
-     "kalibr": {the six Kalibr keys, "combine"}}
+     "kalibr": {the six Kalibr keys, "combine"},
+     "warnings": [one-line texts: gaps pooled, a -1/2 line not found or read far outside its fit, numerical warnings]}
 
 ``uncertainty`` is ~1 sigma in the value's unit (see :mod:`mavtool.calib.allan_fit`).
 """
@@ -129,6 +130,7 @@ def result_to_json(result: AllanResult, rostopic: str | None = None) -> dict[str
         "accel": sensor_to_json(result.accel),
         "gyro": sensor_to_json(result.gyro),
         "kalibr": {**kalibr_values(result, rostopic), "combine": result.params.combine},
+        "warnings": list(result.warnings),
     }
 
 

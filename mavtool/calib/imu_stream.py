@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.errors import BadInput
+from mavtool.io.textfile import check_utf8
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -225,6 +226,41 @@ def check_finite(series: ImuSeries, path: str) -> None:
         )
 
 
+def check_varies(series: ImuSeries, path: str) -> None:
+    """BadInput when every sample of the series, or every sample of one axis, is the same value:
+    a constant signal has no noise to identify (its Allan deviation is zero)."""
+    v = series.values
+    if v.shape[0] < 2:
+        return
+    if bool(np.all(v == v[0])):
+        raise BadInput(path, f"{series.sensor}: all {v.shape[0]} samples are equal ({', '.join(f'{x:g}' for x in v[0])}): "
+                             "a constant signal has no noise to identify", series.topic)
+    stuck = np.flatnonzero(np.all(v == v[0], axis=0))
+    if stuck.size:
+        k = int(stuck[0])
+        raise BadInput(path, f"{series.sensor} {'xyz'[k]}: the samples do not vary (all {v[0, k]:g}): "
+                             "a constant signal has no noise to identify", series.topic)
+
+
+#: |value| above which a sample is not a measurement (accel m/s^2 ~ 10^4 g, gyro rad/s ~ 1600 rev/s)
+ABSURD = {"accel": 1e5, "gyro": 1e4}
+
+
+def check_magnitude(series: ImuSeries, path: str) -> None:
+    """BadInput naming the first sample whose magnitude no IMU measures (:data:`ABSURD`)."""
+    limit = ABSURD.get(series.sensor, 1e5)
+    big = np.any(np.abs(series.values) > limit, axis=1)
+    if np.any(big):
+        i = int(np.flatnonzero(big)[0])
+        unit = "m/s^2" if series.sensor == "accel" else "rad/s"
+        raise BadInput(
+            path,
+            f"{series.sensor} sample {i} (stamp {series.t_ns[i] * 1e-9:.9f} s) is {np.abs(series.values[i]).max():.3g} "
+            f"{unit}: not a measurement (above {limit:g} {unit}; {int(big.sum())} samples above it)",
+            series.topic,
+        )
+
+
 # ---------------------------------------------------------------------------------------
 # plain tables: csv / npz
 # ---------------------------------------------------------------------------------------
@@ -251,56 +287,157 @@ def _table_streams(path: str, t_ns: IntArray, accel: FloatArray, gyro: FloatArra
     return ImuStreams(path, a, g, None)
 
 
-def read_imu_csv(path: str | Path) -> ImuStreams:
-    """Samples from a csv with a header row naming t (s) or t_ns, ax..az, gx..gz."""
-    p = Path(path)
+#: longest header line taken (a file without a line break in its first MiB is no csv)
+_MAX_HEADER = 1 << 20
+#: stamps in s that still fit int64 ns
+_MAX_T_S = 9.2e9
+
+
+def _data_lines(path: Path) -> Iterator[tuple[int, str]]:
+    """(line number, text) of the data rows as ``np.loadtxt`` counts them: below the header,
+    comments (from '#') cut off, blank lines skipped. Only for locating an error."""
+    with path.open(encoding="utf-8") as fh:
+        fh.readline()
+        for no, raw in enumerate(fh, start=2):
+            text = raw.split("#", 1)[0]
+            if text.strip():
+                yield no, text
+
+
+def _line_of_row(path: Path, row: int) -> int:
+    """The line number of data row ``row`` (0-based) of a csv."""
+    for k, (no, _text) in enumerate(_data_lines(path)):
+        if k == row:
+            return no
+    return -1
+
+
+def _locate_parse_error(path: Path, delim: str | None, names: list[str], cols: list[int], int_cols: set[int]) -> str | None:
+    """'line N: ...' for the first data row whose used cells are missing or not numbers (None if none is)."""
+    for no, text in _data_lines(path):
+        cells = text.split(delim) if delim else text.split()
+        if len(cells) <= max(cols):
+            return f"line {no}: {len(cells)} cells, the header names {len(names)} columns"
+        for c in cols:
+            cell = cells[c].strip()
+            try:
+                int(cell) if c in int_cols else float(cell)
+            except ValueError:
+                kind = "a whole number of ns" if c in int_cols else "a number"
+                shown = cell if len(cell) <= 40 else cell[:37] + "..."
+                return f"line {no}, column {names[c]!r}: {shown!r} is not {kind}"
+    return None
+
+
+def _load_columns(path: Path, delim: str | None, names: list[str], cols: list[int], dtype: type) -> np.ndarray:
+    """Columns ``cols`` of the csv below its header as a (rows, len(cols)) array; BadInput naming the line."""
+    import warnings
+
     try:
-        with p.open() as fh:
-            header = fh.readline()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": checked by the caller
+            out: np.ndarray = np.loadtxt(path, delimiter=delim, skiprows=1, usecols=cols, dtype=dtype, ndmin=2, encoding="utf-8")
+    except (ValueError, OverflowError) as exc:
+        where = _locate_parse_error(path, delim, names, cols, set(cols) if dtype is np.int64 else set())
+        raise BadInput(path, where or f"csv does not parse: {' '.join(str(exc).split())}") from None
+    return np.asarray(out)
+
+
+def read_imu_csv(path: str | Path) -> ImuStreams:
+    """Samples from a csv with a header row naming t (s) or t_ns, ax..az, gx..gz.
+
+    Raises:
+        BadInput (naming the file and the line): not UTF-8 text, no header, a cell that is not a
+        number, a missing cell, no data rows, NaN or inf, a stamp out of range, time going backwards.
+    """
+    p = Path(path)
+    check_utf8(p)
+    try:
+        with p.open(encoding="utf-8") as fh:
+            header = fh.readline(_MAX_HEADER)
     except OSError as exc:
         raise BadInput(p, f"cannot read: {exc.strerror or exc}") from None
+    if len(header) >= _MAX_HEADER and not header.endswith("\n"):
+        raise BadInput(p, "the first line is longer than 1 MiB: not a csv header")
     delim = "," if "," in header else None
     names = [_norm(c) for c in (header.split(",") if delim else header.split())]
     ia, ig = _pick(names, _ACCEL), _pick(names, _GYRO)
     it_s = next((names.index(c) for c in _TIME_S if c in names), None)
     it_ns = next((names.index(c) for c in _TIME_NS if c in names), None)
     if ia is None or ig is None or (it_s is None and it_ns is None):
-        raise BadInput(p, f"csv header must name t (or t_ns), ax, ay, az, gx, gy, gz; found {names}")
-    try:
-        vals = np.loadtxt(p, delimiter=delim, skiprows=1, usecols=[*ia, *ig], dtype=np.float64, ndmin=2)
-        if it_s is not None:
-            t_s = np.loadtxt(p, delimiter=delim, skiprows=1, usecols=[it_s], dtype=np.float64, ndmin=1)
-            t_ns = np.round(t_s * 1e9).astype(np.int64)
-        else:
-            assert it_ns is not None
-            t_ns = np.loadtxt(p, delimiter=delim, skiprows=1, usecols=[it_ns], dtype=np.int64, ndmin=1)
-    except ValueError as exc:
-        raise BadInput(p, f"csv does not parse: {exc}") from None
+        shown = str(names[:12])[:200] + (" ..." if len(names) > 12 else "")
+        raise BadInput(p, f"csv header must name t (or t_ns), ax, ay, az, gx, gy, gz; found {shown}")
+    if it_s is not None:
+        table = _load_columns(p, delim, names, [it_s, *ia, *ig], np.float64)
+        t_s, vals = table[:, 0], table[:, 1:]
+        bad_t = ~(np.isfinite(t_s) & (np.abs(t_s) < _MAX_T_S))
+        if np.any(bad_t):
+            k = int(np.flatnonzero(bad_t)[0])
+            raise BadInput(p, f"line {_line_of_row(p, k)}: time {float(t_s[k])!r} s is not a finite stamp (|t| < {_MAX_T_S:g} s; "
+                              "stamps in ns go in a column named t_ns)")
+        t_ns = np.round(t_s * 1e9).astype(np.int64)
+    else:
+        assert it_ns is not None
+        t_ns = _load_columns(p, delim, names, [it_ns], np.int64)[:, 0]
+        vals = _load_columns(p, delim, names, [*ia, *ig], np.float64)
+    if t_ns.size == 0:
+        raise BadInput(p, "no data rows below the header")
+    bad = ~np.all(np.isfinite(vals), axis=1)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        cols = [names[c] for c, ok in zip([*ia, *ig], np.isfinite(vals[k]), strict=True) if not ok]
+        raise BadInput(p, f"line {_line_of_row(p, k)}: {', '.join(cols)} NaN or inf ({int(bad.sum())} rows with NaN or inf)")
+    back = np.flatnonzero(np.diff(t_ns) < 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise BadInput(p, f"line {_line_of_row(p, k)}: time goes backwards "
+                          f"({t_ns[k] * 1e-9:.9f} s after {t_ns[k - 1] * 1e-9:.9f} s)")
     return _table_streams(str(p), np.asarray(t_ns, dtype=np.int64), vals[:, :3], vals[:, 3:])
 
 
 def read_imu_npz(path: str | Path) -> ImuStreams:
-    """Samples from an npz with t (s) or t_ns and ax..gz (or accel, gyro as (n, 3))."""
+    """Samples from an npz with t (s) or t_ns and ax..gz (or accel, gyro as (n, 3)).
+
+    Raises:
+        BadInput: not an npz, missing or non-numeric arrays, lengths that disagree, a stamp that
+        is not finite or out of range.
+    """
+    import zipfile
+    import zlib
+
     p = Path(path)
     try:
         z = np.load(p, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise BadInput(p, f"not a readable npz: {exc}") from None
-    with z:
-        keys = list(z.keys())
-        if "t_ns" in keys:
-            t_ns = np.asarray(z["t_ns"]).astype(np.int64)
-        elif "t" in keys:
-            t_ns = np.round(np.asarray(z["t"], dtype=np.float64) * 1e9).astype(np.int64)
-        else:
-            raise BadInput(p, f"npz needs 't' (s) or 't_ns'; keys: {keys}")
-        if "accel" in keys and "gyro" in keys:
-            accel, gyro = np.asarray(z["accel"], np.float64), np.asarray(z["gyro"], np.float64)
-        elif all(k in keys for k in ("ax", "ay", "az", "gx", "gy", "gz")):
-            accel = np.stack([np.asarray(z[k], np.float64) for k in ("ax", "ay", "az")], axis=1)
-            gyro = np.stack([np.asarray(z[k], np.float64) for k in ("gx", "gy", "gz")], axis=1)
-        else:
-            raise BadInput(p, f"npz needs ax, ay, az, gx, gy, gz (or accel, gyro); keys: {keys}")
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise BadInput(p, f"not a readable npz: {' '.join(str(exc).split())[:200]}") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise BadInput(p, "not an npz archive (a single .npy array)")
+    try:
+        with z:
+            keys = list(z.keys())
+            if "t_ns" in keys:
+                t_raw = np.asarray(z["t_ns"])
+                if t_raw.dtype.kind not in "iu":
+                    raise BadInput(p, f"npz 't_ns' must hold integers (ns), has dtype {t_raw.dtype}")
+                t_ns = t_raw.astype(np.int64)
+            elif "t" in keys:
+                t_s = np.asarray(z["t"], dtype=np.float64).ravel()
+                bad_t = ~(np.isfinite(t_s) & (np.abs(t_s) < _MAX_T_S))
+                if np.any(bad_t):
+                    k = int(np.flatnonzero(bad_t)[0])
+                    raise BadInput(p, f"npz 't' row {k}: {float(t_s[k])!r} s is not a finite stamp (|t| < {_MAX_T_S:g} s)")
+                t_ns = np.round(t_s * 1e9).astype(np.int64)
+            else:
+                raise BadInput(p, f"npz needs 't' (s) or 't_ns'; keys: {keys[:20]}")
+            if "accel" in keys and "gyro" in keys:
+                accel, gyro = np.asarray(z["accel"], np.float64), np.asarray(z["gyro"], np.float64)
+            elif all(k in keys for k in ("ax", "ay", "az", "gx", "gy", "gz")):
+                accel = np.stack([np.asarray(z[k], np.float64).ravel() for k in ("ax", "ay", "az")], axis=1)
+                gyro = np.stack([np.asarray(z[k], np.float64).ravel() for k in ("gx", "gy", "gz")], axis=1)
+            else:
+                raise BadInput(p, f"npz needs ax, ay, az, gx, gy, gz (or accel, gyro); keys: {keys[:20]}")
+    except (OSError, ValueError, TypeError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise BadInput(p, f"npz arrays are not usable: {' '.join(str(exc).split())[:200]}") from None
     t_ns = t_ns.ravel()
     if accel.shape != (t_ns.size, 3) or gyro.shape != (t_ns.size, 3):
         raise BadInput(p, f"npz arrays disagree in length: t {t_ns.shape}, accel {accel.shape}, gyro {gyro.shape}")

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,32 +39,48 @@ from mavtool.calib.mocap_estimate import (
 from mavtool.calib.mocap_floor import FloorCheck, depth_points_C, floor_check
 from mavtool.calib.mocap_landmark import DegenerateLandmark, landmark_frame
 from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
-from mavtool.errors import BadInput
+from mavtool.calib.numerics import check_positions
+from mavtool.diagnostics import collect_numeric_warnings
+from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray, se3
 from mavtool.io.extrinsics import parse_transform, read_transform
+from mavtool.io.textfile import check_utf8
 from mavtool.lie import interpolate_poses
-from mavtool.params import params_from_yaml
+from mavtool.params import Params, params_from_yaml
 
 CALIB_META = "mavtool.calib_target"
 """MCAP metadata record (key ``json``) a calibration log may carry: pattern, T_L_P, topics."""
 
 
 @dataclass(frozen=True)
-class CalibMocapParams:
+class CalibMocapParams(Params):
     """Parameters (thesis default alpha = 0.01; thresholds chosen here).
 
-    alpha: learning factor of the online estimate (Eq. A-5).
-    max_reprojection_px: reject frames whose PnP reprojection RMS exceeds this (px).
-    max_edge_width_px: reject frames whose chessboard edge width (cv2.estimateChessboardSharpness)
-        exceeds this (px): motion blur.
-    huber_k: Huber threshold of the batch mean (in robust standard deviations).
+    alpha: learning factor of the online estimate (Eq. A-5), in (0, 1] (1: the last frame).
+    max_reprojection_px: reject frames whose PnP reprojection RMS exceeds this (px; inf: never).
+    max_edge_width_px: reject frames whose pattern edge width (:func:`mocap_pattern.edge_width_px`)
+        exceeds this (px): motion blur (inf: never).
+    huber_k: Huber threshold of the batch mean (in robust standard deviations, > 0).
     max_mocap_gap_s: a frame needs mocap samples on both sides within this gap (s).
-    min_landmark_angle_deg: reject landmark markers closer to collinear than this (deg).
+    min_landmark_angle_deg: reject landmark markers closer to collinear than this (deg, below 90).
     floor_band_m: points within this of z = 0 after calibration count as floor (m).
     floor_max_frames: depth frames used for the floor check (evenly spaced).
     floor_stride: pixel stride of the floor check.
     floor_max_range_m: depth beyond this is ignored (m).
     """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "alpha": "(0, 1]",
+        "max_reprojection_px": "(0, inf]",
+        "max_edge_width_px": "(0, inf]",
+        "huber_k": "> 0",
+        "max_mocap_gap_s": "> 0",
+        "min_landmark_angle_deg": "[0, 90)",
+        "floor_band_m": "> 0",
+        "floor_max_frames": ">= 1",
+        "floor_stride": ">= 1",
+        "floor_max_range_m": "> 0",
+    }
 
     alpha: float = 0.01
     max_reprojection_px: float = 1.0
@@ -79,6 +95,8 @@ class CalibMocapParams:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> CalibMocapParams:
+        """From a YAML file of these keys; BadInput for a file that is not UTF-8 YAML,
+        ParamError naming the file and the key for a bad value."""
         return params_from_yaml(cls, path)
 
 
@@ -152,6 +170,8 @@ class CalibMocapResult:
     floor: FloorCheck | None
     pattern: str
     params: CalibMocapParams
+    warnings: tuple[str, ...] = ()
+    """One-line texts on what makes the result weak (few frames, no floor check, numerics)."""
 
     def to_dict(self) -> dict[str, Any]:
         online_final = self.online.T[-1]
@@ -169,6 +189,7 @@ class CalibMocapResult:
             "floor_check": None if self.floor is None else self.floor.to_dict(),
             "pattern": self.pattern,
             "params": dataclasses.asdict(self.params),
+            "warnings": list(self.warnings),
         }
 
 
@@ -189,20 +210,30 @@ def read_calib_meta(log: Any) -> dict[str, Any]:
 
 def read_transform_file(path: str | Path, key: str = "T_L_P") -> FloatArray:
     """A 4x4 transform from a YAML / JSON file: a matrix, or a mapping with ``key`` (a matrix,
-    or a mapping with 'matrix')."""
+    or a mapping with 'matrix'). BadInput for a file that is not UTF-8 text or holds no rigid transform."""
+    check_utf8(path)
     return read_transform(path, (key,))
 
 
 def _camera_info(log: Any, topic: str) -> tuple[FloatArray, FloatArray]:
+    mtype = log.topics[topic].msgtype
+    if mtype != "sensor_msgs/msg/CameraInfo":
+        raise BadInput(log.path, f"type {mtype} is not sensor_msgs/msg/CameraInfo", topic)
     for m in log.messages([topic]):
         msg = m.decode()
-        k = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=np.float64).reshape(3, 3)
-        d = np.asarray(getattr(msg, "d", getattr(msg, "D", [])), dtype=np.float64).ravel()
+        try:
+            k = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=np.float64).reshape(3, 3)
+            d = np.asarray(getattr(msg, "d", getattr(msg, "D", [])), dtype=np.float64).ravel()
+        except (TypeError, ValueError):
+            raise BadInput(log.path, "camera_info has no 3x3 intrinsics (K) and distortion (D)", topic) from None
         model = str(getattr(msg, "distortion_model", "plumb_bob") or "plumb_bob")
         if model not in ("plumb_bob", "rational_polynomial", "radtan"):
             raise BadInput(log.path, f"distortion model {model!r} is not supported (plumb_bob / rational_polynomial)", topic)
         if not (np.all(np.isfinite(k)) and k[0, 0] > 0 and k[1, 1] > 0):
             raise BadInput(log.path, "camera_info has no valid intrinsics (K)", topic)
+        if d.size not in (0, 4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
+            raise BadInput(log.path, f"camera_info distortion D has {d.size} values (OpenCV takes 4, 5, 8, 12 or 14 finite ones)",
+                           topic)
         return k, d if d.size else np.zeros(5)
     raise BadInput(log.path, "camera_info topic has no messages", topic)
 
@@ -214,9 +245,12 @@ def _grey(img: np.ndarray) -> np.ndarray:
         code = cv2.COLOR_RGBA2GRAY if img.shape[2] == 4 else cv2.COLOR_RGB2GRAY
         img = cv2.cvtColor(img, code)
     if img.dtype != np.uint8:
-        a = img.astype(np.float64)
-        hi = float(np.percentile(a, 99.5)) or 1.0
-        img = np.clip(a * (255.0 / hi), 0, 255).astype(np.uint8)
+        # NaN / inf pixels (float images) count as black; a scale that overflows saturates
+        with np.errstate(all="ignore"):
+            a = np.nan_to_num(img.astype(np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+            hi = float(np.percentile(a, 99.5)) or 1.0
+            scaled = np.nan_to_num(a * (np.float64(255.0) / hi), nan=0.0, posinf=255.0, neginf=0.0)
+        img = np.clip(scaled, 0, 255).astype(np.uint8)
     return img
 
 
@@ -362,13 +396,17 @@ def read_calib_inputs(
     if pattern is None:
         if "pattern" not in meta:
             raise BadInput(p, "no pattern: give --pattern chessboard:COLSxROWS:SQUARE_M")
-        pattern = PatternSpec.parse(str(meta["pattern"]))
+        try:
+            pattern = PatternSpec.parse(str(meta["pattern"]))
+        except ParamError as exc:
+            raise BadInput(p, f"metadata {CALIB_META}: {exc}") from None
     if T_L_P is None:
         if "T_L_P" not in meta:
             raise BadInput(p, "pattern placement on the landmark unknown: give --pattern-in-landmark FILE")
         T_L_P = parse_transform(meta["T_L_P"], f"{p} metadata {CALIB_META}", ())
     # mocap first: cheap, and a degenerate landmark or missing mocap fails before the image search
     cam = read_pose_topic(p, topics.camera_body)
+    check_positions(p, topics.camera_body, cam.t, cam.p_W)
     t_l, T_W_L = _landmark(p, topics, params)
     gap = params.max_mocap_gap_s
 
@@ -394,9 +432,12 @@ def _landmark(p: Path, topics: CalibTopics, params: CalibMocapParams) -> tuple[F
 
     if topics.landmark_body is not None:
         lm = read_pose_topic(p, topics.landmark_body)
+        check_positions(p, topics.landmark_body, lm.t, lm.p_W)
         return lm.t, lm.T_W_X
     assert topics.landmark_markers is not None
     trajs = [read_pose_topic(p, t) for t in topics.landmark_markers]
+    for tr, topic in zip(trajs, topics.landmark_markers, strict=True):
+        check_positions(p, topic, tr.t, tr.p_W)
     t_l = trajs[0].t
     pos = [trajs[0].p_W]
     for tr, topic in zip(trajs[1:], topics.landmark_markers[1:], strict=True):
@@ -414,12 +455,33 @@ def _landmark(p: Path, topics: CalibTopics, params: CalibMocapParams) -> tuple[F
 # ---------------------------------------------------------------------------- estimation
 
 
+#: fewer accepted frames than this make the batch estimate and its spread weak (a warning)
+MIN_GOOD_FRAMES = 10
+
+
 def estimate(inp: CalibInputs, params: CalibMocapParams = CalibMocapParams()) -> CalibMocapResult:
     """T_M_C from the per-frame measurements: rejection, per-frame Eq. A-3, online and batch.
+
+    ``warnings`` of the result: fewer than :data:`MIN_GOOD_FRAMES` accepted frames, a depth topic
+    that gave no floor check, and numpy's RuntimeWarnings (never printed by numpy).
 
     Raises:
         BadInput: no pattern in any image, no mocap around the image stamps, no frame left.
     """
+    numeric: list[str] = []
+    with collect_numeric_warnings(numeric, str(inp.path)):
+        res = _estimate(inp, params)
+    weak: list[str] = []
+    if res.frames_used < MIN_GOOD_FRAMES:
+        weak.append(f"{inp.path}: only {res.frames_used} of {res.frames_total} frames passed the checks "
+                    f"(fewer than {MIN_GOOD_FRAMES}): T_M_C and its spread rest on few measurements")
+    if inp.topics.depth is not None and res.floor is None:
+        weak.append(f"{inp.path}: no floor check: no depth point within {params.floor_band_m:g} m of z = 0 "
+                    "at a frame with mocap")
+    return dataclasses.replace(res, warnings=(*weak, *numeric))
+
+
+def _estimate(inp: CalibInputs, params: CalibMocapParams) -> CalibMocapResult:
     fr = inp.frames
     n = len(fr.t)
     img_topic = inp.topics.image

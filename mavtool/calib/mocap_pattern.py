@@ -21,35 +21,67 @@ both edge directions and barely sees a one-directional blur.)
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray, se3
+from mavtool.params import Params
+
+#: the cv2.aruco predefined dictionaries a ChArUco board may use
+ARUCO_DICTIONARIES: tuple[str, ...] = (
+    *(f"DICT_{b}X{b}_{n}" for b in (4, 5, 6, 7) for n in (50, 100, 250, 1000)),
+    "DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_16h5", "DICT_APRILTAG_25h9", "DICT_APRILTAG_36h10",
+    "DICT_APRILTAG_36h11", "DICT_ARUCO_MIP_36h12",
+)
+
+PATTERN_FORMAT = "chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]"
 
 
 @dataclass(frozen=True)
-class PatternSpec:
+class PatternSpec(Params):
     """A planar pattern: kind 'chessboard' or 'charuco', inner corners cols x rows, square (m).
 
-    For ChArUco, ``cols`` x ``rows`` are the squares of the board, ``marker_m`` the marker
-    side and ``dictionary`` the cv2.aruco dictionary name.
+    For ChArUco, ``cols`` x ``rows`` are the squares of the board (at least 6 inner corners,
+    the fewest the detector takes), ``marker_m`` the marker side (0 < marker < square) and
+    ``dictionary`` the cv2.aruco dictionary name (:data:`ARUCO_DICTIONARIES`). Counts are at
+    most 1000 a side, sizes positive metres.
     """
 
-    kind: str = "chessboard"
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "cols": "[2, 1000]",
+        "rows": "[2, 1000]",
+        "square_m": "> 0",
+        "marker_m": ">= 0",
+    }
+
+    kind: Literal["chessboard", "charuco"] = "chessboard"
     cols: int = 9
     rows: int = 6
     square_m: float = 0.06
     marker_m: float = 0.0
     dictionary: str = "DICT_4X4_50"
 
+    def check(self) -> None:
+        if self.kind == "charuco":
+            self.require((self.cols - 1) * (self.rows - 1) >= 6, "cols",
+                         f"a ChArUco board of {self.cols}x{self.rows} squares has fewer than 6 inner corners")
+            self.require(0 < self.marker_m < self.square_m, "marker_m",
+                         f"a ChArUco marker must be > 0 and smaller than the square ({self.square_m:g} m)")
+            self.require(self.dictionary in ARUCO_DICTIONARIES, "dictionary",
+                         "must be a cv2.aruco dictionary: " + ", ".join(ARUCO_DICTIONARIES[:4]) + ", ...")
+
     @classmethod
     def parse(cls, text: str) -> PatternSpec:
         """'chessboard:COLSxROWS:SQUARE_M' or 'charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]'.
 
         Raises:
-            ValueError: malformed text.
+            ParamError (a ValueError): malformed text (key ``pattern``) or a value out of range
+            (the field's key, e.g. ``cols``).
         """
         parts = text.split(":")
         kind = parts[0].lower()
@@ -57,18 +89,14 @@ class PatternSpec:
             cols, rows = (int(v) for v in parts[1].lower().split("x"))
             square = float(parts[2])
             if kind == "chessboard" and len(parts) == 3:
-                spec = cls("chessboard", cols, rows, square)
+                args: tuple[Any, ...] = ("chessboard", cols, rows, square)
             elif kind == "charuco" and len(parts) in (4, 5):
-                spec = cls("charuco", cols, rows, square, float(parts[3]), parts[4] if len(parts) == 5 else "DICT_4X4_50")
+                args = ("charuco", cols, rows, square, float(parts[3]), parts[4] if len(parts) == 5 else "DICT_4X4_50")
             else:
                 raise ValueError
         except (IndexError, ValueError):
-            raise ValueError(
-                f"pattern {text!r}: expected chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]"
-            ) from None
-        if cols < 2 or rows < 2 or not square > 0:
-            raise ValueError(f"pattern {text!r}: need at least 2x2 corners and a positive square size")
-        return spec
+            raise ParamError("pattern", text, f"expected {PATTERN_FORMAT}") from None
+        return cls(*args)
 
     def __str__(self) -> str:
         if self.kind == "charuco":
@@ -164,7 +192,7 @@ def detect_charuco(img: NDArray[np.uint8], spec: PatternSpec) -> Detection | Non
     corners, ids, _, _ = aruco.CharucoDetector(board).detectBoard(img)
     if ids is None or len(ids) < 6:
         return None
-    obj = np.asarray(board.getChessboardCorners(), dtype=np.float64)[ids.ravel()]
+    obj = np.asarray(board.getChessboardCorners(), dtype=np.float64)[np.asarray(ids, dtype=np.intp).ravel()]
     c = corners.reshape(-1, 2).astype(np.float64)
     return Detection(c, obj, edge_width_px(img, c))
 

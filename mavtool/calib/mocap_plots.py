@@ -8,7 +8,7 @@ import numpy as np
 
 from mavtool.calib.mocap import CalibMocapResult
 from mavtool.calib.mocap_estimate import pose_errors
-from mavtool.io.output import atomic_path
+from mavtool.io.output import atomic_path, make_dirs
 
 
 def plot_calibration(result: CalibMocapResult, out_dir: str | Path) -> list[Path]:
@@ -20,7 +20,7 @@ def plot_calibration(result: CalibMocapResult, out_dir: str | Path) -> list[Path
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dirs(out)
     paths = []
     on = result.online
     t = on.t - on.t[0]

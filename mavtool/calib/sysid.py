@@ -31,27 +31,66 @@ Units: s, m, m/s, rad. Computation is separate from reading the log (:func:`read
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from mavtool.errors import BadInput
+from mavtool.calib.numerics import check_positions
+from mavtool.diagnostics import collect_numeric_warnings
+from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray
-from mavtool.params import params_from_yaml
+from mavtool.params import Params, params_from_yaml
 from mavtool.plan.params import BebopParams, MpcParams
+from mavtool.resources import require_memory
 
 TABLE_NAMES = ("K_vz", "K_phi", "K_theta", "tau_vz", "tau_phi", "tau_theta", "A_x", "A_y")
 FIELD = {"K_vz": "k_vz", "K_phi": "k_phi", "K_theta": "k_theta", "tau_vz": "tau_vz", "tau_phi": "tau_phi",
          "tau_theta": "tau_theta", "A_x": "a_x", "A_y": "a_y"}
 """Table A-3 names -> BebopParams field names."""
 
+#: bounds of the time constants in the output-error fit (s): a value at a bound is not identified
+TAU_BOUNDS = (1e-3, 10.0)
+#: fewest pose samples of the fit part and of the held-out part
+MIN_FIT_SAMPLES = 50
+MIN_VALIDATION_SAMPLES = 10
+#: |normalised command| above which a cmd_vel value is not a bebop_autonomy command
+MAX_COMMAND = 10.0
+#: step of the validation simulation (s)
+VALIDATION_DT = 0.01
+#: bytes per point of the zero-order-hold grid (stamps, 4 inputs, one simulated response, interpolation)
+_GRID_BYTES = 64
+
 
 @dataclass(frozen=True)
-class SysidParams:
-    """Identification settings. ``u_max`` = (tilt rad, tilt rad, vz m/s, yaw rate rad/s) that a
-    normalised command of 1 means (default: the planner's input limits, MpcParams.u_max)."""
+class SysidParams(Params):
+    """Identification settings.
+
+    ``u_max`` = (tilt rad, tilt rad, vz m/s, yaw rate rad/s) that a normalised command of 1
+    means (default: the planner's input limits, MpcParams.u_max; tilts below pi/2).
+    ``validation_fraction``: share of the log (at its end) held out for validation, in (0, 1);
+    ``validation_horizon_s``: length of each validation window simulated from the measured
+    state (s); ``grid_dt_s``: step of the zero-order-hold simulation of the first-order loops
+    (s, at most 0.1 s so that the 0.2-0.3 s time constants are resolved); ``cutoff_hz``: cut-off
+    of the smoothing splines of position and attitude; ``drag_cutoff_hz``: the slower cut-off of
+    the drag regression (not above ``cutoff_hz``), both in [0.01, 1000] Hz;
+    ``min_attitude_range_deg`` / ``min_speed_range_mps``: below both, the log has no motion;
+    ``g``: gravity (m/s^2).
+    """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "u_max": "> 0",
+        "validation_fraction": "(0, 1)",
+        "validation_horizon_s": "> 0",
+        "grid_dt_s": "(0, 0.1]",
+        "cutoff_hz": "[0.01, 1000]",
+        "drag_cutoff_hz": "[0.01, 1000]",
+        "min_attitude_range_deg": ">= 0",
+        "min_speed_range_mps": ">= 0",
+        "g": "> 0",
+    }
 
     u_max: tuple[float, float, float, float] = MpcParams().u_max
     validation_fraction: float = 0.25
@@ -63,8 +102,16 @@ class SysidParams:
     min_speed_range_mps: float = 0.05
     g: float = 9.81
 
+    def check(self) -> None:
+        self.require(self.u_max[0] < np.pi / 2 and self.u_max[1] < np.pi / 2, "u_max",
+                     "the two tilt limits (rad) must be below pi/2")
+        self.require(self.drag_cutoff_hz <= self.cutoff_hz, "drag_cutoff_hz",
+                     f"must be <= cutoff_hz ({self.cutoff_hz:g} Hz): the drag regression is the slower smoother")
+
     @classmethod
     def from_yaml(cls, path: str | Path) -> SysidParams:
+        """From a YAML file of these keys; BadInput for a file that is not UTF-8 YAML,
+        ParamError naming the file and the key for a bad value."""
         return params_from_yaml(cls, path)
 
 
@@ -150,7 +197,7 @@ def fit_first_order(t_grid: FloatArray, u_grid: FloatArray, t_meas: FloatArray, 
     # start: static gain from the regression y ~ K u, tau 0.3 s
     uu = np.interp(t_meas, t_grid, u_grid)
     k0 = float(uu @ y_meas) / max(float(uu @ uu), 1e-12) or 1.0
-    sol = least_squares(resid, [k0, 0.3], bounds=([-np.inf, 1e-3], [np.inf, 10.0]), x_scale=[1.0, 0.1])
+    sol = least_squares(resid, [k0, 0.3], bounds=([-np.inf, TAU_BOUNDS[0]], [np.inf, TAU_BOUNDS[1]]), x_scale=[1.0, 0.1])
     return _with_ci(sol.x, sol.jac, sol.fun)
 
 
@@ -216,6 +263,9 @@ class SysidResult:
     t_val: FloatArray
     measured: dict[str, FloatArray]
     predicted: dict[str, FloatArray]
+    warnings: tuple[str, ...] = ()
+    """One-line texts on what makes the result weak (a loop barely excited, a time constant at
+    its fit bound, a validation channel without variation, repeated stamps, numerics)."""
 
     def bebop_params(self, g: float = 9.81) -> BebopParams:
         """The fitted values as the planner's model parameters."""
@@ -229,6 +279,7 @@ class SysidResult:
             "fit_rms": self.fit_rms,
             "samples": {"fit": self.n_fit, "validation": self.n_val},
             "model": dataclasses.asdict(self.bebop_params()),
+            "warnings": list(self.warnings),
         }
 
 
@@ -258,9 +309,39 @@ def _yaw_frame(psi: FloatArray, v: FloatArray) -> FloatArray:
 def identify(inp: SysidInputs, params: SysidParams = SysidParams(), source: str | None = None, topic: str | None = None) -> SysidResult:
     """Fit the 8 parameters; validate on the last ``validation_fraction`` of the log.
 
+    ``warnings`` of the result name what makes it weak (see :class:`SysidResult`); numpy's
+    RuntimeWarnings end up there too instead of on stderr.
+
     Raises:
-        BadInput: too few samples, or no motion / no excitation in the data.
+        BadInput: too few samples (in all, in the fit or the held-out part), no motion / no
+            excitation in the data, or identified values the model cannot take.
+        ParamError: a ``grid_dt_s`` whose simulation grid does not fit in memory.
     """
+    numeric: list[str] = []
+    notes: list[str] = []
+    with collect_numeric_warnings(numeric, str(source)):
+        res = _identify(inp, params, source, topic, notes)
+    return dataclasses.replace(res, warnings=(*notes, *numeric))
+
+
+def _weak_fits(values: dict[str, float], ci: dict[str, float]) -> list[str]:
+    """Warnings for time constants at their fit bounds and for values whose 95 % CI exceeds them."""
+    out = []
+    for k in ("tau_vz", "tau_phi", "tau_theta"):
+        lo, hi = TAU_BOUNDS
+        if values[k] <= lo * (1 + 1e-6) or values[k] >= hi * (1 - 1e-6):
+            out.append(f"{k} = {values[k]:.4g} s lies at the bound of the fit ({lo:g}-{hi:g} s): not identified")
+    for k in TABLE_NAMES:
+        if not ci[k] < abs(values[k]):
+            out.append(f"{k} = {values[k]:.4g} +- {ci[k]:.3g} (95 %): the log excites it too little to tell it from 0")
+    return out
+
+
+def _identify(inp: SysidInputs, params: SysidParams, source: str | None, topic: str | None, notes: list[str]) -> SysidResult:
+    later = np.concatenate([[True], np.diff(inp.t) > 0])
+    if not later.all():  # stamps never go backwards (checked when read); repeated ones keep the first pose
+        notes.append(f"{int((~later).sum())} poses repeat the stamp of the previous one: the first of each is used")
+        inp = dataclasses.replace(inp, t=inp.t[later], p_W=inp.p_W[later], R_W_B=inp.R_W_B[later])
     t0 = inp.t[0]
     t = inp.t - t0
     if len(t) < 50 or len(inp.t_cmd) < 10:
@@ -275,6 +356,18 @@ def identify(inp: SysidInputs, params: SysidParams = SysidParams(), source: str 
         raise BadInput(source, "commands are all zero: nothing to identify", topic)
     t_split = t[0] + (1.0 - params.validation_fraction) * (t[-1] - t[0])
     fit = t <= t_split
+    n_fit, n_val = int(fit.sum()), int((~fit).sum())
+    if n_fit < MIN_FIT_SAMPLES or n_val < MIN_VALIDATION_SAMPLES:
+        raise BadInput(source, f"validation_fraction {params.validation_fraction:g} leaves {n_fit} poses to fit and {n_val} "
+                               f"to validate (need {MIN_FIT_SAMPLES} and {MIN_VALIDATION_SAMPLES}): change it or give a longer log",
+                       topic)
+    t_held = t[~fit]
+    if t_held[-1] - t_held[0] <= 2 * VALIDATION_DT:
+        raise BadInput(source, f"the held-out part spans {t_held[-1] - t_held[0]:.3g} s: too short to validate "
+                               "(raise validation_fraction or give a longer log)", topic)
+    n_grid = (t_split - t[0]) / params.grid_dt_s
+    require_memory(n_grid * _GRID_BYTES, "grid_dt_s", params.grid_dt_s,
+                   f"the {n_grid:.3g}-point simulation grid over the {t_split - t[0]:.4g} s fit part")
     grid = np.arange(t[0], t_split, params.grid_dt_s)
     u_grid = zoh(t_cmd, inp.u, grid)
     fits: dict[str, ChannelFit] = {}
@@ -299,14 +392,27 @@ def identify(inp: SysidInputs, params: SysidParams = SysidParams(), source: str 
     ci_out = {k: float(ci[k]) for k in TABLE_NAMES}
     rms = {"vz_mps": fits["vz"].rms, "phi_rad": fits["phi"].rms, "theta_rad": fits["theta"].rms,
            "a_horizontal_mps2": drag.rms}
-    model = BebopParams(**{FIELD[k]: v for k, v in params_out.items()}, g=params.g)
+    bad = [k for k in TABLE_NAMES if not np.isfinite(params_out[k])]
+    if bad:
+        raise BadInput(source, f"the fit gave no finite value for {', '.join(bad)}: the data do not determine the model", topic)
+    try:
+        model = BebopParams(**{FIELD[k]: v for k, v in params_out.items()}, g=params.g)
+    except ParamError as exc:
+        if exc.key not in FIELD.values():
+            raise  # g: a parameter of this identification, not a result
+        name = next(k for k, f in FIELD.items() if f == exc.key)
+        raise BadInput(source, f"identified {name} = {exc.value!r}, which the model does not take ({exc.allowed}): "
+                               "are the commands in the bebop_autonomy convention?", topic) from None
+    notes.extend(_weak_fits(params_out, ci_out))
     t_val, meas, pred = validate(sm, t_cmd, inp.u, ~fit, model, params)
     val = {}
     for k in meas:
         e = pred[k] - meas[k]
         ss = float(np.sum((meas[k] - meas[k].mean()) ** 2))
+        if not ss > 0:
+            notes.append(f"validation: {k} does not vary in the held-out part: R^2 undefined")
         val[k] = {"r2": 1.0 - float(e @ e) / ss if ss > 0 else float("nan"), "rmse": float(np.sqrt(np.mean(e**2)))}
-    return SysidResult(params_out, ci_out, rms, val, int(fit.sum()), int((~fit).sum()), t_val, meas, pred)
+    return SysidResult(params_out, ci_out, rms, val, n_fit, n_val, t_val, meas, pred)
 
 
 def validate(
@@ -318,9 +424,12 @@ def validate(
     from mavtool.plan.model import rk4_step
 
     t = sm.t[sel]
-    dt = 0.01
-    n_steps = max(round(params.validation_horizon_s / dt), 1)
+    dt = VALIDATION_DT
+    # a window longer than the held-out part is cut at its end anyway (steps past t[-1] are dropped)
+    n_steps = max(min(round(params.validation_horizon_s / dt), int(np.ceil((t[-1] - t[0]) / dt)) + 1), 1)
     starts = np.arange(t[0], t[-1] - dt, n_steps * dt)
+    if starts.size == 0:
+        raise BadInput(None, f"the held-out part ({t[-1] - t[0]:.3g} s) is shorter than one {dt:g} s step: nothing to validate")
     X0 = np.concatenate([
         np.stack([np.interp(starts, sm.t, sm.p[:, i]) for i in range(3)], 1),
         np.stack([np.interp(starts, sm.t, sm.v[:, i]) for i in range(3)], 1),
@@ -394,7 +503,13 @@ def read_sysid_inputs(path: str | Path, cmd_topic: str | None = None, body: str 
     tc = np.asarray(t_ns, dtype=np.int64)
     if np.any(np.diff(tc) < 0):
         raise BadInput(p, f"command stamps go backwards at message index {int(np.argmax(np.diff(tc) < 0)) + 1}", cmd_topic)
+    big = np.abs(cmd) > MAX_COMMAND
+    if np.any(big):
+        i = int(np.argmax(big.any(axis=1)))
+        raise BadInput(p, f"command {float(np.abs(cmd[i]).max()):.3g} at message index {i}: bebop_autonomy commands are "
+                          f"normalised to [-1, 1] (refusing above {MAX_COMMAND:g})", cmd_topic)
     traj = read_pose_topic(p, body)
+    check_positions(p, body, traj.t, traj.p_W)
     return SysidInputs(np.asarray(ns_to_s(tc)), cmd_to_inputs(cmd, params.u_max), traj.t, traj.p_W, traj.R_W_X), cmd_topic, body
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from mavtool.calib.sysid import SysidResult
-from mavtool.io.output import atomic_path
+from mavtool.io.output import atomic_path, make_dirs
 
 _UNITS = {"vz": ("v_z", "m/s", 1.0), "phi": ("roll", "deg", 180 / np.pi), "theta": ("pitch", "deg", 180 / np.pi),
           "v_fwd": ("v forward", "m/s", 1.0), "v_left": ("v left", "m/s", 1.0)}
@@ -21,7 +21,7 @@ def plot_sysid(result: SysidResult, out_dir: str | Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dirs(out)
     keys = list(result.measured)
     fig, ax = plt.subplots(len(keys), 1, figsize=(10, 2.1 * len(keys)), sharex=True)
     for a, k in zip(ax, keys, strict=True):

@@ -7,21 +7,26 @@ from pathlib import Path
 
 import click
 
+from mavtool.commands.options import InputPath
+
+#: the plots ``--out DIR`` writes (the floor plot only when there is a floor check)
+OUT_FILES = ("calib_mocap_convergence.png", "calib_mocap_floor.png")
+
 
 @click.command("calib-mocap")
-@click.argument("log", type=click.Path(exists=True, path_type=Path))
+@click.argument("log", type=InputPath(path_type=Path))
 @click.option("--image-topic", help="Camera images (default: the log's calibration metadata, else the left infrared topic).")
 @click.option("--camera-body", help="Mocap pose topic of the MAV's marker frame M.")
 @click.option("--landmark", help="Mocap topics of the CENTRE,RIGHT,TOP landmark markers (comma-separated).")
 @click.option("--landmark-body", help="Mocap pose topic of a landmark rigid body (instead of --landmark).")
 @click.option("--depth-topic", help="Depth topic for the floor check, or 'none'.")
 @click.option("--pattern", help="chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT].")
-@click.option("--pattern-in-landmark", type=click.Path(exists=True, dir_okay=False), help="YAML/JSON with T_L_P (4x4).")
-@click.option("--alpha", type=click.FloatRange(0.0, 1.0, min_open=True), help="Learning factor of the online estimate.  [default: 0.01]")
-@click.option("--config", type=click.Path(exists=True, dir_okay=False), help="YAML with calibration parameters.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Folder for the PNG plots.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the results as JSON here.")
-@click.option("--yaml", "yaml_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the calibration as YAML here.")
+@click.option("--pattern-in-landmark", type=InputPath(dir_okay=False), help="YAML/JSON with T_L_P (4x4).")
+@click.option("--alpha", type=float, help="Learning factor of the online estimate, in (0, 1].  [default: 0.01]")
+@click.option("--config", type=InputPath(dir_okay=False), help="YAML with calibration parameters.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), help="Folder for the PNG plots.")
+@click.option("--json", "json_path", type=click.Path(path_type=Path), help="Write the results as JSON here.")
+@click.option("--yaml", "yaml_path", type=click.Path(path_type=Path), help="Write the calibration as YAML here.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, landmark: str | None, landmark_body: str | None,
                 depth_topic: str | None, pattern: str | None, pattern_in_landmark: str | None, alpha: float | None,
@@ -30,7 +35,8 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
 
     The camera sees a pattern on a landmark measured by mocap (three markers or a rigid body);
     per frame T_M_C = (T_W_M)^-1 T_W_L T_L_P (T_C_P)^-1. Prints the batch estimate, the
-    online estimate (Eq. A-5 on SE(3)) and the floor check (Fig. A-5).
+    online estimate (Eq. A-5 on SE(3)) and the floor check (Fig. A-5). Weak results (few
+    frames, no floor check) are warned about on stderr and listed under "warnings" in the JSON.
     """
     from mavtool.calib.mocap import (
         CalibMocapParams,
@@ -39,23 +45,29 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
         write_calibration_yaml,
     )
     from mavtool.calib.mocap_pattern import PatternSpec
-    from mavtool.io.output import write_json
+    from mavtool.commands.messages import echo_warnings
+    from mavtool.errors import ParamError, UsageError
+    from mavtool.io.output import Output, guard_outputs, write_json
     from mavtool.table import render_table
 
+    guard_outputs(
+        [log, pattern_in_landmark, config],
+        [Output("--json", json_path), Output("--yaml", yaml_path), Output("--out", out_dir, kind="dir", names=OUT_FILES)],
+    )
     if landmark and landmark_body:
-        raise click.UsageError("give --landmark or --landmark-body, not both")
+        raise UsageError("give --landmark or --landmark-body, not both")
     markers = None
     if landmark:
         parts = tuple(s.strip() for s in landmark.split(","))
         if len(parts) != 3 or not all(parts):
-            raise click.BadParameter("three comma-separated topics CENTRE,RIGHT,TOP", param_hint="--landmark")
+            raise UsageError(f"--landmark {landmark!r}: needs three comma-separated topics CENTRE,RIGHT,TOP")
         markers = (parts[0], parts[1], parts[2])
     spec = None
     if pattern:
         try:
             spec = PatternSpec.parse(pattern)
-        except ValueError as exc:
-            raise click.BadParameter(str(exc), param_hint="--pattern") from None
+        except ParamError as exc:
+            raise (exc if exc.key == "pattern" else exc.within(None, f"--pattern {pattern}")) from None
     params = CalibMocapParams.from_yaml(config) if config else CalibMocapParams()
     if alpha is not None:
         params = dataclasses.replace(params, alpha=alpha)
@@ -83,6 +95,7 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
         f = res.floor
         click.echo(render_table(["floor check", "RMS before [m]", "RMS after [m]", "points", "frames"],
                                 [["z = 0", f.rms_before_m, f.rms_after_m, f.n_points, f.n_frames]]))
+    echo_warnings(res.warnings)
     if json_path:
         write_json(json_path, d)
     if yaml_path:
