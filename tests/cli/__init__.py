@@ -1,0 +1,1 @@
+"""Command-line tests over every command (the bad-input matrix of issue 14)."""
