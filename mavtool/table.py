@@ -5,8 +5,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 
+def _printable(text: str) -> str:
+    """``text`` with control characters escaped (a damaged log's topic names end up in tables)."""
+    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def format_cell(value: object, digits: int = 4) -> str:
-    """Numbers with ``digits`` significant digits, None as '-', everything else via str."""
+    """Numbers with ``digits`` significant digits, None as '-', everything else via str
+    (control characters escaped, so that a cell stays on its line)."""
     if value is None:
         return "-"
     if isinstance(value, bool):
@@ -17,7 +23,7 @@ def format_cell(value: object, digits: int = 4) -> str:
         if value != value:  # NaN
             return "-"
         return f"{value:.{digits}g}" if abs(value) >= 1e-3 or value == 0 else f"{value:.{digits - 1}e}"
-    return str(value)
+    return _printable(str(value))
 
 
 def render_table(header: Sequence[str], rows: Sequence[Sequence[object]], title: str | None = None) -> str:
@@ -34,7 +40,7 @@ def render_table(header: Sequence[str], rows: Sequence[Sequence[object]], title:
 
     lines = []
     if title:
-        lines.append(title)
+        lines.append(_printable(title))
     lines.append(fmt(list(header)))
     lines.append("  ".join("-" * w for w in widths))
     lines.extend(fmt(r) for r in cells)

@@ -19,6 +19,7 @@ unindexed, unreadable) raises :class:`~mavtool.errors.BadInput` naming file and 
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from types import TracebackType
@@ -26,7 +27,7 @@ from types import TracebackType
 from mavtool.errors import BadInput
 from mavtool.io.log_base import Backend, Message, TopicInfo
 from mavtool.io.log_mcap import McapBackend, merge_messages
-from mavtool.io.log_rosbags import RosbagsBackend, rosbags_problem, storage_stats
+from mavtool.io.log_rosbags import RosbagsBackend, describe_error, rosbags_problem, storage_stats
 from mavtool.io.stamps import stamp_ns
 
 __all__ = ["Log", "Message", "TopicInfo", "is_log_path", "open_log", "stamp_ns"]
@@ -81,7 +82,8 @@ class Log:
         ``start_ns`` and ``end_ns`` (log times, int ns) are inclusive bounds.
 
         Raises:
-            BadInput: an unknown topic, or damage found while reading.
+            BadInput: an unknown topic, or damage found while reading (including log times
+                that go backwards in the stream, which only a damaged index gives).
         """
         wanted = None if topics is None else list(dict.fromkeys(topics))
         if wanted is not None:
@@ -93,11 +95,20 @@ class Log:
 
     def _stream(self, wanted: list[str] | None, start_ns: int | None, end_ns: int | None) -> Iterator[Message]:
         try:
-            yield from merge_messages([b.iter_messages(wanted, start_ns, end_ns) for b in self._backends])
+            last: int | None = None
+            for m in merge_messages([b.iter_messages(wanted, start_ns, end_ns) for b in self._backends]):
+                if last is not None and m.log_time_ns < last:  # a damaged index (e.g. sqlite's) can say so
+                    raise BadInput(self.path, f"damaged log: a message at log time {m.log_time_ns} ns comes after "
+                                              f"one at {last} ns (its time order is broken)", m.topic)
+                last = m.log_time_ns
+                yield m
         except BadInput:
             raise
+        except MemoryError as exc:
+            raise BadInput(self.path, "damaged log, reading failed: a length in it asks for more memory "
+                                      "than there is") from exc
         except Exception as exc:
-            raise BadInput(self.path, f"damaged log, reading failed: {rosbags_problem(exc)}") from None
+            raise BadInput(self.path, f"damaged log, reading failed: {describe_error(exc)}") from exc
 
     @property
     def fork_safe(self) -> bool:
@@ -169,7 +180,7 @@ def _rosbags(display: Path, paths: list[Path], kind: str) -> RosbagsBackend:
     except BadInput:
         raise
     except Exception as exc:
-        raise BadInput(display, rosbags_problem(exc)) from None
+        raise BadInput(display, rosbags_problem(exc)) from exc
 
 
 def _with_stats(backend: RosbagsBackend, paths: list[Path]) -> None:
@@ -218,23 +229,127 @@ def _open_ros2_folder(p: Path) -> Log:
     return Log(p, "ros2", [b])
 
 
+def _check_ros1_magic(path: Path) -> None:
+    """BadInput unless ``path`` starts with the ROS 1 bag version line (rosbags would try to decode any bytes)."""
+    with path.open("rb") as f:
+        head = f.read(len(ROS1_MAGIC) + 1)
+    if head != ROS1_MAGIC + b"\n":
+        if head.startswith(b"#ROSBAG V"):
+            version = head[len("#ROSBAG V"):].split(b"\n")[0].decode("ascii", "replace")
+            raise BadInput(path, f"ROS 1 bag of version {version!r}: only version 2.0 is supported")
+        raise BadInput(path, f"not a ROS 1 bag (bad header: it starts with {head[:13]!r}, not '#ROSBAG V2.0')")
+
+
+def _ros1_fields(header: bytes) -> dict[bytes, bytes]:
+    """The ``name=value`` fields of a ROS 1 record header (malformed entries end the parse)."""
+    fields: dict[bytes, bytes] = {}
+    pos = 0
+    while pos + 4 <= len(header):
+        (n,) = struct.unpack_from("<I", header, pos)
+        name, sep, value = header[pos + 4 : pos + 4 + n].partition(b"=")
+        if not sep or pos + 4 + n > len(header):
+            break
+        fields[name] = value
+        pos += 4 + n
+    return fields
+
+
+def _u(value: bytes | None) -> int | None:
+    return int.from_bytes(value, "little") if value is not None and len(value) in (4, 8) else None
+
+
+def check_ros1_records(path: Path) -> None:
+    """BadInput when the records of an indexed ROS 1 bag do not hold together.
+
+    Walks the top-level records (header and data lengths; chunks skipped), reading their
+    headers only, and checks that every length stays inside the file, that the index
+    position and the chunk positions of the chunk-info records are record starts (of a chunk)
+    and that a chunk-info record holds its count of entries. rosbags reads the records at
+    those positions and the lengths they give, so a truncated bag or a lying length or
+    position is refused here before rosbags allocates what it asks for. A bag whose header
+    says it is not indexed is left to rosbags (which says so).
+    """
+    size = path.stat().st_size
+    pos = len(ROS1_MAGIC) + 1
+    ops: dict[int, bytes] = {}
+    chunk_infos: list[tuple[int, int | None]] = []
+    index_pos: int | None = None
+    with path.open("rb") as f:
+        while pos < size:
+            f.seek(pos)
+            head = f.read(4)
+            if len(head) < 4:
+                raise BadInput(path, f"truncated or damaged ROS 1 bag: it ends inside the record at byte {pos}")
+            (hlen,) = struct.unpack("<I", head)
+            left = size - pos - 8
+            if hlen > left:
+                raise BadInput(path, f"truncated or damaged ROS 1 bag: the record at byte {pos} claims a {hlen}-byte "
+                                     f"header, {max(left, 0)} bytes are left")
+            fields = _ros1_fields(f.read(hlen))
+            (dlen,) = struct.unpack("<I", f.read(4))
+            if dlen > left - hlen:
+                raise BadInput(path, f"truncated or damaged ROS 1 bag: the record at byte {pos} claims {dlen} bytes "
+                                     f"of data, {left - hlen} are left")
+            op = fields.get(b"op", b"")[:1]
+            if index_pos is None:  # the bag header comes first
+                index_pos = _u(fields.get(b"index_pos"))
+                if index_pos == 0:
+                    return  # not indexed: rosbags says so
+            elif op == b"\x06":
+                count = _u(fields.get(b"count"))
+                if count is not None and dlen != 8 * count:
+                    raise BadInput(path, f"truncated or damaged ROS 1 bag: the chunk info at byte {pos} claims "
+                                         f"{count} entries in {dlen} bytes")
+                chunk_infos.append((pos, _u(fields.get(b"chunk_pos"))))
+            ops[pos] = op
+            pos += 8 + hlen + dlen
+    if index_pos is not None and index_pos != size and index_pos not in ops:
+        raise BadInput(path, f"truncated or damaged ROS 1 bag: its index position {index_pos} is not a record start")
+    for at, chunk_pos in chunk_infos:
+        if chunk_pos is not None and ops.get(chunk_pos) != b"\x05":
+            raise BadInput(path, f"truncated or damaged ROS 1 bag: the chunk info at byte {at} points at byte "
+                                 f"{chunk_pos}, which is not a chunk")
+
+
 def open_log(path: str | Path) -> Log:
     """Open a ROS 1 bag, a ROS 2 bag (folder or bare .db3/.mcap) or an MCAP file.
 
     Raises:
-        BadInput: missing, empty, truncated, unindexed or otherwise unreadable logs.
+        BadInput: missing, empty, truncated, unindexed or otherwise unreadable logs; any
+            error of the underlying readers (rosbags, mcap, sqlite, the decompressors) on a
+            damaged log comes out as BadInput, its cause chained.
     """
     p = Path(path)
     if not p.exists():
         raise BadInput(p, "no such file or folder")
+    try:
+        return _open(p)
+    except BadInput:
+        raise
+    except MemoryError as exc:
+        raise BadInput(p, "damaged log: a length in it asks for more memory than there is") from exc
+    except RecursionError as exc:
+        raise BadInput(p, "damaged log: nested too deeply to read") from exc
+    except OSError as exc:
+        raise BadInput(p, f"cannot read the log ({exc.strerror or describe_error(exc)})") from exc
+    except Exception as exc:
+        raise BadInput(p, f"damaged log, cannot be opened: {describe_error(exc)}") from exc
+
+
+def _open(p: Path) -> Log:
     if p.is_dir():
         return _open_ros2_folder(p)
     if p.stat().st_size == 0:
         raise BadInput(p, "empty file (0 bytes)")
     suffix = p.suffix if p.suffix in (".bag", *STORAGE_SUFFIXES) else _sniff(p)
     if suffix == ".bag":
+        _check_ros1_magic(p)
+        check_ros1_records(p)
         return Log(p, "ros1", [_rosbags(p, [p], "ros1")])
     if suffix == ".db3":
+        with p.open("rb") as f:
+            if f.read(len(SQLITE_MAGIC)) != SQLITE_MAGIC:
+                raise BadInput(p, "not a ROS 2 sqlite3 storage file (no SQLite header)")
         b = _rosbags(p, [p], "ros2")
         _with_stats(b, [p])
         return Log(p, "ros2", [b])

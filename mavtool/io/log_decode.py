@@ -7,7 +7,7 @@ where a log carries no definition for a type.
 
 from __future__ import annotations
 
-from functools import cache
+from functools import cache, lru_cache
 from typing import TYPE_CHECKING, Any
 
 from mavtool.errors import BadInput
@@ -56,6 +56,29 @@ def typestore_from_schema(encoding: str, name: str, data: str) -> Typestore:
     return store
 
 
+@lru_cache(maxsize=256)
+def cached_typestore(encoding: str, name: str, data: str) -> Typestore:
+    """:func:`typestore_from_schema`, kept: logs that share definitions share the parsed types and
+    the deserialisers rosbags generates for them (parsing and code generation cost far more than
+    opening a small log). The stores are only read from."""
+    return typestore_from_schema(encoding, name, data)
+
+
+def connection_typestore(connection: Any) -> Typestore | None:
+    """The (cached) typestore of a rosbags connection's own message definition; None when it has none
+    or it does not parse (the default typestore then decodes)."""
+    msgdef = getattr(connection, "msgdef", None)
+    fmt = getattr(getattr(msgdef, "format", None), "name", "NONE")
+    data = getattr(msgdef, "data", "")
+    if fmt == "NONE" or not data:
+        return None
+    encoding = "ros2idl" if fmt == "IDL" else "ros2msg"
+    try:
+        return cached_typestore(encoding, str(connection.msgtype), str(data))
+    except Exception:
+        return None
+
+
 def _failing(path: str, topic: str, problem: str) -> Decoder:
     def fail(raw: bytes) -> Any:
         raise BadInput(path, problem, topic)
@@ -94,6 +117,7 @@ def make_decoder(
         try:
             return deserialize(raw, name)
         except Exception as exc:
-            raise BadInput(path, f"cannot decode {msgtype} message: {exc}", topic) from None
+            text = " ".join(str(exc).split())[:200] or type(exc).__name__
+            raise BadInput(path, f"cannot decode {msgtype} message: {text}", topic) from exc
 
     return decode

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from mavtool.io.log import open_log
+from mavtool.io.log import Log, open_log
 from mavtool.io.stamps import ns_to_s
 
 STAMP_NOTE = (
@@ -25,22 +25,28 @@ def log_summary(path: str | Path) -> dict[str, Any]:
     two messages), first/last record times (s), span (s) and role.
     """
     with open_log(path) as log:
-        topics = []
-        for t in log.topics.values():
-            span = None if t.first_ns is None or t.last_ns is None else (t.last_ns - t.first_ns) * 1e-9
-            rate = (t.count - 1) / span if span and t.count > 1 else None
-            topics.append(
-                {
-                    "name": t.name, "type": t.msgtype, "count": t.count, "rate_hz": rate,
-                    "first": _s(t.first_ns), "last": _s(t.last_ns), "span": span, "role": t.role,
-                }
-            )
-        start, end = _s(log.start_ns), _s(log.end_ns)
-        duration = None if log.start_ns is None or log.end_ns is None else (log.end_ns - log.start_ns) * 1e-9
-        return {
-            "path": str(path), "kind": log.kind, "start": start, "end": end, "duration": duration,
-            "message_count": log.message_count, "topics": topics, "metadata": log.metadata(), "note": STAMP_NOTE,
-        }
+        return summarize(log, path)
+
+
+def summarize(log: Log, path: str | Path | None = None) -> dict[str, Any]:
+    """:func:`log_summary` of an open log (``path`` as given by the user, default the log's)."""
+    topics = []
+    for t in log.topics.values():
+        span = None if t.first_ns is None or t.last_ns is None else (t.last_ns - t.first_ns) * 1e-9
+        rate = (t.count - 1) / span if span and t.count > 1 else None
+        topics.append(
+            {
+                "name": t.name, "type": t.msgtype, "count": t.count, "rate_hz": rate,
+                "first": _s(t.first_ns), "last": _s(t.last_ns), "span": span, "role": t.role,
+            }
+        )
+    start, end = _s(log.start_ns), _s(log.end_ns)
+    duration = None if log.start_ns is None or log.end_ns is None else (log.end_ns - log.start_ns) * 1e-9
+    return {
+        "path": str(log.path if path is None else path), "kind": log.kind, "start": start, "end": end,
+        "duration": duration, "message_count": log.message_count, "topics": topics, "metadata": log.metadata(),
+        "note": STAMP_NOTE,
+    }
 
 
 def render_summary(summary: dict[str, Any]) -> str:

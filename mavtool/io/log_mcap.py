@@ -22,11 +22,157 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.io.log_base import Decoder, Message, TopicInfo
-from mavtool.io.log_decode import make_decoder, typestore_from_schema
+from mavtool.io.log_decode import cached_typestore, make_decoder
 from mavtool.io.roles import normalize_msgtype, topic_role
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 _OP_MESSAGE_INDEX = 0x07
+#: log times are int64 nanoseconds everywhere in mavtool; MCAP stores uint64
+MAX_LOG_TIME_NS = (1 << 63) - 1
+_OP_CHUNK = 0x06
+#: most bytes one compressed byte of a chunk can stand for: a zstd RLE block holds 128 KiB in 4 bytes,
+#: an lz4 match-length byte 255 bytes; uncompressed chunks hold what they store
+MAX_RATIO = {"zstd": 1 << 15, "lz4": 256, "": 1}
+#: slack on top of the ratio (frame headers, small chunks), bytes
+RATIO_SLACK = 1 << 20
+
+
+class BoundedFile:
+    """A binary file whose reads never ask for more than what is left in it.
+
+    The mcap library reads a length from the file and then that many bytes; a length that
+    lies (a flipped bit, a truncated file) would allocate up to 2^64 bytes first. Wrapped,
+    the read comes back short and the library reports the damage.
+    """
+
+    def __init__(self, f: IO[bytes], size: int) -> None:
+        self._f = f
+        self._size = size
+
+    def read(self, n: int | None = -1) -> bytes:
+        if n is None or n < 0:
+            return self._f.read()
+        return self._f.read(max(0, min(n, self._size - self._f.tell())))
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._f.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def seekable(self) -> bool:
+        return True
+
+    def readable(self) -> bool:
+        return True
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._f, name)
+
+
+def _open_bounded(path: Path) -> tuple[IO[bytes], BoundedFile]:
+    f = path.open("rb")
+    return f, BoundedFile(f, path.stat().st_size)
+
+
+def check_chunk(path: Path, f: IO[bytes] | BoundedFile, offset: int, size: int) -> tuple[int, int, str]:
+    """(uncompressed size, compressed size, compression) of the Chunk record at ``offset``; BadInput unless it
+    is plausible: its lengths within the file and its uncompressed size (and that its zstd /
+    lz4 frame declares) within what the compressed bytes can hold (see MAX_RATIO), so that
+    decompression allocates no more."""
+    f.seek(offset)
+    head = f.read(9 + 8 + 8 + 8 + 4 + 4)
+    if len(head) < 41 or head[0] != _OP_CHUNK:
+        raise BadInput(path, f"corrupt MCAP file: no chunk record at byte {offset}")
+    length, _start, _end, usize, _crc, clen = struct.unpack_from("<QQQQII", head, 1)
+    if length > size - offset - 9 or clen > length:
+        raise BadInput(path, f"corrupt MCAP file: the chunk at byte {offset} claims {length} bytes, "
+                             f"{size - offset - 9} are left")
+    compression = f.read(clen).decode("utf-8", "replace")
+    (dlen,) = struct.unpack("<Q", f.read(8).ljust(8, b"\xff"))
+    if dlen > length - 36 - clen:
+        raise BadInput(path, f"corrupt MCAP file: the chunk at byte {offset} holds {length} bytes but claims "
+                             f"{dlen} of data")
+    ratio = MAX_RATIO.get(compression)
+    if ratio is None:
+        return usize, dlen, compression  # the library names the compression it does not know
+    declared = [usize]
+    frame = f.read(min(dlen, 32))
+    if compression == "zstd":
+        import zstandard
+
+        try:
+            content = zstandard.frame_content_size(frame)
+        except zstandard.ZstdError as exc:
+            raise BadInput(path, f"corrupt MCAP file: the chunk at byte {offset} is not zstd data ({exc})") from exc
+        if content >= 0:
+            declared.append(content)
+    elif compression == "lz4":
+        import lz4.frame
+
+        try:
+            content = int(lz4.frame.get_frame_info(frame).get("content_size", 0))
+        except RuntimeError as exc:
+            raise BadInput(path, f"corrupt MCAP file: the chunk at byte {offset} is not lz4 data ({exc})") from exc
+        if content:
+            declared.append(content)
+    if compression == "" and usize != dlen:
+        raise BadInput(path, f"corrupt MCAP file: the uncompressed chunk at byte {offset} says {usize} bytes, "
+                             f"holds {dlen}")
+    # a frame may declare less than the chunk holds (several frames), never more
+    if max(declared) > ratio * dlen + RATIO_SLACK or max(declared) > usize:
+        raise BadInput(path, f"corrupt MCAP file: the chunk at byte {offset} claims {max(declared)} uncompressed "
+                             f"bytes from {dlen} bytes of {compression} data")
+    return usize, dlen, compression
+
+
+def check_summary(path: Path, f: IO[bytes] | BoundedFile, size: int) -> None:
+    """BadInput when a record of the summary section (from the footer's summary start to the
+    footer) claims more bytes than are left before the footer: other readers (rosbags) read
+    those lengths as they stand. A footer or summary start that is not plausible is left to
+    the readers, which say so."""
+    footer = size - len(MCAP_MAGIC) - 29
+    if footer < len(MCAP_MAGIC):
+        return
+    f.seek(footer)
+    rec = f.read(29)
+    if len(rec) < 29 or rec[0] != 0x02:
+        return
+    start = int.from_bytes(rec[9:17], "little")
+    if not len(MCAP_MAGIC) <= start <= footer:
+        return
+    pos = start
+    while pos < footer:
+        f.seek(pos)
+        head = f.read(9)
+        if len(head) < 9:
+            break
+        length = int.from_bytes(head[1:], "little")
+        if length > footer - pos - 9:
+            raise BadInput(path, f"corrupt MCAP file: the summary record at byte {pos} claims {length} bytes, "
+                                 f"{max(footer - pos - 9, 0)} are left before the footer")
+        pos += 9 + length
+
+
+def check_records(path: Path, f: IO[bytes] | BoundedFile, size: int) -> None:
+    """Walk the top-level records of an MCAP file (9 bytes read per record, chunks checked with
+    :func:`check_chunk`): BadInput for a length that runs past the end."""
+    pos = len(MCAP_MAGIC)
+    end = size - len(MCAP_MAGIC)
+    while pos < end:
+        f.seek(pos)
+        head = f.read(9)
+        if len(head) < 9:
+            raise BadInput(path, f"truncated MCAP file: it ends inside the record at byte {pos}")
+        op, length = head[0], int.from_bytes(head[1:], "little")
+        if length > end - pos - 9:
+            raise BadInput(path, f"corrupt MCAP file: the record at byte {pos} claims {length} bytes, "
+                                 f"{max(end - pos - 9, 0)} are left")
+        if op == _OP_CHUNK:
+            check_chunk(path, f, pos, size)
+        if op == 0x02:  # footer
+            return
+        pos += 9 + length
 
 
 @dataclass
@@ -66,10 +212,14 @@ def _parse_message_indexes(data: bytes, stats: dict[int, _ChannelStats]) -> None
         body = pos + 9
         if op == _OP_MESSAGE_INDEX:
             cid, rec_len = struct.unpack_from("<HI", data, body)
+            if rec_len % 16 or body + 6 + rec_len > min(n, body + length):
+                raise ValueError(f"message index record of channel {cid} claims {rec_len} bytes of entries")
             entries = np.frombuffer(data, dtype="<u8", count=rec_len // 8, offset=body + 6).reshape(-1, 2)
             s = stats.setdefault(cid, _ChannelStats())
             if len(entries):
                 times = entries[:, 0]
+                if int(times.max()) > MAX_LOG_TIME_NS:
+                    raise ValueError(f"message index of channel {cid} has a log time beyond int64 nanoseconds")
                 s.add(len(entries), int(times.min()), int(times.max()))
         pos = body + length
 
@@ -91,9 +241,11 @@ class McapBackend:
         self._sorted = True
         self._decoders: dict[int, Decoder] = {}
         self._stores: dict[int, Any] = {}
+        self._size = path.stat().st_size
         try:
-            with path.open("rb") as f:
-                reader = SeekingReader(f)
+            raw, f = _open_bounded(path)
+            with raw:
+                reader = SeekingReader(f, record_size_limit=self._size)  # type: ignore[arg-type]
                 self.profile = reader.get_header().profile
                 summary = reader.get_summary()
                 self.indexed = self._read_index(f, summary)
@@ -105,20 +257,31 @@ class McapBackend:
         except BadInput:
             raise
         except Exception as exc:
-            raise BadInput(path, f"corrupt MCAP file: {_describe(exc)}") from None
+            raise BadInput(path, f"corrupt MCAP file: {_describe(exc)}") from exc
         if not self.indexed:
             self._scan()
         self._kind_default = "ros1" if self.profile == "ros1" else "ros2"
 
     # ------------------------------------------------------------------ opening
-    def _read_index(self, f: IO[bytes], summary: Any) -> bool:
-        """Use the summary when it is complete; False means a linear scan is needed."""
+    def _read_index(self, f: BoundedFile, summary: Any) -> bool:
+        """Use the summary when it is complete; False means a linear scan is needed.
+
+        Every chunk the index names is checked (:func:`check_chunk`) before anything reads it."""
         if summary is None or not summary.chunk_indexes:
             return False
+        check_summary(self.path, f, self._size)
         stats: dict[int, _ChannelStats] = {}
         for ci in summary.chunk_indexes:
             if ci.message_index_length == 0 or not ci.message_index_offsets:
                 return False
+            if ci.chunk_start_offset + ci.chunk_length + ci.message_index_length > self._size - len(MCAP_MAGIC):
+                return False
+            f.seek(ci.chunk_start_offset)
+            if f.read(1) != bytes([_OP_CHUNK]):
+                return False
+            found = check_chunk(self.path, f, ci.chunk_start_offset, self._size)
+            if (ci.uncompressed_size, ci.compressed_size, ci.compression) != found:
+                return False  # the index disagrees with its chunk (other readers trust the index)
             f.seek(ci.chunk_start_offset + ci.chunk_length)
             block = f.read(ci.message_index_length)
             if len(block) != ci.message_index_length:
@@ -145,11 +308,16 @@ class McapBackend:
 
         last = None
         try:
-            with self.path.open("rb") as f:
-                for rec in StreamReader(f).records:
+            raw, f = _open_bounded(self.path)
+            with raw:
+                check_records(self.path, f, self._size)
+                f.seek(0)
+                for rec in StreamReader(f, record_size_limit=self._size).records:  # type: ignore[arg-type]
                     if isinstance(rec, McapMessage):
                         if rec.channel_id not in self._channels:
                             raise BadInput(self.path, f"message on unknown channel id {rec.channel_id}")
+                        if rec.log_time > MAX_LOG_TIME_NS:
+                            raise BadInput(self.path, f"message log time {rec.log_time} beyond int64 nanoseconds")
                         s = self._stats.setdefault(rec.channel_id, _ChannelStats())
                         s.add(1, rec.log_time, rec.log_time)
                         if last is not None and rec.log_time < last:
@@ -164,7 +332,7 @@ class McapBackend:
         except BadInput:
             raise
         except Exception as exc:
-            raise BadInput(self.path, f"corrupt MCAP file: {_describe(exc)}") from None
+            raise BadInput(self.path, f"corrupt MCAP file: {_describe(exc)}") from exc
 
     # ------------------------------------------------------------------ queries
     def _msgtype(self, cid: int) -> str:
@@ -205,7 +373,7 @@ class McapBackend:
             if schema.data:
                 if schema.id not in self._stores:
                     try:
-                        self._stores[schema.id] = typestore_from_schema(
+                        self._stores[schema.id] = cached_typestore(
                             schema.encoding, schema.name, bytes(schema.data).decode()
                         )
                     except Exception as exc:
@@ -241,8 +409,9 @@ class McapBackend:
     def _iter_indexed(self, wanted: set[str] | None, start_ns: int | None, end_ns: int | None) -> Iterator[Message]:
         from mcap.reader import SeekingReader
 
-        with self.path.open("rb") as f:
-            reader = SeekingReader(f)
+        raw, f = _open_bounded(self.path)
+        with raw:
+            reader = SeekingReader(f, record_size_limit=self._size)  # type: ignore[arg-type]
             topics = None if wanted is None else sorted(wanted)
             stop = None if end_ns is None else end_ns + 1
             if "starting_at" in inspect.signature(reader.iter_messages).parameters:
@@ -251,6 +420,8 @@ class McapBackend:
                 it = reader.iter_messages(topics, start_time=start_ns, end_time=stop, log_time_order=True)
             types = {cid: self._msgtype(cid) for cid in self._channels}
             for _schema, ch, msg in it:
+                if msg.log_time > MAX_LOG_TIME_NS:
+                    raise BadInput(self.path, f"message log time {msg.log_time} beyond int64 nanoseconds", ch.topic)
                 yield Message(ch.topic, types[ch.id], msg.log_time, msg.data, self._decoder(ch.id))
 
     def _iter_scan(self, wanted: set[str] | None, start_ns: int | None, end_ns: int | None) -> Iterator[Message]:
@@ -259,8 +430,9 @@ class McapBackend:
 
         types = {cid: self._msgtype(cid) for cid in self._channels}
         topic_of = {cid: ch.topic for cid, ch in self._channels.items()}
-        with self.path.open("rb") as f:
-            for rec in StreamReader(f).records:
+        raw, f = _open_bounded(self.path)
+        with raw:
+            for rec in StreamReader(f, record_size_limit=self._size).records:  # type: ignore[arg-type]
                 if not isinstance(rec, McapMessage):
                     continue
                 topic = topic_of[rec.channel_id]

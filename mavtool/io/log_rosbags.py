@@ -19,8 +19,8 @@ from urllib.parse import quote
 
 from mavtool.errors import BadInput
 from mavtool.io.log_base import Decoder, Message, TopicInfo
-from mavtool.io.log_decode import default_typestore, make_decoder
-from mavtool.io.log_mcap import McapBackend, mcap_topic_stats
+from mavtool.io.log_decode import connection_typestore, default_typestore, make_decoder
+from mavtool.io.log_mcap import MAX_LOG_TIME_NS, McapBackend, mcap_topic_stats
 from mavtool.io.roles import normalize_msgtype, topic_role
 
 Stats = dict[str, tuple[int, int | None, int | None]]
@@ -41,6 +41,23 @@ def _record_header(buf: bytes, pos: int, length: int) -> dict[bytes, bytes]:
         fields[name] = value
         pos += 4 + n
     return fields
+
+
+_LZ4_MAGIC = b"\x04\x22\x4d\x18"
+
+
+def _check_lz4_frame(raw: bytes, chunk_pos: int) -> None:
+    """ValueError when an lz4 chunk's frame declares more bytes than its data can hold (the
+    decompressor would allocate them first); see :data:`mavtool.io.log_mcap.MAX_RATIO`."""
+    if not raw.startswith(_LZ4_MAGIC):
+        return
+    import lz4.frame
+
+    from mavtool.io.log_mcap import MAX_RATIO, RATIO_SLACK
+
+    content = int(lz4.frame.get_frame_info(raw[:32]).get("content_size", 0))
+    if content > MAX_RATIO["lz4"] * len(raw) + RATIO_SLACK:
+        raise ValueError(f"the lz4 chunk at byte {chunk_pos} claims {content} bytes from {len(raw)}")
 
 
 def ros1_messages(reader: Any, conns: list[Any], start: int | None, stop: int | None) -> Iterator[tuple[Any, int, bytes]]:
@@ -65,6 +82,7 @@ def ros1_messages(reader: Any, conns: list[Any], start: int | None, stop: int | 
             raw = bio.read(chunk.datasize)
             if len(raw) != chunk.datasize:
                 raise ValueError(f"chunk at byte {entry.chunk_pos} is truncated")
+            _check_lz4_frame(raw, entry.chunk_pos)
             buf = chunk.decompressor(raw)
             cache[entry.chunk_pos] = buf
             if len(cache) > ROS1_CHUNK_CACHE:
@@ -139,7 +157,26 @@ def rosbags_problem(exc: BaseException) -> str:
         return "truncated MCAP file (no footer / end magic: the file ends early)"
     if "serialization format" in low:
         return f"unsupported serialization format in metadata.yaml ({text})"
-    return text or type(exc).__name__
+    return describe_error(exc)
+
+
+#: exceptions whose message says what is wrong on its own (the others get their type name)
+_SELF_EXPLAINING = ("ReaderError", "AnyReaderError", "Rosbag2Error", "McapError", "DeserializationError", "BadInput")
+
+
+def describe_error(exc: BaseException) -> str:
+    """One line (at most 200 characters) naming what a reader library complained about."""
+    text = " ".join(str(exc).split())
+    name = type(exc).__name__
+    if name == "EndOfFile":  # mcap's, without a message
+        return "truncated: the file ends inside a record"
+    if len(text) > 200:
+        text = text[:197] + "..."
+    if not text:
+        return name
+    if any(n in (c.__name__ for c in type(exc).__mro__) for n in _SELF_EXPLAINING):
+        return text
+    return f"{name}: {text}"
 
 
 class RosbagsBackend:
@@ -204,7 +241,13 @@ class RosbagsBackend:
         dec = self._decoders.get(key)
         if dec is None:
             enc = "ros1" if self.kind == "ros1" else "cdr"
-            dec = make_decoder(str(self.path), topic, msgtype, enc, self._reader.typestore, self.kind)
+            # the definition the connection carries, parsed once per process (see cached_typestore);
+            # else the reader's typestore (all the log's definitions)
+            conns = [c for c in self._reader.connections if c.topic == topic and c.msgtype == msgtype]
+            store = connection_typestore(conns[0]) if conns else None
+            if store is None or msgtype not in store.fielddefs:
+                store = self._reader.typestore
+            dec = make_decoder(str(self.path), topic, msgtype, enc, store, self.kind)
             self._decoders[key] = dec
         return dec
 
@@ -222,6 +265,8 @@ class RosbagsBackend:
         decoders = {id(c): self._decoder(c.topic, c.msgtype) for c in conns}
         stop = None if end_ns is None else end_ns + 1
         for c, t, raw in self._raw_messages(conns, start_ns, stop):
+            if not -MAX_LOG_TIME_NS <= t <= MAX_LOG_TIME_NS:
+                raise BadInput(self.path, f"message log time {t} beyond int64 nanoseconds", c.topic)
             yield Message(c.topic, types[id(c)], t, raw, decoders[id(c)])
 
     def _raw_messages(self, conns: list[Any], start: int | None, stop: int | None) -> Iterator[tuple[Any, int, bytes]]:

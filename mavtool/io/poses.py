@@ -21,7 +21,11 @@ from mavtool.geometry import FloatArray, matrix_to_quat_wxyz, quat_wxyz_to_matri
 from mavtool.io.log import Log, is_log_path, open_log
 from mavtool.io.roles import TF_TYPES
 from mavtool.io.stamps import check_increasing
+from mavtool.io.trajfile import MAX_ABS_POSITION_M, MIN_QUATERNION_NORM
 from mavtool.trajectory import Trajectory
+
+#: what a decoded message of the wrong shape raises when its fields are read
+_SHAPE_ERRORS = (AttributeError, TypeError, ValueError, OverflowError, IndexError)
 
 #: message type -> attribute path from the message to (header, pose-like object)
 POSE_TYPES: dict[str, str] = {
@@ -76,15 +80,30 @@ def _seconds(sec: np.ndarray, nsec: np.ndarray) -> FloatArray:
     return sec.astype(np.float64) + nsec.astype(np.float64) * 1e-9
 
 
-def _check(path: Path, topic: str, t_ns: np.ndarray, p: FloatArray, q: FloatArray) -> None:
-    if len(t_ns) == 0:
-        raise BadInput(path, "topic has no messages", topic)
+def _check_values(path: Path, topic: str, p: FloatArray, q: FloatArray) -> None:
+    """Finite positions within MAX_ABS_POSITION_M of the origin and finite quaternions of norm at least
+    MIN_QUATERNION_NORM (the same promises as a trajectory file's)."""
     bad = ~(np.isfinite(p).all(axis=1) & np.isfinite(q).all(axis=1))
     if bad.any():
         raise BadInput(path, f"NaN or infinite pose at message index {int(np.argmax(bad))}", topic)
-    zero = np.linalg.norm(q, axis=1) < 1e-12
+    far = ~(np.abs(p) <= MAX_ABS_POSITION_M).all(axis=1)
+    if far.any():
+        k = int(np.argmax(far))
+        raise BadInput(path, f"position {p[k].tolist()} at message index {k} is not metres near the origin "
+                             f"(|coordinate| > {MAX_ABS_POSITION_M:g} m)", topic)
+    with np.errstate(over="ignore"):
+        norm = np.linalg.norm(q, axis=1)
+    zero = ~((norm >= MIN_QUATERNION_NORM) & np.isfinite(norm))
     if zero.any():
-        raise BadInput(path, f"zero quaternion at message index {int(np.argmax(zero))}", topic)
+        k = int(np.argmax(zero))
+        kind = "zero" if norm[k] < MIN_QUATERNION_NORM else "huge"
+        raise BadInput(path, f"{kind} quaternion (norm {float(norm[k]):.3g}) at message index {k}", topic)
+
+
+def _check(path: Path, topic: str, t_ns: np.ndarray, p: FloatArray, q: FloatArray) -> None:
+    if len(t_ns) == 0:
+        raise BadInput(path, "topic has no messages", topic)
+    _check_values(path, topic, p, q)
     check_increasing(path, topic, t_ns)
 
 
@@ -102,10 +121,15 @@ def read_pose_topic(log_path: str | Path, topic: str, *, name: str | None = None
     """
     path = Path(log_path)
     with open_log(path) as log:
-        tf = _split_tf_spec(log, topic)
-        if tf is not None:
-            return read_tf_chain(log, tf[0], tf[1], tf[2], name=name or topic)
-        return _read_pose_messages(log, topic, name or topic)
+        return read_pose_log(log, topic, name=name)
+
+
+def read_pose_log(log: Log, topic: str, *, name: str | None = None) -> Trajectory:
+    """:func:`read_pose_topic` on an open log."""
+    tf = _split_tf_spec(log, topic)
+    if tf is not None:
+        return read_tf_chain(log, tf[0], tf[1], tf[2], name=name or topic)
+    return _read_pose_messages(log, topic, name or topic)
 
 
 def _split_tf_spec(log: Log, topic: str) -> tuple[str, str, str] | None:
@@ -133,21 +157,55 @@ def pose_field(log: Log, topic: str) -> str:
     return POSE_TYPES[msgtype]
 
 
-def pose_sample(msg: Any, attr: str) -> tuple[int, int, float, float, float, float, float, float, float]:
-    """(sec, nanosec, x, y, z, qw, qx, qy, qz) of a decoded pose message (header stamp)."""
-    pose = _get(msg, attr)
-    return (*_stamp_parts(msg.header), *_position_xyz(pose), *_quat_wxyz(pose))
+def pose_sample(
+    msg: Any, attr: str, *, path: Any = None, topic: str | None = None
+) -> tuple[int, int, float, float, float, float, float, float, float]:
+    """(sec, nanosec, x, y, z, qw, qx, qy, qz) of a decoded pose message (header stamp).
+
+    Raises:
+        BadInput: the message lacks the fields of a pose message (naming ``path`` and ``topic``).
+    """
+    try:
+        pose = _get(msg, attr)
+        sec, nsec = _stamp_parts(msg.header)
+        x, y, z = _floats(_position_xyz(pose))
+        qw, qx, qy, qz = _floats(_quat_wxyz(pose))
+    except _SHAPE_ERRORS as exc:
+        raise _shape_error(path, topic, msg, exc) from exc
+    return (sec, nsec, x, y, z, qw, qx, qy, qz)
+
+
+def _floats(values: tuple[Any, ...]) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
+
+
+def _shape_error(path: Any, topic: str | None, msg: Any, exc: BaseException) -> BadInput:
+    kind = getattr(msg, "__msgtype__", type(msg).__name__)
+    return BadInput(path, f"message of type {kind} does not have the pose fields expected ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:120]})", topic)
+
+
+def _stamps_ns(path: Path, topic: str, sec_list: list[int], nsec_list: list[int]) -> tuple[np.ndarray, ...]:
+    """int64 arrays of sec, nanosec and their sum in ns; BadInput for stamps beyond int64 nanoseconds."""
+    try:
+        sec = np.array(sec_list, dtype=np.int64)
+        nsec = np.array(nsec_list, dtype=np.int64)
+    except OverflowError:
+        raise BadInput(path, "header stamp beyond the int64 nanosecond range", topic) from None
+    far = ~((np.abs(sec) < 9_000_000_000) & (np.abs(nsec) < 1_000_000_000_000))
+    if far.any():
+        raise BadInput(path, f"header stamp beyond the int64 nanosecond range at message index {int(np.argmax(far))} "
+                             f"({int(sec[far][0])} s, {int(nsec[far][0])} ns)", topic)
+    return sec, nsec, sec * 1_000_000_000 + nsec
 
 
 def _read_pose_messages(log: Log, topic: str, name: str) -> Trajectory:
     attr = pose_field(log, topic)
-    rows = [pose_sample(m.decode(), attr) for m in log.messages([topic])]
+    rows = [pose_sample(m.decode(), attr, path=log.path, topic=topic) for m in log.messages([topic])]
     if not rows:
         raise BadInput(log.path, "topic has no messages", topic)
-    sec = np.array([r[0] for r in rows], dtype=np.int64)
-    nsec = np.array([r[1] for r in rows], dtype=np.int64)
+    sec, nsec, t_ns = _stamps_ns(log.path, topic, [r[0] for r in rows], [r[1] for r in rows])
     vals = np.array([r[2:] for r in rows], dtype=np.float64)
-    t_ns = sec * 1_000_000_000 + nsec
     p, q = vals[:, :3], vals[:, 3:]
     _check(log.path, topic, t_ns, p, q)
     return Trajectory(_seconds(sec, nsec), p.copy(), q.copy(), name)
@@ -177,20 +235,24 @@ def _frame(name: str) -> str:
 def _collect_tf(log: Log, topics: Iterable[str], static: bool) -> dict[tuple[str, str], list[tuple]]:
     out: dict[tuple[str, str], list[tuple]] = {}
     for m in log.messages(list(topics)):
-        for tr in m.decode().transforms:
-            key = (_frame(tr.header.frame_id), _frame(tr.child_frame_id))
-            sec, nsec = _stamp_parts(tr.header)
-            out.setdefault(key, []).append((sec, nsec, *_position_xyz(tr.transform), *_quat_wxyz(tr.transform)))
+        msg = m.decode()
+        try:
+            for tr in msg.transforms:
+                key = (_frame(str(tr.header.frame_id)), _frame(str(tr.child_frame_id)))
+                sec, nsec = _stamp_parts(tr.header)
+                row = (sec, nsec, *_floats(_position_xyz(tr.transform)), *_floats(_quat_wxyz(tr.transform)))
+                out.setdefault(key, []).append(row)
+        except _SHAPE_ERRORS as exc:
+            raise _shape_error(log.path, m.topic, msg, exc) from exc
     return out
 
 
-def _edges(rows: dict[tuple[str, str], list[tuple]], static: bool) -> dict[tuple[str, str], _Edge]:
+def _edges(log: Log, topic: str, rows: dict[tuple[str, str], list[tuple]], static: bool) -> dict[tuple[str, str], _Edge]:
     edges = {}
     for (parent, child), r in rows.items():
-        a = np.array(r, dtype=np.float64)
-        sec = np.array([x[0] for x in r], dtype=np.int64)
-        nsec = np.array([x[1] for x in r], dtype=np.int64)
-        edges[(parent, child)] = _Edge(parent, child, sec * 1_000_000_000 + nsec, sec, nsec, a[:, 2:5], a[:, 5:9], static)
+        a = np.array([x[2:] for x in r], dtype=np.float64)
+        sec, nsec, t_ns = _stamps_ns(log.path, topic, [x[0] for x in r], [x[1] for x in r])
+        edges[(parent, child)] = _Edge(parent, child, t_ns, sec, nsec, a[:, 0:3], a[:, 3:7], static)
     return edges
 
 
@@ -250,8 +312,9 @@ def read_tf_chain(log: Log, tf_topic: str, parent: str, child: str, *, name: str
     parent, child = _frame(parent), _frame(child)
     spec = f"{tf_topic}:{parent}.{child}"
     static_topics = [t for t in log.topics_by_role("tf_static") if t != tf_topic]
-    dyn = _edges(_collect_tf(log, [tf_topic], static=False), static=log.topics[tf_topic].role == "tf_static")
-    stat = _edges(_collect_tf(log, static_topics, static=True), static=True)
+    dyn = _edges(log, tf_topic, _collect_tf(log, [tf_topic], static=False),
+                 static=log.topics[tf_topic].role == "tf_static")
+    stat = _edges(log, ", ".join(static_topics), _collect_tf(log, static_topics, static=True), static=True)
     edges = {**{k: v for k, v in stat.items() if k not in dyn}, **dyn}
     if parent == child:
         raise BadInput(log.path, "parent and child frame are the same", spec)
@@ -262,6 +325,8 @@ def read_tf_chain(log: Log, tf_topic: str, parent: str, child: str, *, name: str
     dynamic = [i for i, (e, _) in enumerate(links) if not e.static]
     ref_edge = links[dynamic[-1]][0] if dynamic else links[-1][0]
     t_ns, sec, nsec = ref_edge.t_ns, ref_edge.sec, ref_edge.nsec
+    for e, _ in links:
+        _check_values(log.path, f"{spec} (link {e.parent} -> {e.child})", e.p, e.q)
     _check(log.path, spec, t_ns, ref_edge.p, ref_edge.q)
     if len(links) == 1 and links[0][1]:
         return Trajectory(_seconds(sec, nsec), ref_edge.p.copy(), ref_edge.q.copy(), name)
@@ -280,4 +345,6 @@ def read_tf_chain(log: Log, tf_topic: str, parent: str, child: str, *, name: str
             T_link = _interp(e, t_ns)
         T = T @ (T_link if fwd else se3_inverse(T_link))
     traj = Trajectory.from_matrices(_seconds(sec, nsec), T, name=name)
-    return Trajectory(traj.t, traj.p_W, matrix_to_quat_wxyz(traj.R_W_X), name, True, traj.R_W_X)
+    q = matrix_to_quat_wxyz(traj.R_W_X)
+    _check_values(log.path, spec, traj.p_W, q)
+    return Trajectory(traj.t, traj.p_W, q, name, True, traj.R_W_X)

@@ -14,28 +14,41 @@ import numpy as np
 from mavtool.errors import BadInput
 
 
+class StampError(BadInput, TypeError):
+    """A message whose header has no usable stamp: bad input (exit 3), and a TypeError as before."""
+
+
+def _parts(header_or_time: Any) -> tuple[Any, Any]:
+    t = getattr(header_or_time, "stamp", header_or_time)
+    if hasattr(t, "sec") and hasattr(t, "nanosec"):
+        return t.sec, t.nanosec
+    if hasattr(t, "secs") and hasattr(t, "nsecs"):
+        return t.secs, t.nsecs
+    kind = getattr(t, "__msgtype__", type(t).__name__)
+    raise StampError(None, f"not a ROS header or time: {kind} has no sec / nanosec fields")
+
+
 def stamp_ns(header_or_time: Any) -> int:
     """``header.stamp`` (or a Time itself) -> int nanoseconds since the epoch of the log.
 
     Raises:
-        TypeError: the object has neither a ``stamp`` nor ``sec``/``nanosec`` fields.
+        StampError: (a BadInput and a TypeError) the object has neither a ``stamp`` nor
+            ``sec``/``nanosec`` fields, or they are not whole numbers.
     """
-    t = getattr(header_or_time, "stamp", header_or_time)
-    if hasattr(t, "sec") and hasattr(t, "nanosec"):
-        return int(t.sec) * 1_000_000_000 + int(t.nanosec)
-    if hasattr(t, "secs") and hasattr(t, "nsecs"):
-        return int(t.secs) * 1_000_000_000 + int(t.nsecs)
-    raise TypeError(f"not a ROS header or time: {type(t).__name__}")
+    sec, nsec = _parts(header_or_time)
+    try:
+        return int(sec) * 1_000_000_000 + int(nsec)
+    except (TypeError, ValueError, OverflowError):
+        raise StampError(None, f"header stamp is not whole numbers (sec {sec!r}, nanosec {nsec!r})") from None
 
 
 def stamp_s(header_or_time: Any) -> float:
     """``sec + nanosec * 1e-9`` as float64 seconds, computed the way evo does it (parity of stamps)."""
-    t = getattr(header_or_time, "stamp", header_or_time)
-    if hasattr(t, "sec") and hasattr(t, "nanosec"):
-        return float(t.sec) + float(t.nanosec) * 1e-9
-    if hasattr(t, "secs") and hasattr(t, "nsecs"):
-        return float(t.secs) + float(t.nsecs) * 1e-9
-    raise TypeError(f"not a ROS header or time: {type(t).__name__}")
+    sec, nsec = _parts(header_or_time)
+    try:
+        return float(sec) + float(nsec) * 1e-9
+    except (TypeError, ValueError, OverflowError):
+        raise StampError(None, f"header stamp is not numbers (sec {sec!r}, nanosec {nsec!r})") from None
 
 
 def ns_to_s(ns: np.ndarray | int) -> np.ndarray | float:
