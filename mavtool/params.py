@@ -326,7 +326,8 @@ def load_yaml(path: str | os.PathLike[str]) -> Any:
         return yaml_scalar(text)
     except yaml.YAMLError as exc:
         raise BadInput(path, f"not valid YAML: {str(exc).splitlines()[0]}") from exc
-    except (ValueError, TypeError, OverflowError) as exc:  # a tag whose value does not fit (!!int 1.5)
+    except (ValueError, TypeError, OverflowError, IndexError, KeyError, AttributeError) as exc:
+        # PyYAML's constructors on a tag whose value does not fit (!!int 1.5, !!int '', !!binary x)
         raise BadInput(path, f"not valid YAML: {' '.join(str(exc).split())[:200]}") from exc
     except RecursionError as exc:
         raise BadInput(path, "not valid YAML: nested too deeply") from exc
@@ -367,7 +368,7 @@ def with_overrides(params: P, items: typing.Iterable[str], source: str = "--set"
             raise ParamError(item, item, "an override is key=value (e.g. detect.t_h=0.4)", source)
         try:
             value = yaml_scalar(raw)
-        except (yaml.YAMLError, ValueError, TypeError, OverflowError, RecursionError):
+        except (yaml.YAMLError, ValueError, TypeError, OverflowError, IndexError, KeyError, AttributeError, RecursionError):
             value = raw
         try:
             out = _replace_path(out, path, value)

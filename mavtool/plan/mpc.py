@@ -30,6 +30,7 @@ import hashlib
 import json
 import os
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,7 +42,7 @@ from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray
 from mavtool.plan.model import NU, NX, casadi_functions
 from mavtool.plan.params import SOLVERS, BebopParams, MpcParams, check_rk4_step
-from mavtool.plan.signals import held_signals
+from mavtool.plan.signals import held_signals, run_in_child
 
 _SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 N_FOV = 5
@@ -380,14 +381,24 @@ def _jit_cached(nlp: dict[str, Any], opts: dict[str, Any], solver: str, prm: Mpc
     jit_opts.update({"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_options": {"flags": ["-O1"], "verbose": False}})
     print(f"mavtool: compiling the {solver} MPC with gcc (once for these parameters, about a minute; cached in {path.parent})",
           file=sys.stderr, flush=True)
-    try:
-        with held_signals(capture_stderr=False):  # an interruption is not a failed compiler
-            s = ca.nlpsol("ccmpc", solver, nlp, jit_opts)
-    except RuntimeError as exc:  # no working compiler: solve without machine code
-        print(f"mavtool: compiling failed ({str(exc).splitlines()[0][:120]}); solving without JIT", file=sys.stderr)
-        return ca.nlpsol("ccmpc", solver, nlp, opts)
-    save_cache_entry(s, path)
-    return s
+    with tempfile.TemporaryDirectory(prefix="mavtool-jit-") as work:
+        def build() -> int:  # in a child process: casadi runs gcc through system()
+            try:
+                fn = ca.nlpsol("ccmpc", solver, nlp, jit_opts)
+            except RuntimeError as exc:
+                Path("error.txt").write_text(str(exc).splitlines()[0][:120] if str(exc) else "unknown error")
+                return 2
+            save_cache_entry(fn, path)
+            return 0
+
+        code = run_in_child(build, Path(work))
+        error = Path(work, "error.txt").read_text() if Path(work, "error.txt").exists() else f"exit status {code}"
+    if code == 0 and path.exists():
+        with held_signals(capture_stderr=False):
+            return ca.Function.load(str(path))
+    # no working compiler (or no cache to hand the build over): solve without machine code
+    print(f"mavtool: compiling failed ({error}); solving without JIT", file=sys.stderr)
+    return ca.nlpsol("ccmpc", solver, nlp, opts)
 
 
 def save_cache_entry(fn: Any, path: Path) -> None:

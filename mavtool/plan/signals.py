@@ -28,10 +28,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -115,3 +118,47 @@ def held_signals(capture_stderr: bool = True) -> Iterator[None]:
 def _restore(saved: dict[int, Handler]) -> None:
     for signum, prev in saved.items():
         signal.signal(signum, prev)
+
+
+def run_in_child(work: Callable[[], int], workdir: Path) -> int:
+    """``work()`` in a forked child (its own session, ``workdir`` as its current folder); its exit code.
+
+    For casadi's JIT build: its shell compiler runs gcc through ``system()``, which ignores
+    SIGINT in the caller while gcc runs, so a Ctrl-C during the build would be lost (or,
+    from a terminal, would kill gcc and look like a missing compiler). Here the parent waits
+    in Python, where Ctrl-C and SIGTERM raise as usual; the child's whole session (gcc with
+    it) is then killed, and the temporary files the build left in ``workdir`` are the
+    caller's to remove. Without ``fork`` (not POSIX) ``work`` runs in this process.
+    """
+    if not hasattr(os, "fork"):
+        here = os.getcwd()
+        os.chdir(workdir)
+        try:
+            return work()
+        finally:
+            os.chdir(here)
+    pid = os.fork()
+    if pid == 0:  # the child: never returns into the caller's code
+        code = 1
+        try:
+            os.setsid()
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.chdir(workdir)
+            code = work()
+        except BaseException:
+            code = 1
+        finally:
+            os._exit(code)
+    try:
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                return os.waitstatus_to_exitcode(status)
+            time.sleep(0.05)
+    except BaseException:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(pid, signal.SIGKILL)
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(pid, 0)
+        raise

@@ -235,3 +235,4 @@ def test_mappings_keep_the_defaults_and_types() -> None:
     assert p.mpc.n_steps == 10 and p.mpc.q_u == (1.0, 1.0, 1.0, 1.0) and p.sim.time_limit == 5.0
     assert p.model == BebopParams() and p.mpc.dt == MpcParams().dt
     assert plan_params_from_dict({}) == PlanParams() == load_plan_params(None)
+
