@@ -47,6 +47,9 @@ COMMANDS: dict[str, str] = {
     "sysid": "mavtool.commands.sysid:sysid",
 }
 
+#: 128 + SIGPIPE: the shell's status of a program whose output pipe closed
+EXIT_BROKEN_PIPE = 141
+
 #: set by ``--debug`` (anywhere on the command line) or MAVTOOL_DEBUG=1: tracebacks for internal errors
 DEBUG = {"on": False}
 
@@ -160,6 +163,9 @@ class LazyGroup(click.Group):
             # transaction has removed what the command had written
             click.echo("\nmavtool: interrupted", err=True)
             ctx.exit(EXIT_INTERRUPTED)
+        except BrokenPipeError:  # the reader of our output went away (| head): stop quietly, as 'yes | head' does
+            _silence_output()
+            ctx.exit(EXIT_BROKEN_PIPE)
         except MemoryError:
             click.echo("mavtool: error: out of memory; lower the sizes the parameters ask for", err=True)
             ctx.exit(EXIT_BAD_INPUT)
@@ -217,6 +223,17 @@ def main(argv: list[str] | None = None) -> None:
         if exc.code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
             _exit_now(int(exc.code))
         raise
+
+
+def _silence_output() -> None:
+    """Point stdout and stderr at /dev/null, so that flushing them at exit raises nothing more."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+    os.close(devnull)
 
 
 def _exit_now(code: int) -> None:

@@ -158,3 +158,11 @@ def test_an_error_caused_by_an_interruption_is_an_interruption() -> None:
         wrapped = exc
     res = CliRunner().invoke(_group(wrapped), ["run"])
     assert res.exit_code == 130 and res.stderr.strip() == "mavtool: interrupted"
+
+
+
+def test_a_closed_output_pipe_stops_quietly(tmp_path: Path) -> None:
+    out = tmp_path / "out.json"
+    res = CliRunner().invoke(_group(BrokenPipeError(32, "Broken pipe"), out), ["run"])
+    assert res.exit_code == 141 and "internal error" not in res.stderr
+    assert list(tmp_path.iterdir()) == []
