@@ -270,6 +270,10 @@ def params_from_mapping(cls: type[P], m: Mapping[str, Any] | None) -> P:
     for k in m:
         if k not in names:
             raise ParamError(str(k), m[k], f"not a parameter of {cls.__name__} (known: {', '.join(names)})")
+    for f in dataclasses.fields(cls):
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if required and f.init and f.name not in m:
+            raise ParamError(f.name, None, f"is required by {cls.__name__}")
     hints = field_types(cls)
     kw: dict[str, Any] = {}
     for k, v in m.items():

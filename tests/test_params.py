@@ -214,3 +214,15 @@ def test_yaml_values_are_checked(tmp_path: Path) -> None:
     p.write_text("- 1\n- 2\n")
     with pytest.raises(ParamError, match="must be a mapping"):
         params_from_yaml(Outer, p)
+
+
+@dataclasses.dataclass(frozen=True)
+class NeedsRate(Params):
+    LIMITS: typing.ClassVar = {"rate_hz": "> 0"}
+    rate_hz: float
+
+
+def test_a_required_field_missing_from_a_document() -> None:
+    with pytest.raises(ParamError, match="rate_hz = None: is required by NeedsRate"):
+        params_from_mapping(NeedsRate, {})
+    assert params_from_mapping(NeedsRate, {"rate_hz": 200}).rate_hz == 200.0
