@@ -45,7 +45,7 @@ def _poses_and_prims(name: str, n: int):
 
 
 def bench(name: str, n: int) -> dict[str, float]:
-    from mavtool.sim.camera import T_C1_C2, PinholeCamera
+    from mavtool.camera import T_C1_C2, PinholeCamera
     from mavtool.sim.depth_sensor import depth_from_render
     from mavtool.sim.render import render, shade_infrared
 

@@ -17,11 +17,11 @@ from click.testing import CliRunner
 from mavtool.calib.mocap_estimate import pose_errors
 from mavtool.calib.mocap_landmark import DegenerateLandmark, landmark_frame
 from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
+from mavtool.camera import PinholeCamera
 from mavtool.commands.calib_mocap import calib_mocap
 from mavtool.geometry import se3, se3_inverse
 from mavtool.lie import interpolate_poses, so3_exp
 from mavtool.sim.calib_log import CalibLogParams, board_image, camera_trajectory, write_calib_mocap_log
-from mavtool.sim.camera import PinholeCamera
 
 
 def test_landmark_frame_closed_form_and_degenerate() -> None:

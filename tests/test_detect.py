@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from mavtool.camera import R_C_B
 from mavtool.detect import D435I_DEPTH, R_B_C, DepthError, DetectParams, ObstacleParams, detect_frame
-from mavtool.detect.camera import R_C_B
 from mavtool.detect.ellipsoid import SQRT3_2, cube_to_ellipsoid
 from mavtool.detect.segments import Segments, cluster_boxes, line_segments, poi_mask
 from mavtool.detect.udepth import udepth_map

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from mavtool.camera import R_B_C
 from mavtool.cli import COMMANDS, cli
-from mavtool.detect.camera import R_B_C
 
 
 @pytest.fixture(autouse=True)

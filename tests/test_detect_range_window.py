@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mavtool.detect.camera import PinholeCamera
+from mavtool.camera import PinholeCamera
 from mavtool.detect.cubes import body_cubes
 from mavtool.detect.detector import uboxes
 from mavtool.detect.occlusion import inflate_occluded_depth, occluded_sides

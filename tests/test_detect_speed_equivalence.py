@@ -22,10 +22,10 @@ from numpy.typing import NDArray
 from scipy import ndimage
 from scipy.stats import chi2
 
+from mavtool.camera import R_C_B, PinholeCamera
 from mavtool.detect import D435I_DEPTH, R_B_C, DetectParams, detect_frame
 from mavtool.detect import detector as detector_mod
 from mavtool.detect import segments as segments_mod
-from mavtool.detect.camera import R_C_B, PinholeCamera
 from mavtool.detect.cubes import main_row_runs
 from mavtool.detect.range_window import erode_depth, window_radius
 from mavtool.detect.run import DetectionRun

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavtool.sim.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
+from mavtool.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
 from mavtool.sim.depth_sensor import DepthNoise, depth_from_render, measure_depth
 from mavtool.sim.render import intersect, render, render_infrared, screen_rect, shade_infrared, world_rays
 from mavtool.sim.shapes import Box, Cylinder, Ellipsoid, Room

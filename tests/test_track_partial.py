@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mavtool.detect.camera import D435I_DEPTH
+from mavtool.camera import D435I_DEPTH
 from mavtool.detect.cubes import inflate_truncated, truncated_edges
 from mavtool.detect.detector import uboxes
 from mavtool.detect.params import DetectParams

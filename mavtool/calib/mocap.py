@@ -40,6 +40,7 @@ from mavtool.calib.mocap_floor import FloorCheck, depth_points_C, floor_check
 from mavtool.calib.mocap_landmark import DegenerateLandmark, landmark_frame
 from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
 from mavtool.calib.numerics import check_positions
+from mavtool.camera import parse_camera_info
 from mavtool.diagnostics import collect_numeric_warnings
 from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray, se3
@@ -220,21 +221,8 @@ def _camera_info(log: Any, topic: str) -> tuple[FloatArray, FloatArray]:
     if mtype != "sensor_msgs/msg/CameraInfo":
         raise BadInput(log.path, f"type {mtype} is not sensor_msgs/msg/CameraInfo", topic)
     for m in log.messages([topic]):
-        msg = m.decode()
-        try:
-            k = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=np.float64).reshape(3, 3)
-            d = np.asarray(getattr(msg, "d", getattr(msg, "D", [])), dtype=np.float64).ravel()
-        except (TypeError, ValueError):
-            raise BadInput(log.path, "camera_info has no 3x3 intrinsics (K) and distortion (D)", topic) from None
-        model = str(getattr(msg, "distortion_model", "plumb_bob") or "plumb_bob")
-        if model not in ("plumb_bob", "rational_polynomial", "radtan"):
-            raise BadInput(log.path, f"distortion model {model!r} is not supported (plumb_bob / rational_polynomial)", topic)
-        if not (np.all(np.isfinite(k)) and k[0, 0] > 0 and k[1, 1] > 0):
-            raise BadInput(log.path, "camera_info has no valid intrinsics (K)", topic)
-        if d.size not in (0, 4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
-            raise BadInput(log.path, f"camera_info distortion D has {d.size} values (OpenCV takes 4, 5, 8, 12 or 14 finite ones)",
-                           topic)
-        return k, d if d.size else np.zeros(5)
+        info = parse_camera_info(m.decode(), path=log.path, topic=topic)
+        return info.K, info.D if info.D.size else np.zeros(5)
     raise BadInput(log.path, "camera_info topic has no messages", topic)
 
 

@@ -7,7 +7,7 @@ body-frame cubes, covariances and world frame (:mod:`.cubes`), and
 :func:`.ellipsoid.cube_to_ellipsoid` gives the planner's ellipsoids.
 """
 
-from mavtool.detect.camera import D435I_DEPTH, R_B_C, PinholeCamera
+from mavtool.camera import D435I_DEPTH, R_B_C, PinholeCamera
 from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, FrameDetections, detect_frame, detect_frames
 from mavtool.detect.params import DetectParams, ObstacleParams, TrackParams

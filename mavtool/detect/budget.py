@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from mavtool.detect.camera import PinholeCamera
+from mavtool.camera import PinholeCamera
 from mavtool.detect.params import DetectParams
 
 #: bytes of the batch's working arrays per depth bin, image column and frame (see MemoryEstimate)

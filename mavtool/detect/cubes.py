@@ -1,6 +1,6 @@
 """From U-map boxes to cubes: height from the depth image, body frame, covariances, world.
 
-Frames (see :mod:`mavtool.detect.camera`): C optical, B camera-centred FLU body frame
+Frames (see :mod:`mavtool.camera`): C optical, B camera-centred FLU body frame
 (x forward), W world (mocap, z up). H is the heading frame of a cube: gravity-aligned,
 yawed like the camera's forward axis; a cube's size (l, w, h) is along H's axes.
 
@@ -35,7 +35,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.detect.camera import R_C_B, PinholeCamera
+from mavtool.camera import R_C_B, PinholeCamera
 from mavtool.detect.params import DetectParams
 from mavtool.detect.segments import UBoxes
 from mavtool.detect.udepth import UDepth, depth_units

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.detect.camera import PinholeCamera
+from mavtool.camera import PinholeCamera
 from mavtool.detect.cubes import (
     Cubes,
     body_covariances,

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.detect.camera import PinholeCamera
+from mavtool.camera import PinholeCamera
 from mavtool.detect.cubes import truncated_edges
 from mavtool.detect.params import DetectParams
 from mavtool.geometry import FloatArray

@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from mavtool.camera import D435I_DEPTH, PinholeCamera, parse_camera_info
 from mavtool.detect.budget import check_memory
-from mavtool.detect.camera import D435I_DEPTH, PinholeCamera
 from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, FrameDetections, check_depth, detect_maps
 from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes, evaluate_tracking
@@ -225,7 +225,7 @@ def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | 
     if beside:
         for msg in log.messages([beside[0]]):
             try:
-                cam = PinholeCamera.from_camera_info(msg.decode())
+                cam = parse_camera_info(msg.decode(), lenient=True).pinhole()
             except (AttributeError, ValueError, TypeError, OverflowError) as exc:
                 raise BadInput(path, f"unreadable camera_info: {exc}", beside[0]) from None
             return check_camera(cam, path, beside[0]), beside[0]

@@ -17,19 +17,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mavtool.camera import D435I_LEFT, R_B_C
 from mavtool.geometry import FloatArray
-
-R_B_C = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
 @dataclass(frozen=True)
 class Intrinsics:
     """Pinhole intrinsics (pixels); defaults: D435i left infrared, Table A-2, 424 x 240."""
 
-    fx: float = 212.13645
-    fy: float = 211.83443
-    cx: float = 212.85793
-    cy: float = 119.22672
+    fx: float = D435I_LEFT[0]
+    fy: float = D435I_LEFT[1]
+    cx: float = D435I_LEFT[2]
+    cy: float = D435I_LEFT[3]
     width: int = 424
     height: int = 240
 

@@ -89,8 +89,8 @@ class DepthPerception:
     """Rendered depth -> U-depth detector -> tracker -> predictions (see the module docstring)."""
 
     def __init__(self, scenario: Scenario, params: PlanParams, rng: np.random.Generator) -> None:
+        from mavtool.camera import PinholeCamera as SimCamera
         from mavtool.detect.params import ObstacleParams
-        from mavtool.sim.camera import PinholeCamera as SimCamera
         from mavtool.track.tracker import Tracker
 
         self.scenario = scenario

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from mavtool.camera import R_B_C
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
-from mavtool.plan.fov import R_B_C
 from mavtool.plan.model import inputs_to_cmd_vel
 from mavtool.plan.obstacles import ObstaclePrediction
 from mavtool.plan.params import PlanParams

@@ -37,6 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.camera import PinholeCamera
 from mavtool.geometry import FloatArray, se3, se3_inverse
 from mavtool.io.output import to_jsonable, write_json
 from mavtool.io.writer import LogWriter
@@ -44,7 +45,6 @@ from mavtool.lie import so3_exp
 from mavtool.params import Params
 from mavtool.sim import mocap as mocap_model
 from mavtool.sim import truth as tr
-from mavtool.sim.camera import PinholeCamera
 from mavtool.sim.depth_sensor import depth_from_render
 from mavtool.sim.generate import EPOCH_NS, WrittenLog, camera_info_message, image_message, written_log
 from mavtool.sim.render import render, shade_infrared

@@ -41,8 +41,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.camera import D435I_BASELINE_M, PinholeCamera
 from mavtool.params import Params, params_from_mapping, params_from_yaml
-from mavtool.sim.camera import D435I_BASELINE_M, PinholeCamera
 from mavtool.sim.render import RenderResult, intersect, rect_pixels, render, screen_rect, standard_normal16
 from mavtool.sim.shapes import Primitive, Room, aabb_corners_W
 

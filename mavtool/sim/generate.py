@@ -4,7 +4,7 @@ Streams (topics and types as realsense-ros and vrpn_client_ros publish them):
 
 - ``/camera/infra1/image_rect_raw``, ``/camera/infra2/image_rect_raw`` sensor_msgs/Image
   mono8 424x240 at 15 Hz, rectified (zero distortion in camera_info; see
-  :mod:`mavtool.sim.camera`), rendered by :mod:`mavtool.sim.render` with exposure noise;
+  :mod:`mavtool.camera`), rendered by :mod:`mavtool.sim.render` with exposure noise;
   ``/camera/depth/image_rect_raw`` 16UC1 mm (0 = no data) at 60 Hz, registered to infra1
   (:mod:`mavtool.sim.depth_sensor`); a ``camera_info`` for each image. Depth and infra1
   frames at the same instant share one render (the D435 computes depth from those imagers).
@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool import __version__
+from mavtool.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
 from mavtool.io.output import write_json
 from mavtool.io.writer import Format, LogWriter
 from mavtool.params import Params
@@ -47,7 +48,6 @@ from mavtool.progress import progress
 from mavtool.sim import imu as imu_model
 from mavtool.sim import mocap as mocap_model
 from mavtool.sim import truth as tr
-from mavtool.sim.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
 from mavtool.sim.depth_sensor import DepthNoise, depth_from_render
 from mavtool.sim.render import render, render_infrared, shade_infrared
 from mavtool.sim.scene import Scene

@@ -23,13 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from mavtool.camera import R_B_C
 from mavtool.params import Params
 
 FloatArray = NDArray[np.float64]
-
-R_B_C: FloatArray = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-"""Rotation of the optical frame C (x right, y down, z fwd) in the FLU body frame B."""
-
 
 @dataclass(frozen=True)
 class MocapParams(Params):

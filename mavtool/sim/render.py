@@ -70,8 +70,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.camera import PinholeCamera
 from mavtool.params import Params, params_from_mapping, params_from_yaml
-from mavtool.sim.camera import PinholeCamera
 from mavtool.sim.shapes import (
     T_MIN,
     Primitive,

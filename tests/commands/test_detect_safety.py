@@ -27,8 +27,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from mavtool.camera import R_B_C
 from mavtool.cli import cli
-from mavtool.detect.camera import R_B_C
 from mavtool.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAGE
 
 DEPTH = "/camera/depth/image_rect_raw"

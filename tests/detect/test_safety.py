@@ -33,7 +33,7 @@ def box_frame(depth_mm: int = 2020) -> np.ndarray:
 
 def level_camera() -> np.ndarray:
     """T_W_C of a level camera at 1 m looking along +x (optical z = world x)."""
-    from mavtool.detect.camera import R_B_C
+    from mavtool.camera import R_B_C
 
     T = np.eye(4)
     T[:3, :3] = R_B_C

@@ -18,16 +18,25 @@ radtan coefficients, for a raw (distorted) stream; the renderer supports both.
 
 Depth (``/camera/depth/image_rect_raw``) is registered to the left imager: same
 intrinsics, same frame C.
+
+Also here, so that every package takes them from one place: the fixed rotation ``R_B_C``
+between the optical frame C and the camera-centred FLU body frame B (x forward, y left,
+z up; x_B = z_C, y_B = -x_C, z_B = -y_C), the default depth camera :data:`D435I_DEPTH`,
+and the one sensor_msgs/CameraInfo parser :func:`parse_camera_info` (strict by default;
+``lenient=True`` where synthetic or detection logs are read, see its docstring).
 """
 
 from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from os import PathLike
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from mavtool.errors import BadInput
 
 FloatArray = NDArray[np.float64]
 
@@ -40,9 +49,14 @@ T_C1_C2: FloatArray = np.array(
 """Pose of the right infrared camera C2 in the left one C1 (4x4); treat as read-only."""
 T_C1_C2.setflags(write=False)
 
-# Table A-2 (thesis App. A-2): fx, fy, cx, cy, (k1, k2, r1=p1, r2=p2)
-_LEFT = (212.13645, 211.83443, 212.85793, 119.22672, (0.00182, -0.00354, 0.00023, 0.00034))
-_RIGHT = (212.30128, 211.99693, 213.30177, 119.82929, (0.00169, -0.00604, 0.00013, 0.00075))
+#: Table A-2 (thesis App. A-2), left / right infrared imager: fx, fy, cx, cy, (k1, k2, r1=p1, r2=p2)
+D435I_LEFT = (212.13645, 211.83443, 212.85793, 119.22672, (0.00182, -0.00354, 0.00023, 0.00034))
+D435I_RIGHT = (212.30128, 211.99693, 213.30177, 119.82929, (0.00169, -0.00604, 0.00013, 0.00075))
+
+#: rotation of the optical frame C (x right, y down, z forward) in the FLU body frame B
+#: (columns: C's axes in B); treat as read-only
+R_B_C: FloatArray = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+R_C_B: FloatArray = R_B_C.T.copy()
 
 
 @dataclass(frozen=True)
@@ -51,16 +65,16 @@ class PinholeCamera:
 
     width: int = 424
     height: int = 240
-    fx: float = _LEFT[0]
-    fy: float = _LEFT[1]
-    cx: float = _LEFT[2]
-    cy: float = _LEFT[3]
+    fx: float = D435I_LEFT[0]
+    fy: float = D435I_LEFT[1]
+    cx: float = D435I_LEFT[2]
+    cy: float = D435I_LEFT[3]
     distortion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     @classmethod
     def d435i_infra1(cls, rectified: bool = True) -> PinholeCamera:
         """Left infrared imager (also the depth frame). Rectified: Table A-2 left K, zero distortion."""
-        fx, fy, cx, cy, dist = _LEFT
+        fx, fy, cx, cy, dist = D435I_LEFT
         return cls(424, 240, fx, fy, cx, cy, (0.0, 0.0, 0.0, 0.0) if rectified else dist)
 
     @classmethod
@@ -69,18 +83,8 @@ class PinholeCamera:
         raw: Table A-2 right intrinsics and distortion."""
         if rectified:
             return cls.d435i_infra1(rectified=True)
-        fx, fy, cx, cy, dist = _RIGHT
+        fx, fy, cx, cy, dist = D435I_RIGHT
         return cls(424, 240, fx, fy, cx, cy, dist)
-
-    @classmethod
-    def from_camera_info(cls, msg: Any) -> PinholeCamera:
-        """From a decoded sensor_msgs/CameraInfo (ROS 2 ``k``/``d`` or ROS 1 ``K``/``D``); plumb_bob
-        distortion (k1, k2, p1, p2) is kept, other models are taken as undistorted."""
-        K = np.asarray(getattr(msg, "k", None) if hasattr(msg, "k") else msg.K, dtype=np.float64).reshape(3, 3)
-        D = np.asarray(getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", ()), dtype=np.float64).ravel()
-        model = str(getattr(msg, "distortion_model", ""))
-        dist = tuple(float(x) for x in D[:4]) if model in ("plumb_bob", "rational_polynomial") and len(D) >= 4 else (0.0,) * 4
-        return cls(int(msg.width), int(msg.height), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), dist)  # type: ignore[arg-type]
 
     @property
     def K(self) -> FloatArray:
@@ -187,3 +191,67 @@ def _grid(cam: PinholeCamera) -> tuple[FloatArray, FloatArray]:
     x.setflags(write=False)
     y.setflags(write=False)
     return x, y
+
+
+#: RealSense D435i left infrared / depth intrinsics at 424x240 (Table A-2), rectified
+D435I_DEPTH = PinholeCamera.d435i_infra1()
+
+#: distortion models whose first four coefficients are (k1, k2, p1, p2); "" counts as plumb_bob
+DISTORTION_MODELS = ("plumb_bob", "rational_polynomial", "radtan")
+
+
+@dataclass(frozen=True)
+class CameraInfo:
+    """A parsed sensor_msgs/CameraInfo: image size, 3x3 ``K`` and the distortion coefficients
+    ``D`` in effect (OpenCV order; empty: none)."""
+
+    width: int
+    height: int
+    K: FloatArray
+    D: FloatArray
+    distortion_model: str
+
+    def pinhole(self) -> PinholeCamera:
+        """The pinhole model: K and the first four coefficients of D (none if fewer than four)."""
+        dist = tuple(float(x) for x in self.D[:4]) if self.D.size >= 4 else (0.0,) * 4
+        K = self.K
+        return PinholeCamera(self.width, self.height, float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]),
+                             dist)  # type: ignore[arg-type]
+
+
+def parse_camera_info(
+    msg: Any, *, lenient: bool = False, path: str | PathLike[str] | None = None, topic: str | None = None
+) -> CameraInfo:
+    """A decoded sensor_msgs/CameraInfo (ROS 2 ``k``/``d`` or ROS 1 ``K``/``D``) -> :class:`CameraInfo`.
+
+    Strict (the default): the distortion model must be one of :data:`DISTORTION_MODELS`
+    (an empty one is plumb_bob), K finite with fx, fy > 0, and D 0, 4, 5, 8, 12 or 14 finite
+    values (what OpenCV takes); anything else raises :class:`~mavtool.errors.BadInput`
+    naming ``path`` and ``topic``.
+
+    Lenient (``lenient=True``, for the depth camera of synthetic and detection logs, whose
+    intrinsics the caller checks itself): an unknown distortion model, or fewer than four
+    coefficients, is taken as undistorted, nothing else is checked, and a message without
+    usable K / D / size raises the numpy or attribute error unchanged.
+    """
+    try:
+        K = np.asarray(getattr(msg, "k", None) if hasattr(msg, "k") else getattr(msg, "K", None),
+                       dtype=np.float64).reshape(3, 3)
+        D = np.asarray(getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", ()), dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        if lenient:
+            raise
+        raise BadInput(path, "camera_info has no 3x3 intrinsics (K) and distortion (D)", topic) from None
+    model = str(getattr(msg, "distortion_model", "") or "plumb_bob")
+    if lenient:
+        if model not in DISTORTION_MODELS or D.size < 4:
+            D = np.zeros(0)
+        return CameraInfo(int(msg.width), int(msg.height), K, D, model)
+    if model not in DISTORTION_MODELS:
+        raise BadInput(path, f"distortion model {model!r} is not supported (plumb_bob / rational_polynomial)", topic)
+    if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
+        raise BadInput(path, "camera_info has no valid intrinsics (K)", topic)
+    if D.size not in (0, 4, 5, 8, 12, 14) or not np.all(np.isfinite(D)):
+        raise BadInput(path, f"camera_info distortion D has {D.size} values (OpenCV takes 4, 5, 8, 12 or 14 finite ones)",
+                       topic)
+    return CameraInfo(int(getattr(msg, "width", 0)), int(getattr(msg, "height", 0)), K, D, model)
