@@ -119,7 +119,7 @@ def detect_format(path: str | os.PathLike[str]) -> TrajFormat:
             return "euroc" if first > 1e14 else "tum"
         if n == 17:
             return "euroc"
-        raise BadInput(p, f"cannot tell the trajectory format from {n} columns (use --format)")
+        raise BadInput(p, f"cannot tell the trajectory format from {n} columns (TUM has 8, EuRoC csv 8 or 17, KITTI 12)")
     raise BadInput(p, "no poses in trajectory file")
 
 
