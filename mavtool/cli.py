@@ -59,18 +59,25 @@ def _one_line(text: str) -> str:
     return " ".join(lines) if lines else ""
 
 
+def _invoked_command(group: click.Group, ctx: click.Context) -> click.Command | None:
+    """The leaf command of this invocation (``plan sim`` for ``mavtool plan sim ...``)."""
+    cmd: click.Command | None = group.get_command(ctx, ctx.invoked_subcommand) if ctx.invoked_subcommand else None
+    words = [a for a in [*ctx.protected_args, *ctx.args][1:] if not a.startswith("-")]
+    while isinstance(cmd, click.Group) and words:
+        sub = cmd.get_command(ctx, words.pop(0))
+        if sub is None:
+            break
+        cmd = sub
+    return cmd
+
+
 def _flag_of(group: click.Group, ctx: click.Context, key: str) -> str | None:
-    """The option of the invoked command (or of its subcommands) that sets the parameter ``key``."""
+    """The option of the invoked command that sets the parameter ``key`` (a dotted key's last part)."""
     name = key.split(".")[-1].split("[")[0]
-    cmd = group.get_command(ctx, ctx.invoked_subcommand) if ctx.invoked_subcommand else None
-    stack = [cmd] if cmd is not None else []
-    while stack:
-        c = stack.pop()
-        for p in c.params:
-            if isinstance(p, click.Option) and p.name == name:
-                return p.opts[0]
-        if isinstance(c, click.Group):
-            stack.extend(c.commands.values())
+    cmd = _invoked_command(group, ctx)
+    for p in cmd.params if cmd is not None else []:
+        if isinstance(p, click.Option) and p.name == name:
+            return p.opts[0]
     return None
 
 
@@ -150,7 +157,8 @@ class LazyGroup(click.Group):
             click.echo(f"mavtool: usage error: {_one_line(str(exc))}", err=True)
             ctx.exit(EXIT_USAGE)
         except BadInput as exc:
-            click.echo(f"mavtool: error: {_one_line(str(exc))}", err=True)
+            text = exc.render(lambda name: _flag_of(self, ctx, name))
+            click.echo(f"mavtool: error: {_one_line(text)}", err=True)
             ctx.exit(EXIT_BAD_INPUT)
         except GateFailed as exc:
             click.echo(f"mavtool: gate failed: {_one_line(str(exc))}", err=True)

@@ -9,6 +9,8 @@ reads as a failed gate.
 
 from __future__ import annotations
 
+import string
+from collections.abc import Callable
 from os import PathLike
 from typing import Any
 
@@ -25,18 +27,35 @@ class BadInput(Exception):
     """Bad input data: a truncated or corrupt log, a missing topic, NaN, time going backwards...
 
     The message is one line naming the file, the topic (when there is one) and the problem.
+    ``hint`` is an optional remedy written with the library's parameter names in braces
+    (``"give {depth_topic}"``): a library caller reads ``depth_topic=``, the command line
+    spells each name as its own option (``--depth-topic``) and drops a hint that names a
+    parameter the command has no option for (:meth:`render`).
     """
 
-    def __init__(self, path: str | PathLike[str] | None, problem: str, topic: str | None = None) -> None:
+    def __init__(
+        self, path: str | PathLike[str] | None, problem: str, topic: str | None = None, hint: str | None = None
+    ) -> None:
         self.path = None if path is None else str(path)
         self.topic = topic
         self.problem = problem
-        parts = [p for p in (self.path, topic) if p]
-        super().__init__(": ".join([*parts, problem]))
+        self.hint = hint
+        super().__init__(self.render(lambda name: f"{name}="))
 
-    def __reduce__(self) -> tuple[type[BadInput], tuple[str | None, str, str | None]]:
+    def render(self, spell: Callable[[str], str | None]) -> str:
+        """The one-line message, each ``{name}`` of the hint spelt by ``spell`` (None: no such option)."""
+        parts = [p for p in (self.path, self.topic) if p]
+        text = ": ".join([*parts, self.problem])
+        if self.hint:
+            names = [f for _, f, _, _ in string.Formatter().parse(self.hint) if f]
+            spelt = {n: spell(n) for n in names}
+            if all(v is not None for v in spelt.values()):
+                text += "; " + self.hint.format(**spelt)
+        return text
+
+    def __reduce__(self) -> tuple[type[BadInput], tuple[str | None, str, str | None, str | None]]:
         """Pickles with its fields (a reader process hands its errors over pickled)."""
-        return (type(self), (self.path, self.problem, self.topic))
+        return (type(self), (self.path, self.problem, self.topic, self.hint))
 
 
 class UsageError(Exception):

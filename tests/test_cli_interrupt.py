@@ -14,7 +14,7 @@ from click.testing import CliRunner
 from mavtool.cli import cli
 from mavtool.errors import EXIT_GATE, EXIT_INTERRUPTED
 
-from .test_log_synthetic import _records, write_log
+from tests.io.test_log_synthetic import _records, write_log
 
 
 def test_interrupt_inside_a_command_exits_130(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

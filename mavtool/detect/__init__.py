@@ -10,7 +10,8 @@ body-frame cubes, covariances and world frame (:mod:`.cubes`), and
 from mavtool.camera import D435I_DEPTH, R_B_C, PinholeCamera
 from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, FrameDetections, detect_frame, detect_frames
-from mavtool.detect.params import DetectParams, ObstacleParams, TrackParams
+from mavtool.detect.params import DetectParams, ObstacleParams
+from mavtool.track.params import TrackParams
 
 __all__ = [
     "D435I_DEPTH",

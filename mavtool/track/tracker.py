@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavtool.detect.params import TrackParams
 from mavtool.geometry import FloatArray
 from mavtool.track import kalman
 from mavtool.track.associate import assign, gate_threshold
+from mavtool.track.params import TrackParams
 from mavtool.track.velocity import ImmBank, two_model
 
 

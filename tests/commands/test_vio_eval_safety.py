@@ -19,8 +19,8 @@ from click.testing import CliRunner, Result
 from mavtool.cli import cli
 from mavtool.io.trajfile import write_kitti, write_trajectory
 from mavtool.trajectory import Trajectory
+from tests.metrics.test_metrics import wavy
 from tests.metrics.test_safety import hover_start
-from tests.test_metrics import wavy
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -33,7 +33,7 @@ from mavtool.metrics.checks import (
 from mavtool.metrics.evaluate import EvalParams, evaluate
 from mavtool.metrics.scale import scale_error
 from mavtool.trajectory import Trajectory
-from tests.test_metrics import wavy
+from tests.metrics.test_metrics import wavy
 
 
 def traj(p: np.ndarray, t: np.ndarray | None = None, stamped: bool = True) -> Trajectory:

@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavtool.detect.params import ObstacleParams, TrackParams
+from mavtool.detect.params import ObstacleParams
 from mavtool.errors import ParamError
 from mavtool.track import kalman
+from mavtool.track.params import TrackParams
 from mavtool.track.tracker import Tracker
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mavtool.detect.params import TrackParams
 from mavtool.track import kalman
+from mavtool.track.params import TrackParams
 from mavtool.track.tracker import Tracker
 from mavtool.track.velocity import ImmBank, ImmModels, combine, two_model
 

@@ -380,7 +380,7 @@ def test_other_scenarios_write_their_streams(name: str, bodies: set[str], tmp_pa
 
 def test_shipped_sample() -> None:
     """data/sample/vio_lab.mcap: <= 10 MB, readable, the streams later evaluations need."""
-    sample = Path(__file__).resolve().parents[1] / "data" / "sample" / "vio_lab.mcap"
+    sample = Path(__file__).resolve().parents[2] / "data" / "sample" / "vio_lab.mcap"
     assert sample.is_file() and sample.stat().st_size <= 10_000_000
     truth = _truth_json(sample)
     assert truth["scenario"] == "vio-lab" and truth["seed"] == 1

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavtool.detect.params import TrackParams
 from mavtool.track import Tracker, bounded, kalman, predict
 from mavtool.track.associate import assign, gate_threshold
+from mavtool.track.params import TrackParams
 
 SIZE = np.array([0.5, 0.5, 1.8])
 

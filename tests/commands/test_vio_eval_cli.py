@@ -14,9 +14,9 @@ from click.testing import CliRunner
 from mavtool.cli import cli
 from mavtool.io.trajfile import write_trajectory
 from mavtool.trajectory import Trajectory
-from tests.test_metrics import wavy
+from tests.metrics.test_metrics import wavy
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 STATS = {"rmse", "mean", "median", "std", "min", "max", "n"}
 
 

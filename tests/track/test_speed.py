@@ -24,12 +24,12 @@ from mavtool.detect import evaluate as evaluate_mod
 from mavtool.detect import markers as markers_mod
 from mavtool.detect import poses as poses_mod
 from mavtool.detect import run as run_mod
-from mavtool.detect.params import TrackParams
 from mavtool.detect.poses import StreamingCameraPoses
 from mavtool.geometry import quat_wxyz_to_matrix, se3
 from mavtool.track import associate as associate_mod
 from mavtool.track import kalman
 from mavtool.track import tracker as tracker_mod
+from mavtool.track.params import TrackParams
 
 FloatArray = NDArray[np.float64]
 

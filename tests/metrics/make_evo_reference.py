@@ -1,8 +1,8 @@
-"""Regenerate tests/data/evo_reference.json with evo 1.38.1 (a reference tool, not a dependency).
+"""Regenerate tests/metrics/data/evo_reference.json with evo 1.38.1 (a reference tool, not a dependency).
 
 Usage (evo installed in its own venv):
     python3 -m venv /tmp/evovenv && /tmp/evovenv/bin/pip install evo==1.38.1
-    python tests/reference/make_evo_reference.py --evo-bin /tmp/evovenv/bin --data ../shared/data/trajectories
+    python tests/metrics/make_evo_reference.py --evo-bin /tmp/evovenv/bin --data ../shared/data/trajectories
 
 Every value in the JSON is what the recorded evo command line printed into its
 ``--save_results`` archive (stats.json, error_array.npy, alignment_transformation_sim3.npy).
@@ -69,7 +69,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--evo-bin", type=Path, required=True)
     ap.add_argument("--data", type=Path, required=True)
-    ap.add_argument("--out", type=Path, default=Path(__file__).parents[1] / "data" / "evo_reference.json")
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "data" / "evo_reference.json")
     a = ap.parse_args()
     DATA = a.data.resolve()
     cases = []

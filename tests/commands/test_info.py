@@ -14,7 +14,7 @@ from mavtool.cli import cli
 from mavtool.io.log import Log
 from mavtool.io.log_info import log_summary
 
-from .test_log_synthetic import KINDS, _records, write_log
+from tests.io.test_log_synthetic import KINDS, _records, write_log
 
 
 @pytest.mark.parametrize("kind", KINDS)

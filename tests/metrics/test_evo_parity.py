@@ -1,7 +1,7 @@
 """ATE / RPE statistics and matched counts equal evo 1.38.1's on the shared reference data.
 
-The literals are in tests/data/evo_reference.json, produced by the evo command lines
-recorded there (tests/reference/make_evo_reference.py). Skipped without ../shared/data.
+The literals are in tests/metrics/data/evo_reference.json, produced by the evo command lines
+recorded there (tests/metrics/make_evo_reference.py). Skipped without ../shared/data.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from mavtool.io.log import open_log
 def _shared_data_dir() -> Path | None:
     """Where the shared data is (the same lookup as conftest's fixture), for parametrizing."""
     env = os.environ.get("MAVTOOL_SHARED_DATA")
-    for c in ([Path(env)] if env else []) + [Path(__file__).resolve().parents[2] / "shared" / "data"]:
+    for c in ([Path(env)] if env else []) + [Path(__file__).resolve().parents[3] / "shared" / "data"]:
         if c.is_dir():
             return c
     return None
