@@ -12,6 +12,8 @@ Name hints follow realsense-ros (``/camera/infra1/image_rect_raw`` left,
 from __future__ import annotations
 
 import re
+from collections.abc import Collection, Mapping, Sequence
+from typing import Any, Protocol
 
 IMAGE_TYPES = frozenset({"sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"})
 POSE_TYPES = frozenset(
@@ -67,3 +69,56 @@ def topic_role(topic: str, msgtype: str) -> str | None:
     if t in TWIST_TYPES:
         return "cmd_vel" if "cmd_vel" in name or "cmd" in name.rsplit("/", 1)[-1] else "twist"
     return None
+
+
+class _TopicIndex(Protocol):
+    """What :func:`pick_topic` needs of a log (:class:`mavtool.io.log.Log` has it)."""
+
+    path: Any
+    topics: Mapping[str, Any]
+
+    def topics_by_role(self, role: str) -> list[str]: ...
+
+
+def pick_topic(
+    log: _TopicIndex,
+    roles: str | Sequence[str],
+    given: str | None,
+    *,
+    param: str,
+    what: str,
+    types: Collection[str] | None = None,
+    elsewhere: Sequence[str] = (),
+) -> str:
+    """``given``, checked, or else the log's one topic with one of ``roles``.
+
+    ``given`` must be in the log, of one of ``types`` (ROS 2 style names; any type when None)
+    and have messages. Without it exactly one topic may have the role. Every failure is a
+    :class:`~mavtool.errors.BadInput` naming the log, the topic and what would fit, with the
+    hint ``give {param}`` (``param``: the caller's keyword argument, spelt as an option by
+    the command line). ``what`` names the kind of topic in the messages ("depth image");
+    ``elsewhere`` are other topics worth listing when none has the role.
+    """
+    from mavtool.errors import BadInput
+
+    wanted = (roles,) if isinstance(roles, str) else tuple(roles)
+    cands = [t for r in wanted for t in log.topics_by_role(r)]
+    hint = f"give {{{param}}}"
+    listing = f"{what} topics in the log: {', '.join(cands)}" if cands else (
+        f"{what} topics in the log: none" + (f"; other candidates: {', '.join(elsewhere)}" if elsewhere else ""))
+    if given is None:
+        if not cands:
+            raise BadInput(log.path, f"no {what} topic found ({listing})", hint=hint)
+        if len(cands) > 1:
+            raise BadInput(log.path, f"several {what} topics ({', '.join(cands)})", hint=f"choose one with {{{param}}}")
+        given = cands[0]
+    else:
+        if given not in log.topics:
+            raise BadInput(log.path, f"no such topic in the log ({listing})", given, hint=hint)
+        msgtype = normalize_msgtype(log.topics[given].msgtype or "")
+        if types is not None and msgtype not in types:
+            raise BadInput(log.path, f"type {msgtype or '(none)'} is not a {what} type ({' or '.join(sorted(types))}; "
+                                     f"{listing})", given, hint=hint)
+    if log.topics[given].count == 0:
+        raise BadInput(log.path, f"{what} topic has no messages", given)
+    return given
