@@ -9,7 +9,8 @@ and fragmented obstacles (two walkers crossing, a far walker broken up by depth 
 * fragments: an unassociated detection does not start a track when it lies inside an
   existing track's footprint or within the 99 % position gate of a track updated in the
   same frame (it is a second piece of that obstacle); of two tracks whose centres are
-  within half the smaller footprint the younger is deleted (``merge``).
+  within half the smaller footprint the younger is deleted (``merge``;
+  :mod:`mavtool.track.footprint`).
 * reporting: :meth:`Tracker.tracks` with ``confirmed_only`` (what the evaluation and the
   planner get) leaves out tracks unseen for more than ``report_coast`` s; they are kept
   (and re-associated) up to ``max_coast``.
@@ -19,6 +20,9 @@ and fragmented obstacles (two walkers crossing, a far walker broken up by depth 
 Partial visibility itself is modelled by the detector's covariances (a truncated edge
 correlates centre and extent: :func:`mavtool.detect.cubes.inflate_truncated`), so the
 Kalman update places a partly visible obstacle from its visible edge and its known size.
+
+The numeric steps (filter, gates, assignment, bookkeeping) come from a
+:class:`~mavtool.track.kernels.TrackKernels` given to the tracker (default: the fast ones).
 """
 
 from __future__ import annotations
@@ -29,7 +33,8 @@ import numpy as np
 
 from mavtool.geometry import FloatArray
 from mavtool.track import kalman
-from mavtool.track.associate import assign, gate_threshold
+from mavtool.track.footprint import duplicates, inside_any
+from mavtool.track.kernels import FAST_TRACK_KERNELS, TrackKernels
 from mavtool.track.params import TrackParams
 from mavtool.track.velocity import ImmBank, two_model
 
@@ -106,101 +111,19 @@ def predict(
     return t, p, Sigma
 
 
-def _horizontal_radius(size: FloatArray) -> FloatArray:
-    """(m,) half the smaller horizontal size min(l, w) / 2 of sizes (m, >= 2), m."""
-    out: FloatArray = 0.5 * np.minimum(size[:, 0], size[:, 1])
-    return out
-
-
-def _distances(a: FloatArray, b: FloatArray) -> FloatArray:
-    """(n, m) Euclidean distances of the rows of a (n, k) and b (m, k); the same numbers as
-    ``np.linalg.norm(a[:, None] - b[None], axis=-1)`` without its overhead."""
-    d = a[:, None, :] - b[None, :, :]
-    out: FloatArray = np.sqrt(np.add.reduce(d * d, axis=-1))
-    return out
-
-
-def inside_any(q: FloatArray, c: FloatArray, size: FloatArray) -> np.ndarray:
-    """(n,) whether each horizontal point q (n, 2) lies within half the smaller horizontal
-    size (l, w) of any track (centres c (m, 2), sizes (m, 2)), m: a fragment of that obstacle."""
-    out: np.ndarray = np.any(_distances(q, c) < _horizontal_radius(size)[None, :], axis=1)
-    return out
-
-
-def duplicates(c: FloatArray, size: FloatArray, hits: np.ndarray) -> np.ndarray:
-    """(m,) tracks that duplicate an older one: horizontal centre c (m, 2) within half the
-    smaller horizontal size of both tracks of a track with more hits (ties: the lower index
-    stays). Two obstacles are never that close unless they overlap in space."""
-    m = len(c)
-    r = _horizontal_radius(size)
-    close = _distances(c, c) < np.minimum(r[:, None], r[None, :])
-    # j is older than i: more hits, or as many and a lower index; as one integer key
-    # (hits (m + 1) - index, exact), older[i, j] = key[j] > key[i]
-    key = hits * (m + 1) - np.arange(m)
-    older = key[None, :] > key[:, None]
-    out: np.ndarray = np.any(close & older, axis=1)
-    return out
-
-
-def _camera_distance(p_W: FloatArray, p_W_cam: FloatArray) -> FloatArray:
-    """(n,) distances of points p_W (n, 3) from the camera at p_W_cam (3,), m
-    (``np.linalg.norm(p_W - p_W_cam, axis=1)``'s numbers)."""
-    d = p_W - p_W_cam
-    out: FloatArray = np.sqrt(np.add.reduce(d * d, axis=1))
-    return out
-
-
-def _drop_far_spawns(new: np.ndarray, z: FloatArray, p_W_cam: FloatArray, max_distance: float) -> tuple[np.ndarray, int]:
-    """Detections ``new`` (indices into z) that would start tracks, without those farther than
-    ``max_distance`` from the camera, and how many were dropped.
-
-    Such a track would be deleted in the same step (the deletion's distance test on the same
-    numbers), and, coming after every existing track, it could only make a *later* new track
-    a duplicate; so the far ones are dropped only when they all come after the near ones,
-    and the caller still uses up their ids: the tracks and ids are exactly those of spawning
-    and deleting them. Otherwise nothing is dropped.
-    """
-    far = ~(_camera_distance(z[new, :3], p_W_cam) <= max_distance)
-    if not far.any():
-        return new, 0
-    first_far = int(np.argmax(far))
-    if not far[first_far:].all():
-        return new, 0
-    return new[:first_far], len(new) - first_far
-
-
-def _surely_outside(y: FloatArray, S: FloatArray, gate: float) -> np.ndarray:
-    """Where y^T S^-1 y (S SPD, (..., k, k); y (..., k)) is certainly not below ``gate``,
-    without factorising S: y^T S^-1 y >= |y|^2 / lambda_max(S) >= |y|^2 / trace(S), here
-    with a factor 2 of margin, far above the rounding of either side. Where this is True, the
-    Mahalanobis test against ``gate`` gives False for certain."""
-    out: np.ndarray = np.add.reduce(y * y, axis=-1) > 2.0 * gate * np.trace(S, axis1=-2, axis2=-1)
-    return out
-
-
 _NO_PAIRS = np.zeros((0, 2), dtype=np.int64)
 _NO_PAIRS.flags.writeable = False
-
-
-def _unused_mask(n: int, used: np.ndarray) -> np.ndarray:
-    """(n,) True for the indices 0..n-1 not in ``used``."""
-    mask = np.ones(n, dtype=bool)
-    mask[used] = False
-    return mask
-
-
-def _unused(n: int, used: np.ndarray) -> np.ndarray:
-    """Sorted indices 0..n-1 not in ``used`` (``np.setdiff1d(np.arange(n), used)``, cheaper)."""
-    return np.flatnonzero(_unused_mask(n, used))
 
 
 class Tracker:
     """Tracks obstacles over frames; call :meth:`step` once per depth frame."""
 
-    def __init__(self, params: TrackParams | None = None) -> None:
+    def __init__(self, params: TrackParams | None = None, kernels: TrackKernels = FAST_TRACK_KERNELS) -> None:
+        """``kernels``: the filter, gate and assignment steps (default: the shipped fast ones)."""
         self.params = params or TrackParams()
-        self.gate = gate_threshold(self.params.gate_prob, 6)
-        self.fragment_gate = gate_threshold(0.99, 3)
+        self.kernels = kernels
+        self.gate = kernels.gate_threshold(self.params.gate_prob, 6)
+        self.fragment_gate = kernels.gate_threshold(0.99, 3)
         self.x = np.zeros((0, 9))
         self.P = np.zeros((0, 9, 9))
         self.ids = np.zeros(0, dtype=np.int64)
@@ -211,7 +134,8 @@ class Tracker:
         self._next_id = 0
         par = self.params
         self.imm = (
-            ImmBank(two_model(par.imm_q_low, par.imm_q_high, par.imm_straight_s, par.imm_turn_s, par.size_psd))
+            ImmBank(two_model(par.imm_q_low, par.imm_q_high, par.imm_straight_s, par.imm_turn_s, par.size_psd),
+                    kernels)
             if par.imm else None
         )
 
@@ -254,7 +178,7 @@ class Tracker:
         cov_ps: FloatArray | None = None,
     ) -> None:
         """:meth:`step` without building the track snapshots (take them with :meth:`tracks`)."""
-        par = self.params
+        par, k = self.params, self.kernels
         n_det = len(p_W)
         n_trk = len(self.ids)
         if self.t is not None:
@@ -265,7 +189,7 @@ class Tracker:
                 if self.imm is not None:
                     self.x, self.P = self.imm.predict(dt)
                 else:
-                    self.x, self.P = kalman.predict(self.x, self.P, dt, par.accel_psd, par.size_psd)
+                    self.x, self.P = k.predict(self.x, self.P, dt, par.accel_psd, par.size_psd)
         self.t = t
         z = np.empty((n_det, 6))
         z[:, :3] = np.asarray(p_W, float).reshape(-1, 3)
@@ -279,8 +203,8 @@ class Tracker:
         yaw_d = np.zeros(n_det) if yaw is None else np.asarray(yaw, float)
         pairs = _NO_PAIRS
         if n_trk and n_det:
-            y, S = kalman.innovation(self.x, self.P, z, R)
-            pairs = assign(*kalman.mahalanobis2_log_det(y, S), self.gate)  # one Cholesky of S
+            y, S = k.innovation(self.x, self.P, z, R)
+            pairs = k.assign(*k.mahalanobis2_log_det(y, S), self.gate)  # one Cholesky of S
             if par.reacquire:
                 pairs = self._reacquire(pairs, t, z, R)
         if len(pairs):
@@ -291,24 +215,24 @@ class Tracker:
             if self.imm is not None:
                 self.x[ti], self.P[ti] = self.imm.update(ti, z[di], R[di])
             else:
-                self.x[ti], self.P[ti] = kalman.update_many(self.x[ti], self.P[ti], z[di], R[di])
+                self.x[ti], self.P[ti] = k.update_many(self.x[ti], self.P[ti], z[di], R[di])
             self.hits[ti] += 1
             self.last_seen[ti] = t
             self.yaw[ti] = yaw_d[di]
         # new tracks from unassociated detections, v = 0 (not from fragments of a tracked obstacle)
-        new = _unused(n_det, pairs[:, 1]) if len(pairs) else np.arange(n_det)
+        new = k.unused(n_det, pairs[:, 1]) if len(pairs) else np.arange(n_det)
         if par.merge and len(new) and n_trk:
-            frag = inside_any(z[new, :2], self.x[:, :2], self.x[:, 6:8])
+            frag = inside_any(z[new, :2], self.x[:, :2], self.x[:, 6:8], k.distances)
             upd = pairs[:, 0]  # tracks seen this frame: a second detection in their gate is a piece
             if len(upd):
                 y = z[new][None, :, :3] - self.x[upd][:, None, :3]
                 S = self.P[upd][:, None, :3, :3] + R[new][None, :, :3, :3]
-                if not _surely_outside(y, S, self.fragment_gate).all():
+                if not k.surely_outside(y, S, self.fragment_gate).all():
                     frag |= (kalman.mahalanobis2(y, S) < self.fragment_gate).any(axis=0)
             new = new[~frag]
         n_far = 0
         if len(new) and p_W_cam is not None:
-            new, n_far = _drop_far_spawns(new, z, np.asarray(p_W_cam, float), par.max_distance)
+            new, n_far = k.drop_far_spawns(new, z, np.asarray(p_W_cam, float), par.max_distance)
         if len(new):
             x0, P0 = self._initial(z[new], R[new])
             if self.imm is not None:
@@ -329,9 +253,9 @@ class Tracker:
             return
         keep = t - self.last_seen <= par.max_coast
         if par.merge and n_trk > 1:
-            keep &= ~duplicates(self.x[:, :2], self.x[:, 6:8], self.hits)
+            keep &= ~duplicates(self.x[:, :2], self.x[:, 6:8], self.hits, k.distances)
         if p_W_cam is not None:
-            keep &= _camera_distance(self.x[:, :3], np.asarray(p_W_cam, float)) <= par.max_distance
+            keep &= k.camera_distance(self.x[:, :3], np.asarray(p_W_cam, float)) <= par.max_distance
         if not keep.all():
             if self.imm is not None:
                 self.imm.keep(keep)
@@ -382,16 +306,17 @@ class Tracker:
         """
         if len(pairs) == len(self.ids) or len(pairs) == len(z):  # one-to-one: no free track or detection
             return pairs
-        free_t = np.flatnonzero((t - self.last_seen > 0) & _unused_mask(len(self), pairs[:, 0]))
-        free_d = _unused(len(z), pairs[:, 1])
+        k = self.kernels
+        free_t = np.flatnonzero((t - self.last_seen > 0) & k.unused_mask(len(self), pairs[:, 0]))
+        free_d = k.unused(len(z), pairs[:, 1])
         if len(free_t) == 0 or len(free_d) == 0:
             return pairs
         x = self.x[free_t]
         P = self.P[free_t]
         y = z[None, free_d, :3] - x[:, None, :3]
         S = P[:, None, :3, :3] + R[None, free_d, :3, :3]
-        d2, ld = kalman.mahalanobis2_log_det(y, S)
-        more = assign(d2, ld, gate_threshold(self.params.gate_prob, 3))
+        d2, ld = k.mahalanobis2_log_det(y, S)
+        more = k.assign(d2, ld, k.gate_threshold(self.params.gate_prob, 3))
         if len(more) == 0:
             return pairs
         extra = np.stack([free_t[more[:, 0]], free_d[more[:, 1]]], axis=1)

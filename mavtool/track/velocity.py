@@ -33,6 +33,7 @@ from scipy.linalg import expm
 
 from mavtool.geometry import FloatArray
 from mavtool.track import kalman
+from mavtool.track.kernels import FAST_TRACK_KERNELS, TrackKernels
 
 
 @dataclass(frozen=True)
@@ -92,10 +93,12 @@ def combine(x: FloatArray, P: FloatArray, w: FloatArray) -> tuple[FloatArray, Fl
 
 
 class ImmBank:
-    """IMM states of all tracks (rows in the tracker's track order)."""
+    """IMM states of all tracks (rows in the tracker's track order); ``kernels``: the Kalman
+    steps (predict, update, likelihood) of each model (default: the shipped fast ones)."""
 
-    def __init__(self, models: ImmModels) -> None:
+    def __init__(self, models: ImmModels, kernels: TrackKernels = FAST_TRACK_KERNELS) -> None:
         self.models = models
+        self.kernels = kernels
         r = models.r
         self.x = np.zeros((0, r, 9))
         self.P = np.zeros((0, r, 9, 9))
@@ -122,7 +125,7 @@ class ImmBank:
         d = self.x[:, :, None, :] - x0[:, None, :, :]  # (n, i, j, 9)
         P0 = np.einsum("nij,nijkl->njkl", w, self.P[:, :, None, :, :] + d[..., :, None] * d[..., None, :])
         for j, q in enumerate(self.models.accel_psd):
-            x0[:, j], P0[:, j] = kalman.predict(x0[:, j], P0[:, j], dt, q, self.models.size_psd)
+            x0[:, j], P0[:, j] = self.kernels.predict(x0[:, j], P0[:, j], dt, q, self.models.size_psd)
         self.x, self.P, self.mu = x0, P0, c / c.sum(axis=1, keepdims=True)
         return self.output()
 
@@ -136,8 +139,9 @@ class ImmBank:
         xf, Pf = x.reshape(m * r, 9), P.reshape(m * r, 9, 9)
         y = zr - xf @ kalman.H_MEAS.T
         S = kalman.H_MEAS @ Pf @ kalman.H_MEAS.T + Rr
-        loglik = -0.5 * (kalman.mahalanobis2(y, S) + kalman.log_det(S))
-        xu, Pu = kalman.update_many(xf, Pf, zr, Rr)
+        d2, ld = self.kernels.mahalanobis2_log_det(y, S)
+        loglik = -0.5 * (d2 + ld)
+        xu, Pu = self.kernels.update_many(xf, Pf, zr, Rr)
         ll = loglik.reshape(m, r) + np.log(np.maximum(self.mu[ti], 1e-300))
         ll -= ll.max(axis=1, keepdims=True)
         mu = np.exp(ll)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mavtool.track import Tracker, bounded, kalman, predict
-from mavtool.track.associate import assign, gate_threshold
+from mavtool.track.assignment import assign, gate_threshold
 from mavtool.track.params import TrackParams
 
 SIZE = np.array([0.5, 0.5, 1.8])
@@ -39,22 +39,16 @@ def test_constant_velocity_target_is_recovered() -> None:
     sigma = 0.05
     cov = sigma**2 * np.eye(3)
     tr = Tracker(TrackParams(accel_psd=0.1))
-    nees = []
     for k in range(600):
         t = k / 60.0
         z = p0 + v_true * t + rng.normal(0, sigma, 3)
         tracks = tr.step(t, z[None], SIZE[None], cov[None], (0.01**2 * np.eye(3))[None])
         assert len(tracks) == 1 and tracks[0].id == 0
-        if k > 300:
-            e = tracks[0].v - v_true
-            nees.append(e @ np.linalg.solve(tracks[0].cov_v, e))
     final = tracks[0]
     assert np.linalg.norm(final.v - v_true) < 0.1
     assert np.linalg.norm(final.p - (p0 + v_true * t)) < 0.05
     assert np.allclose(final.size, SIZE, atol=0.01)
-    # the filter is not overconfident: the mean normalised velocity error stays at or
-    # below its chi-square mean (3 dof); below because the target never accelerates
-    assert np.mean(nees) < 4.0
+    # its consistency (NEES, two-sided) is checked on targets drawn from the model: test_kalman.py
 
 
 def test_noise_free_target_converges_exactly() -> None:
@@ -226,7 +220,7 @@ def test_fragments_do_not_spawn_tracks_and_duplicates_are_merged() -> None:
 
 
 def test_duplicates_closed_form() -> None:
-    from mavtool.track.tracker import duplicates, inside_any
+    from mavtool.track.footprint import duplicates, inside_any
 
     c = np.array([[0.0, 0.0], [0.1, 0.0], [2.0, 0.0]])
     size = np.array([[0.8, 0.8], [0.8, 0.8], [0.8, 0.8]])
