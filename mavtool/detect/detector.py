@@ -7,6 +7,9 @@ runs and clusters found on one map with zero rows between the frames
 through the gathers, the row pass (one floor pass per frame), the geometry, the occlusion
 pairs (within a frame only) and the per-box world transform. The results equal those of
 one frame at a time; :func:`detect_frame` is the batch of one.
+
+The stages come from a :class:`~mavtool.detect.kernels.DetectKernels` (``kernels``; default:
+the shipped fast ones), so that a test can run the same chain with reference stages.
 """
 
 from __future__ import annotations
@@ -18,28 +21,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.camera import PinholeCamera
-from mavtool.detect.cubes import (
-    Cubes,
-    body_covariances,
-    body_cubes,
-    box_rows,
-    floor_free_bins_many,
-    inflate_truncated,
-    to_world,
-    truncated_edges,
-)
+from mavtool.detect.cubes import Cubes
+from mavtool.detect.heights import floor_free_bins_many
+from mavtool.detect.kernels import FAST_DETECT_KERNELS, DetectKernels
 from mavtool.detect.occlusion import inflate_occluded_depth, occluded_sides
 from mavtool.detect.params import DetectParams
-from mavtool.detect.range_window import column_depths, mode_depth, window_radius, windowed_counts
-from mavtool.detect.segments import (
-    UBoxes,
-    segment_clusters,
-    stacked_runs,
-    thresholds,
-    ubox_from_runs,
-    unstack_boxes,
-)
-from mavtool.detect.udepth import UDepth, udepth_map
+from mavtool.detect.range_window import window_radius, windowed_counts
+from mavtool.detect.segments import UBoxes, stacked_runs, thresholds, ubox_from_runs, unstack_boxes
+from mavtool.detect.udepth import UDepth
 from mavtool.geometry import FloatArray
 
 
@@ -68,23 +57,29 @@ def check_depth(depth: NDArray[np.generic], camera: PinholeCamera) -> None:
         )
 
 
-def uboxes(counts: NDArray[np.integer], fx: float, params: DetectParams) -> UBoxes:
+def uboxes(
+    counts: NDArray[np.integer], fx: float, params: DetectParams, kernels: DetectKernels = FAST_DETECT_KERNELS
+) -> UBoxes:
     """:func:`uboxes_fixed_bins`, with ``poi_window`` > 0 on the counts summed over the
     range-dependent depth window of :mod:`mavtool.detect.range_window` and the boxes' bins
     taken from their columns' depth modes (:func:`~mavtool.detect.range_window.mode_depth`).
     ``counts``: one U-map (n_bins, W), or the (F, n_bins, W) maps of a batch (boxes with frames)."""
     radius = window_radius(fx, params)
-    return windowed_uboxes(windowed_counts(counts, radius) if radius.any() else counts, fx, params)
+    return windowed_uboxes(windowed_counts(counts, radius) if radius.any() else counts, fx, params, kernels)
 
 
-def windowed_uboxes(counts_w: NDArray[np.integer], fx: float, params: DetectParams) -> UBoxes:
+def windowed_uboxes(
+    counts_w: NDArray[np.integer], fx: float, params: DetectParams, kernels: DetectKernels = FAST_DETECT_KERNELS
+) -> UBoxes:
     """:func:`uboxes` from the windowed map(s) ``counts_w`` (= the U-map where r_k = 0 everywhere)."""
     radius = window_radius(fx, params)
-    boxes = uboxes_fixed_bins(counts_w, fx, params)
-    return mode_depth(counts_w, boxes, fx, params, radius) if radius.any() and len(boxes) else boxes
+    boxes = uboxes_fixed_bins(counts_w, fx, params, kernels)
+    return kernels.mode_depth(counts_w, boxes, fx, params, radius) if radius.any() and len(boxes) else boxes
 
 
-def uboxes_fixed_bins(counts: NDArray[np.integer], fx: float, params: DetectParams) -> UBoxes:
+def uboxes_fixed_bins(
+    counts: NDArray[np.integer], fx: float, params: DetectParams, kernels: DetectKernels = FAST_DETECT_KERNELS
+) -> UBoxes:
     """U-map boxes of U-depth maps: :func:`~mavtool.detect.segments.ubox_from_counts`,
     and with ``seed_span`` also the clusters seen corner-on.
 
@@ -101,13 +96,13 @@ def uboxes_fixed_bins(counts: NDArray[np.integer], fx: float, params: DetectPara
     the streak (its corner).
     """
     single = counts.ndim == 2
-    st = stacked_runs(counts[None] if single else counts, fx, params)
+    st = stacked_runs(counts[None] if single else counts, fx, params, kernels.poi_mask, kernels.poi_runs)
     runs = st.runs
     if not (params.seed_span and params.grow_clusters) or len(runs) == 0:
-        boxes = unstack_boxes(ubox_from_runs(runs, st.long, params, st.shape), st.period)
+        boxes = unstack_boxes(ubox_from_runs(runs, st.long, params, st.shape, kernels.segment_clusters), st.period)
     else:
         long = st.long
-        lab = segment_clusters(runs, params, st.shape)
+        lab = kernels.segment_clusters(runs, params, st.shape)
         m = int(lab.max()) + 1
         big = np.iinfo(np.int64).max
         k_all = np.full(m, big)
@@ -135,6 +130,7 @@ def detect_frame(
     camera: PinholeCamera,
     params: DetectParams,
     T_W_C: FloatArray | None = None,
+    kernels: DetectKernels = FAST_DETECT_KERNELS,
 ) -> FrameDetections:
     """Detect obstacles in one depth image (:func:`detect_frames` of one frame).
 
@@ -151,8 +147,9 @@ def detect_frame(
         nearer obstacle a larger length variance (:mod:`~mavtool.detect.occlusion`). With
         ``column_depths`` d_t, d_b are the column-centroid depths of
         :func:`~mavtool.detect.range_window.column_depths`.
+        kernels: the stages (default: the shipped fast ones).
     """
-    return detect_frames([depth], camera, params, [T_W_C])[0]
+    return detect_frames([depth], camera, params, [T_W_C], kernels)[0]
 
 
 def detect_frames(
@@ -160,6 +157,7 @@ def detect_frames(
     camera: PinholeCamera,
     params: DetectParams,
     T_W_Cs: Sequence[FloatArray | None] | None = None,
+    kernels: DetectKernels = FAST_DETECT_KERNELS,
 ) -> list[FrameDetections]:
     """Detect obstacles in a batch of depth images, each stage once for all of them.
 
@@ -167,6 +165,7 @@ def detect_frames(
         depths: F images as for :func:`detect_frame` (all checked before any is used).
         camera: intrinsics matching the images.
         T_W_Cs: F camera poses T_W_C (4x4; None: no pose for that frame), or None (no poses).
+        kernels: the stages (default: the shipped fast ones).
     Returns:
         the F frames' :class:`FrameDetections`, each equal to :func:`detect_frame` of that
         frame alone.
@@ -175,7 +174,7 @@ def detect_frames(
     """
     for depth in depths:
         check_depth(depth, camera)
-    return detect_maps([udepth_map(depth, params) for depth in depths], camera, params, T_W_Cs)
+    return detect_maps([kernels.udepth_map(depth, params) for depth in depths], camera, params, T_W_Cs, kernels)
 
 
 def detect_maps(
@@ -183,9 +182,10 @@ def detect_maps(
     camera: PinholeCamera,
     params: DetectParams,
     T_W_Cs: Sequence[FloatArray | None] | None = None,
+    kernels: DetectKernels = FAST_DETECT_KERNELS,
 ) -> list[FrameDetections]:
-    """:func:`detect_frames` from the frames' U-depth maps (:func:`~mavtool.detect.udepth.udepth_map`
-    of checked images, made with ``params``), e.g. made as each frame was read."""
+    """:func:`detect_frames` from the frames' U-depth maps (``kernels.udepth_map`` of checked
+    images, made with ``params``), e.g. made as each frame was read."""
     n_frames = len(uds)
     poses: list[FloatArray | None] = [None] * n_frames if T_W_Cs is None else list(T_W_Cs)
     if len(poses) != n_frames:
@@ -205,15 +205,15 @@ def detect_maps(
     counts = live_uds[0].counts if len(live) == 1 else np.stack([ud.counts for ud in live_uds], dtype=np.int32)
     radius = window_radius(camera.fx, params)
     counts_w = windowed_counts(counts, radius) if radius.any() else counts
-    boxes = windowed_uboxes(counts_w, camera.fx, params)
+    boxes = windowed_uboxes(counts_w, camera.fx, params, kernels)
     if len(boxes):
-        r0, r1 = box_rows(live_uds, boxes, camera, params, live_T, [free[i] for i in live])
+        r0, r1 = kernels.box_rows(live_uds, boxes, camera, params, live_T, [free[i] for i in live])
         ok = r0 >= 0
         boxes = boxes.take(ok)
         r0, r1 = r0[ok], r1[ok]
     else:
         r0 = r1 = np.zeros(0, dtype=np.int64)
-    cubes = _cubes(boxes, r0, r1, counts, counts_w, live_T, camera, params)
+    cubes = _cubes(boxes, r0, r1, counts, counts_w, live_T, camera, params, kernels)
     frame = boxes.frames()
     bounds = np.searchsorted(frame, np.arange(len(live) + 1)).tolist()  # boxes of frame j: bounds[j]:bounds[j+1]
     for j, i in enumerate(live):
@@ -229,35 +229,37 @@ _CUBE_FIELDS = ("p_B", "size", "cov_p_B", "cov_s", "cov_ps", "p_W", "cov_p_W", "
 def _cubes(
     boxes: UBoxes, r0: NDArray[np.int64], r1: NDArray[np.int64], counts: NDArray[np.integer],
     counts_w: NDArray[np.integer], poses: list[FloatArray | None], camera: PinholeCamera, params: DetectParams,
+    kernels: DetectKernels,
 ) -> Cubes:
     """The cubes of the boxes (of the frames of ``counts``, (F, n_bins, W), or of the one frame
     of ``counts`` (n_bins, W), with camera poses ``poses``) whose image rows are r0..r1:
     geometry, covariances, occlusion and world frame."""
-    depths = column_depths(counts, boxes, camera.fx, params, counts_w) if params.column_depths else None
-    p_B, size, px, d_t, d_b = body_cubes(boxes, r0, r1, camera, params, depths)
-    cov_p_B, cov_s, cov_ps = body_covariances(p_B, size, camera, params)
+    k = kernels
+    depths = k.column_depths(counts, boxes, camera.fx, params, counts_w) if params.column_depths else None
+    p_B, size, px, d_t, d_b = k.body_cubes(boxes, r0, r1, camera, params, depths)
+    cov_p_B, cov_s, cov_ps = k.body_covariances(p_B, size, camera, params)
     frame = boxes.frames()
     if params.edge_sigma > 0 or params.occluded_depth_sigma > 0:
-        truncated = truncated_edges(px, d_t, camera, frame=frame)
+        truncated = k.truncated_edges(px, d_t, camera, 2.0, frame)
         if params.edge_sigma > 0:
-            cov_p_B, cov_s, cov_ps = inflate_truncated(cov_p_B, cov_s, cov_ps, truncated, params)
+            cov_p_B, cov_s, cov_ps = k.inflate_truncated(cov_p_B, cov_s, cov_ps, truncated, params)
         if params.occluded_depth_sigma > 0:
             occ = occluded_sides(px, d_t, camera, truncated=truncated)
             cov_p_B, cov_s, cov_ps = inflate_occluded_depth(cov_p_B, cov_s, cov_ps, occ, params)
     if len(poses) == 1 and poses[0] is not None:  # one frame: its pose for all its cubes
-        p_W, cov_W, cov_s_H, cov_ps, yaw = to_world(p_B, cov_p_B, cov_s, cov_ps, np.asarray(poses[0]), params)
+        p_W, cov_W, cov_s_H, cov_ps, yaw = k.to_world(p_B, cov_p_B, cov_s, cov_ps, np.asarray(poses[0]), params)
         return Cubes(p_B, size, cov_p_B, cov_s_H, cov_ps, p_W, cov_W, yaw, px, d_t, d_b)
     # without a pose the world quantities are the body-frame ones (yaw 0)
     posed = np.array([T is not None for T in poses], dtype=bool)[frame]
     T_W_C = np.stack([np.eye(4) if T is None else np.asarray(T, dtype=np.float64) for T in poses])[frame]
     if posed.all():
-        p_W, cov_W, cov_s_H, cov_ps, yaw = to_world(p_B, cov_p_B, cov_s, cov_ps, T_W_C, params)
+        p_W, cov_W, cov_s_H, cov_ps, yaw = k.to_world(p_B, cov_p_B, cov_s, cov_ps, T_W_C, params)
     else:
         p_W, cov_W, cov_s_H = p_B.copy(), cov_p_B + params.sigma_mav**2 * np.eye(3), cov_s.copy()
         cov_ps, yaw = cov_ps.copy(), np.zeros(len(p_B))
         idx = np.flatnonzero(posed)
         if len(idx):
-            p_W[idx], cov_W[idx], cov_s_H[idx], cov_ps[idx], yaw[idx] = to_world(
+            p_W[idx], cov_W[idx], cov_s_H[idx], cov_ps[idx], yaw[idx] = k.to_world(
                 p_B[idx], cov_p_B[idx], cov_s[idx], cov_ps[idx], T_W_C[idx], params
             )
     return Cubes(p_B, size, cov_p_B, cov_s_H, cov_ps, p_W, cov_W, yaw, px, d_t, d_b)

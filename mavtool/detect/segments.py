@@ -11,6 +11,7 @@ whose bounding rectangle is a U-map box.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -20,6 +21,10 @@ from numpy.typing import NDArray
 from mavtool.detect.params import DetectParams
 
 IntArray = NDArray[np.int64]
+#: (counts, f_x, params) -> POI mask; (mask, params) -> runs; (runs, params, shape) -> labels
+PoiMask = Callable[[NDArray[np.integer], float, DetectParams], NDArray[np.bool_]]
+PoiRuns = Callable[[NDArray[np.bool_], DetectParams], "Segments"]
+ClusterLabels = Callable[["Segments", DetectParams, "tuple[int, int] | None"], IntArray]
 
 
 @dataclass(frozen=True)
@@ -254,13 +259,15 @@ def cluster_boxes(
     params: DetectParams,
     seeds: NDArray[np.bool_] | None = None,
     shape: tuple[int, int] | None = None,
+    clusters_of: ClusterLabels | None = None,
 ) -> UBoxes:
     """Group segments of adjacent depth bins into clusters and return their boxes.
 
     With ``seeds`` (a mask over ``seg``), only clusters holding at least one seed segment
-    are kept (see :func:`ubox_from_counts`).
+    are kept (see :func:`ubox_from_counts`). ``clusters_of``: the labelling (default
+    :func:`segment_clusters`).
     """
-    lab = segment_clusters(seg, params, shape)
+    lab = (clusters_of or segment_clusters)(seg, params, shape)
     if seeds is None:
         seeds = np.ones(len(seg), dtype=bool)
     if len(lab) and not seeds.all():
@@ -303,12 +310,17 @@ def ubox_from_counts(counts: NDArray[np.integer], fx: float, params: DetectParam
     return ubox_from_runs(runs, long, params, (counts.shape[0], counts.shape[1]))
 
 
-def ubox_from_runs(runs: Segments, long: NDArray[np.bool_], params: DetectParams, shape: tuple[int, int]) -> UBoxes:
+def ubox_from_runs(
+    runs: Segments, long: NDArray[np.bool_], params: DetectParams, shape: tuple[int, int],
+    clusters_of: ClusterLabels | None = None,
+) -> UBoxes:
     """The clusters and boxes of :func:`ubox_from_counts` from the POI runs of a map of
-    ``shape`` and their line-segment flags ``long``; rows stay the map's rows."""
+    ``shape`` and their line-segment flags ``long``; rows stay the map's rows.
+    ``clusters_of``: the labelling (default :func:`segment_clusters`)."""
     if params.grow_clusters:
-        return cluster_boxes(runs, params, seeds=long, shape=shape)
-    return cluster_boxes(Segments(runs.row[long], runs.start[long], runs.end[long]), params, shape=shape)
+        return cluster_boxes(runs, params, seeds=long, shape=shape, clusters_of=clusters_of)
+    seg = Segments(runs.row[long], runs.start[long], runs.end[long])
+    return cluster_boxes(seg, params, shape=shape, clusters_of=clusters_of)
 
 
 @dataclass(frozen=True)
@@ -341,20 +353,26 @@ def stack_period(params: DetectParams) -> int:
     return params.n_bins + max(1, int(params.cluster_bin_gap))
 
 
-def stacked_runs(counts: NDArray[np.integer], fx: float, params: DetectParams) -> StackedRuns:
+def stacked_runs(
+    counts: NDArray[np.integer], fx: float, params: DetectParams,
+    poi_mask_of: PoiMask | None = None, poi_runs_of: PoiRuns | None = None,
+) -> StackedRuns:
     """:class:`StackedRuns` of the (F, n_bins, W) U-maps ``counts`` (T_POI and T_LINE taken at
-    each run's own bin)."""
+    each run's own bin). ``poi_mask_of``, ``poi_runs_of``: the POI test and the runs (default
+    :func:`poi_mask`, :func:`poi_runs`)."""
+    poi_mask_of = poi_mask_of or poi_mask
+    poi_runs_of = poi_runs_of or poi_runs
     f, n, w = counts.shape
     if f == 1:  # one map: nothing to separate
         shape, period = (n, w), n
-        runs = poi_runs(poi_mask(counts[0], fx, params), params)
+        runs = poi_runs_of(poi_mask_of(counts[0], fx, params), params)
         k = runs.row
     else:
         period = stack_period(params)
         poi = np.zeros((f, period, w), dtype=bool)
-        poi[:, :n] = poi_mask(counts, fx, params)
+        poi[:, :n] = poi_mask_of(counts, fx, params)
         shape = (f * period, w)
-        runs = poi_runs(poi.reshape(shape), params)
+        runs = poi_runs_of(poi.reshape(shape), params)
         k = runs.row % period
     long: NDArray[np.bool_] = (runs.end - runs.start + 1) > thresholds(fx, params).t_line[k]
     return StackedRuns(runs, k, long, period, shape)

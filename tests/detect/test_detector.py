@@ -226,7 +226,7 @@ def test_floor_pass_of_many_frames_marks_the_pixels_below_the_floor_height() -> 
     and both against the world height of every pixel computed plainly in float64: a pixel is
     moved out of its bin exactly when t_z + d r_z < floor_z + floor_margin (pixels within
     1e-4 m of that height may go either way: the test runs in float32)."""
-    from mavtool.detect.cubes import floor_free_bins, floor_free_bins_many, pixel_rays
+    from mavtool.detect.heights import floor_free_bins, floor_free_bins_many, pixel_rays
 
     rng = np.random.default_rng(3)
     img = render_floor(render_faces([(2.02, -0.3, 0.3, -0.9, 0.5), (3.5, 0.2, 1.0, -0.5, 0.8)], np.float64), 1.0)
@@ -318,7 +318,7 @@ def test_params_yaml_and_overrides(tmp_path) -> None:  # type: ignore[no-untyped
 
 
 def test_main_row_run_keeps_the_heaviest_connected_run() -> None:
-    from mavtool.detect.cubes import main_row_run, main_row_runs
+    from mavtool.detect.heights import main_row_run, main_row_runs
 
     per_row = np.zeros(240, dtype=np.int64)
     per_row[5:15] = 30  # a ceiling patch: 300 pixels

@@ -1,61 +1,121 @@
-"""The fast detection path gives exactly the results of the straightforward one (issue 5).
+"""The fast detection path gives the results of straightforward references written here.
 
-The references below are the slow, obvious implementations the fast code replaced: a
-full-image float U-map, ``scipy.ndimage.label`` on the painted segment map, an int8
-difference for the POI runs, one loop per box over full-height slices of the full-image
-bin-unit depth for the rows, a full-grid search of each box's main run of rows, and
-``np.stack`` / ``einsum`` cube geometry, covariances and world transform. Detection with
-them patched in must give the same cubes as the shipped code, on synthetic scene frames
-(several poses, parameter sets, 16UC1 and 32FC1) and on rendered logs through the whole
-``run_detection`` (cubes, reported tracks and tracking evaluation); the tracker likewise
-with its set differences, Cholesky factors and gates computed the plain way.
+The references are the slow, obvious forms of each stage, written in this file from the
+method (SPEC §4 and the module docstrings: bins, thresholds, windows and frames), without the
+shipped helpers: a U-map by ``np.add.at`` over exact integer (16UC1) or float32 bins,
+``scipy.ndimage.label`` on the painted segment map, an int8 difference for the POI runs, one
+loop per box over full-height slices for the rows (floor tested per pixel), a full-grid search
+of each box's main run of rows, one box at a time for the depth modes and centroids, and
+``np.stack`` / ``einsum`` cube geometry, covariances and world transform. They are given to
+the detector as a :class:`~mavtool.detect.kernels.DetectKernels`; detection with them must give
+the same cubes as the shipped code on synthetic scene frames (several poses, parameter sets,
+16UC1 and 32FC1, batches), and a sequence of frames detected and tracked with the references
+(detector and tracker) the same tracks.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from numpy.typing import NDArray
 from scipy import ndimage
-from scipy.stats import chi2
+from scipy.optimize import linear_sum_assignment
 
-from mavtool.camera import R_C_B, PinholeCamera
-from mavtool.detect import D435I_DEPTH, R_B_C, DetectParams, detect_frame
-from mavtool.detect import detector as detector_mod
-from mavtool.detect import segments as segments_mod
-from mavtool.detect.cubes import main_row_runs
-from mavtool.detect.range_window import erode_depth, window_radius
-from mavtool.detect.run import DetectionRun
-from mavtool.detect.segments import Segments, UBoxes, bin_centres, poi_mask, segment_mask
-from mavtool.detect.udepth import UDepth, depth_scaled, k_min, udepth_map, units_per_bin
-from mavtool.geometry import FloatArray, se3, yaw_matrix
-from mavtool.track import kalman
-from mavtool.track import tracker as tracker_mod
-from mavtool.track.associate import gate_threshold
+from mavtool.camera import PinholeCamera
+from mavtool.detect import D435I_DEPTH, DetectParams, detect_frame, detect_frames
+from mavtool.detect import evaluate as evaluate_mod
+from mavtool.detect import markers as markers_mod
+from mavtool.detect import poses as poses_mod
+from mavtool.detect import run as run_mod
+from mavtool.detect.cubes import inflate_truncated, truncated_edges
+from mavtool.detect.detector import DepthError
+from mavtool.detect.heights import main_row_runs
+from mavtool.detect.kernels import DetectKernels
+from mavtool.detect.poses import StreamingCameraPoses
+from mavtool.detect.range_window import window_radius, windowed_counts
+from mavtool.detect.segments import Segments, UBoxes, poi_mask, poi_runs, segment_clusters, segment_mask
+from mavtool.detect.udepth import UDepth, udepth_map, units_per_bin
+from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, se3
+from mavtool.track.params import TrackParams
+from mavtool.track.tracker import Tracker
+from tests.track.test_speed import REF_KERNELS as REF_TRACK_KERNELS
 
 CAM = D435I_DEPTH
+
+# ---------------------------------------------------------------- the method, written here
+
+#: camera body frame B (x forward, y left, z up) from the optical frame C (x right, y down, z forward)
+R_B_C = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def rot_z(yaw: float) -> NDArray[np.float64]:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def ref_k_min(params: DetectParams) -> int:
+    """First valid bin: the one holding min_depth (bin 0 is no data)."""
+    return max(1, int(np.floor(params.min_depth / params.bin_size + 1e-9)))
+
+
+def ref_t_poi(fx: float, params: DetectParams) -> NDArray[np.float64]:
+    """T_POI = f T_h / d_k at the bin centres d_k = (k + 1/2) b."""
+    out: NDArray[np.float64] = fx * params.t_h / ((np.arange(params.n_bins) + 0.5) * params.bin_size)
+    return out
+
+
+def ref_radius(fx: float, params: DetectParams) -> NDArray[np.int64]:
+    """r_k = floor(poi_window sigma_q(d_k) / b), sigma_q(d) = d^2 sigma_disp / (f b_stereo), at most n_bins."""
+    n = params.n_bins
+    if params.poi_window <= 0:
+        return np.zeros(n, dtype=np.int64)
+    d = (np.arange(n) + 0.5) * params.bin_size
+    sigma_q = d**2 * params.disparity_sigma_px / (fx * params.baseline)
+    return np.floor(np.minimum(params.poi_window * sigma_q / params.bin_size + 1e-9, float(n))).astype(np.int64)
+
+
+def ref_bins(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np.int64]:
+    """Bin of every pixel, floor(d / b), clipped to [0, n_bins] (0: no data or NaN, n_bins: far):
+    16UC1 in exact rational arithmetic (d units of depth_scale m), float metres in float32."""
+    n = params.n_bins
+    if depth.dtype == np.uint16:
+        ratio = Fraction(params.bin_size).limit_denominator(10**9) / Fraction(params.depth_scale).limit_denominator(10**9)
+        k = depth.astype(np.int64) * ratio.denominator // ratio.numerator
+        return np.minimum(k, n)
+    x = depth.astype(np.float32) * np.float32(1.0 / params.bin_size)
+    with np.errstate(invalid="ignore"):
+        k = np.where(np.isnan(x) | (x < 0), 0.0, np.minimum(np.floor(x), n))
+    return k.astype(np.int64)
+
+
+def ref_units(depth: NDArray[np.generic], params: DetectParams) -> NDArray[np.float32]:
+    """Depth in bin units, float32 (a 16UC1 value counts at the middle of its unit)."""
+    if depth.dtype == np.uint16:
+        return (depth.astype(np.float32) + np.float32(0.5)) * np.float32(params.depth_scale / params.bin_size)
+    return depth.astype(np.float32) * np.float32(1.0 / params.bin_size)
 
 
 # ---------------------------------------------------------------- slow references
 
 
 def ref_udepth_map(depth: NDArray[np.generic], params: DetectParams) -> UDepth:
-    """Float bins of every pixel (depth_scaled) and one bincount, as before the integer path."""
-    w = depth.shape[1]
+    """Per column, the count of pixels of each valid bin (k_min <= k < n_bins), by np.add.at."""
     n = params.n_bins
-    bins = depth_scaled(depth, params).astype(np.intp)
-    b = bins * w + np.arange(w)
-    counts = np.bincount(b.ravel(), minlength=(n + 1) * w).reshape(n + 1, w)[:n].copy()
-    k0 = k_min(params)
-    counts[:k0] = 0
-    return UDepth(counts, depth, int(counts.sum()), params, bins.astype(np.uint16))
+    bins = ref_bins(depth, params)
+    valid = (bins >= ref_k_min(params)) & (bins < n)
+    counts = np.zeros((n, depth.shape[1]), dtype=np.int64)
+    cols = np.broadcast_to(np.arange(depth.shape[1]), depth.shape)
+    np.add.at(counts, (bins[valid], cols[valid]), 1)
+    return UDepth(counts, depth, int(valid.sum()), params, bins.astype(np.uint16))
 
 
 def ref_poi_mask(counts: NDArray[np.integer], fx: float, params: DetectParams) -> NDArray[np.bool_]:
-    mask: NDArray[np.bool_] = counts > (fx * params.t_h / ((np.arange(params.n_bins) + 0.5) * params.bin_size))[:, None]
+    mask: NDArray[np.bool_] = counts > ref_t_poi(fx, params)[:, None]
     return mask
 
 
@@ -124,27 +184,29 @@ def ref_box_rows(
     uds: list[UDepth], boxes: UBoxes, camera: PinholeCamera, params: DetectParams,
     T_W_Cs: list[NDArray[np.float64] | None] | None = None, free_bins: object = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """One box at a time over full-height slices of its frame's full-image bin-unit depth
-    (the floor tested here, from the depth: ``free_bins`` is ignored)."""
+    """One box at a time over full-height slices of its frame's pixel bins, the floor tested
+    here per pixel from the depth and the pose (``free_bins`` is ignored): a pixel at s bin
+    units on a ray of world direction r is floor when s (b r_z) < floor_z + margin - t_z
+    (float32, b r_z as the sum of a row and a column term)."""
     h = camera.height
     per_row = np.zeros((len(boxes), h), dtype=np.int64)
     frames = np.zeros(len(boxes), dtype=np.int64) if boxes.frame is None else boxes.frame
     for i in range(len(boxes)):
         f = int(frames[i])
-        scaled = depth_scaled(uds[f].depth, params)
+        depth = uds[f].depth
         T_W_C = None if T_W_Cs is None else T_W_Cs[f]
         c0, c1 = int(boxes.c_left[i]), int(boxes.c_right[i]) + 1
         k0 = int(boxes.k_near[i])
         k1 = min(k0 + 2 * (int(boxes.k_far[i]) + 1 - k0), params.n_bins)
-        sub = scaled[:, c0:c1]
-        band = (sub >= np.float32(k0)) & (sub < np.float32(k1))
+        k = ref_bins(depth[:, c0:c1], params)
+        band = (k >= k0) & (k < k1)
         if params.remove_floor and T_W_C is not None:
             R = T_W_C[:3, :3]
             b = params.bin_size
             yn = (np.arange(h, dtype=np.float64) - camera.cy) / camera.fy
             xn = (np.arange(c0, c1, dtype=np.float64) - camera.cx) / camera.fx
             g = (b * (R[2, 1] * yn + R[2, 2])).astype(np.float32)[:, None] + (b * R[2, 0] * xn).astype(np.float32)
-            band &= g * sub >= np.float32(params.floor_z + params.floor_margin - T_W_C[2, 3])
+            band &= g * ref_units(depth[:, c0:c1], params) >= np.float32(params.floor_z + params.floor_margin - T_W_C[2, 3])
         per_row[i] = band.sum(axis=1)
     need = np.maximum(1, np.ceil(params.row_min_fraction * (boxes.c_right - boxes.c_left + 1))).astype(np.int64)
     return ref_main_row_runs(per_row, need, params.row_gap)
@@ -154,6 +216,7 @@ def ref_body_cubes(
     boxes: UBoxes, r_first: NDArray[np.int64], r_last: NDArray[np.int64], camera: PinholeCamera, params: DetectParams,
     depths: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[NDArray[np.float64], ...]:
+    """SPEC §4.3-4.4 with pixel edges half a pixel outside the first/last pixel centres."""
     b = params.bin_size
     d_t, d_b = (boxes.k_near * b, (boxes.k_far + 1) * b) if depths is None else depths
     u_l, u_r, h_t, h_b = boxes.c_left - 0.5, boxes.c_right + 0.5, r_first - 0.5, r_last + 0.5
@@ -189,14 +252,14 @@ def ref_to_world(
     p_B: NDArray[np.float64], cov_p_B: NDArray[np.float64], cov_s: NDArray[np.float64],
     cov_ps_B: NDArray[np.float64], T_W_C: NDArray[np.float64], params: DetectParams,
 ) -> tuple[NDArray[np.float64], ...]:
-    """One cube at a time (a pose per cube, or one for all)."""
+    """SPEC §4.6 one cube at a time (a pose per cube, or one for all); H yawed like body x."""
     n = len(p_B)
     out = [np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros(n)]
     for i in range(n):
         T = T_W_C if T_W_C.ndim == 2 else T_W_C[i]
-        R_W_B = T[:3, :3] @ R_C_B
+        R_W_B = T[:3, :3] @ R_B_C.T
         yaw = float(np.arctan2(R_W_B[1, 0], R_W_B[0, 0]))
-        R_H_B = yaw_matrix(yaw).T @ R_W_B
+        R_H_B = rot_z(yaw).T @ R_W_B
         out[0][i] = R_W_B @ p_B[i] + T[:3, 3]
         out[1][i] = np.einsum("ij,jk,lk->il", R_W_B, cov_p_B[i], R_W_B) + params.sigma_mav**2 * np.eye(3)
         out[2][i] = np.einsum("ij,jk,lk->il", R_H_B, cov_s[i], R_H_B)
@@ -241,13 +304,16 @@ def ref_inflate_truncated(
 
 
 def ref_mode_depth(counts_w: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams, radius: NDArray[np.int64]) -> UBoxes:
-    """One box at a time (the first implementation)."""
-    out = erode_depth(boxes, radius)  # shipped; a shift by the radius
-    if len(boxes) == 0:
-        return out
-    t_poi = fx * params.t_h / bin_centres(params)
-    k_near, k_far = out.k_near.copy(), out.k_far.copy()
-    for i in np.flatnonzero(radius[boxes.k_far] > 0):  # one iteration per far box, vectorised over its cells
+    """One box at a time: edges moved in by the window radius (a thin box to its middle bin),
+    then, where the far edge's window is wider than one bin, the nearest and farthest of its
+    columns' modes that pass T_POI."""
+    k_near, k_far = boxes.k_near.copy(), boxes.k_far.copy()
+    t_poi = ref_t_poi(fx, params)
+    for i in range(len(boxes)):
+        a, z = int(boxes.k_near[i]) + int(radius[boxes.k_near[i]]), int(boxes.k_far[i]) - int(radius[boxes.k_far[i]])
+        k_near[i], k_far[i] = (a, z) if a <= z else ((a + z) // 2, (a + z) // 2)
+        if radius[boxes.k_far[i]] == 0:
+            continue
         k0, k1 = int(boxes.k_near[i]), int(boxes.k_far[i]) + 1
         umap = counts_w if boxes.frame is None else counts_w[int(boxes.frame[i])]  # its frame's map
         sub = umap[k0:k1, int(boxes.c_left[i]) : int(boxes.c_right[i]) + 1]
@@ -263,14 +329,14 @@ def ref_column_depths(
     counts: NDArray[np.integer], boxes: UBoxes, fx: float, params: DetectParams,
     counts_w: NDArray[np.integer] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """One box at a time, windowed counts from a cumulative sum per box (the first implementation)."""
+    """One box at a time, windowed counts from a cumulative sum per box (``counts_w`` ignored)."""
     b = params.bin_size
     d_t: FloatArray = np.asarray(boxes.k_near * b, dtype=np.float64)
     d_b: FloatArray = np.asarray((boxes.k_far + 1) * b, dtype=np.float64)
     if len(boxes) == 0:
         return d_t, d_b
-    radius = window_radius(fx, params)
-    t_poi = fx * params.t_h / bin_centres(params)
+    radius = ref_radius(fx, params)
+    t_poi = ref_t_poi(fx, params)
     n = counts.shape[-2]
     m_all = np.floor(params.centroid_window * radius + 1e-9).astype(np.int64) + 1  # (n_bins,)
     for i in range(len(boxes)):  # one iteration per obstacle, vectorised over its columns
@@ -287,7 +353,7 @@ def ref_column_depths(
             np.cumsum(block, axis=0, out=cs[1:])
             top = np.minimum(k_box + radius[k_box] + 1, hi) - lo
             bot = np.maximum(k_box - radius[k_box], lo) - lo
-            sub = cs[top] - cs[bot]  # windowed counts of the box's bins (= windowed_counts)
+            sub = cs[top] - cs[bot]  # windowed counts of the box's bins
         else:
             sub = block[k0 - lo : k1 - lo]
         cols = np.arange(c1 - c0)
@@ -307,47 +373,43 @@ def ref_column_depths(
     return d_t, d_b
 
 
-def use_references(mp: pytest.MonkeyPatch) -> None:
-    from mavtool.detect import run as run_mod  # makes each frame's U-map as it is read
-
-    mp.setattr(detector_mod, "udepth_map", ref_udepth_map)
-    mp.setattr(run_mod, "udepth_map", ref_udepth_map)
-    mp.setattr(detector_mod, "box_rows", ref_box_rows)
-    mp.setattr(detector_mod, "body_cubes", ref_body_cubes)
-    mp.setattr(detector_mod, "body_covariances", ref_body_covariances)
-    mp.setattr(detector_mod, "to_world", ref_to_world)
-    mp.setattr(detector_mod, "truncated_edges", ref_truncated_edges)
-    mp.setattr(detector_mod, "inflate_truncated", ref_inflate_truncated)
-    mp.setattr(detector_mod, "mode_depth", ref_mode_depth)
-    mp.setattr(detector_mod, "column_depths", ref_column_depths)
-    # the POI mask and runs of the stacked U-maps are made in segments
-    mp.setattr(segments_mod, "poi_runs", ref_poi_runs)
-    mp.setattr(segments_mod, "poi_mask", ref_poi_mask)
-    for mod in (detector_mod, segments_mod):
-        mp.setattr(mod, "segment_clusters", ref_segment_clusters)
-    use_tracker_references(mp)
+def ref_windowed_counts(counts: NDArray[np.integer], radius: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Bin by bin: the sum of bins k - r_k .. k + r_k (inside the map) of each column."""
+    n = counts.shape[-2]
+    out = np.zeros(counts.shape, dtype=np.int64)
+    for k in range(n):
+        out[..., k, :] = counts[..., max(k - radius[k], 0) : min(k + radius[k], n - 1) + 1, :].sum(axis=-2)
+    return out
 
 
-def use_tracker_references(mp: pytest.MonkeyPatch) -> None:
-    """The tracker's set differences, separate Cholesky factors and uncached gates."""
-    mp.setattr(tracker_mod, "_unused", lambda n, used: np.setdiff1d(np.arange(n), used))
-    mp.setattr(tracker_mod, "_unused_mask", lambda n, used: ~np.isin(np.arange(n), used))
-    mp.setattr(kalman, "mahalanobis2_log_det", lambda y, S: (kalman.mahalanobis2(y, S), kalman.log_det(S)))
-    mp.setattr(tracker_mod, "gate_threshold", lambda prob, dof=6: float(chi2.ppf(prob, dof)))
+REF = DetectKernels(
+    udepth_map=ref_udepth_map,
+    poi_mask=ref_poi_mask,
+    poi_runs=ref_poi_runs,
+    segment_clusters=ref_segment_clusters,
+    mode_depth=ref_mode_depth,
+    column_depths=ref_column_depths,
+    box_rows=ref_box_rows,
+    body_cubes=ref_body_cubes,
+    body_covariances=ref_body_covariances,
+    truncated_edges=ref_truncated_edges,
+    inflate_truncated=ref_inflate_truncated,
+    to_world=ref_to_world,
+)
 
 
 # ---------------------------------------------------------------- inputs
 
 
-def scene_frame(seed: int, h_cam: float = 1.2) -> NDArray[np.uint16]:
-    """Floor, back wall at 4.6 m, two boxes, depth noise growing with d^2, 3 % holes."""
-    rng = np.random.default_rng(seed)
+def scene_depth(rng: np.random.Generator, boxes: list[tuple[float, float, float, float]], h_cam: float = 1.2) -> NDArray[np.uint16]:
+    """Floor, back wall at 4.6 m, boxes (depth m, left y0 and right y1 in m, top in m),
+    depth noise growing with d^2, 3 % holes; 16UC1 mm."""
     v = np.arange(CAM.height)[:, None] - CAM.cy + np.zeros((1, CAM.width))
     u = np.arange(CAM.width)[None, :] - CAM.cx + np.zeros((CAM.height, 1))
     with np.errstate(divide="ignore"):
         z = np.where(v > 0, h_cam * CAM.fy / v, np.inf)
     z = np.minimum(z, 4.6)
-    for zf, y0, y1, top in ((rng.uniform(1.0, 2.5), -0.5, 0.3, 1.5), (rng.uniform(2.8, 4.2), 0.6, 1.4, 1.8)):
+    for zf, y0, y1, top in boxes:
         cols = (-(u * zf / CAM.fx) >= y0) & (-(u * zf / CAM.fx) <= y1)
         rows = (h_cam - v * zf / CAM.fy >= 0.0) & (h_cam - v * zf / CAM.fy <= top)
         z = np.where(cols & rows & (zf < z), zf, z)
@@ -355,6 +417,13 @@ def scene_frame(seed: int, h_cam: float = 1.2) -> NDArray[np.uint16]:
     mm = np.clip(np.round(z * 1000), 0, 65535).astype(np.uint16)
     mm[rng.random(mm.shape) < 0.03] = 0
     return mm
+
+
+def scene_frame(seed: int, h_cam: float = 1.2) -> NDArray[np.uint16]:
+    """Two boxes at random depths (one near, one far)."""
+    rng = np.random.default_rng(seed)
+    boxes = [(rng.uniform(1.0, 2.5), -0.5, 0.3, 1.5), (rng.uniform(2.8, 4.2), 0.6, 1.4, 1.8)]
+    return scene_depth(rng, boxes, h_cam)
 
 
 def pose(seed: int) -> NDArray[np.float64]:
@@ -365,8 +434,10 @@ def pose(seed: int) -> NDArray[np.float64]:
     R_pitch = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
     c, s = np.cos(roll), np.sin(roll)
     R_roll = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    R_W_B = yaw_matrix(rng.uniform(-np.pi, np.pi)) @ R_pitch @ R_roll
-    return np.asarray(se3(R_W_B @ R_B_C, np.array([*rng.uniform(-2, 2, 2), rng.uniform(1.0, 1.5)])))
+    T = np.eye(4)
+    T[:3, :3] = rot_z(rng.uniform(-np.pi, np.pi)) @ R_pitch @ R_roll @ R_B_C
+    T[:3, 3] = [*rng.uniform(-2, 2, 2), rng.uniform(1.0, 1.5)]
+    return T
 
 
 PARAMS = [
@@ -390,45 +461,146 @@ def assert_same_cubes(a: object, b: object) -> None:
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-9, err_msg=f.name)
 
 
-def assert_same_summary(a: object, b: object) -> None:
-    """Nested dicts/lists equal, numbers to 1e-9 (NaN equals NaN)."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and sorted(a) == sorted(b)
-        for k in a:
-            assert_same_summary(a[k], b[k])
-    elif isinstance(a, list):
-        assert isinstance(b, list) and len(a) == len(b)
-        for x, y in zip(a, b, strict=True):
-            assert_same_summary(x, y)
-    else:
-        np.testing.assert_allclose(float(a), float(b), rtol=1e-9, atol=1e-12)  # type: ignore[arg-type]
+def assert_identical_cubes(a: object, b: object) -> None:
+    assert type(a) is type(b)
+    for f in dataclasses.fields(a):  # type: ignore[arg-type]
+        x, y = np.asarray(getattr(a, f.name)), np.asarray(getattr(b, f.name))
+        assert x.shape == y.shape and x.dtype == y.dtype, f.name
+        assert np.array_equal(x, y), f.name
 
 
-# ---------------------------------------------------------------- tests
-
-
-@pytest.mark.parametrize("par", PARAMS, ids=range(len(PARAMS)))
-def test_detect_frame_equals_reference(par: DetectParams, monkeypatch: pytest.MonkeyPatch) -> None:
-    frames = [(scene_frame(s), pose(s)) for s in range(4)]
-    inputs: list[tuple[NDArray[np.generic], NDArray[np.float64] | None]] = []
+def with_metres(frames: list[tuple[NDArray[np.uint16], NDArray[np.float64]]]) -> list[tuple[NDArray[np.generic], NDArray[np.float64] | None]]:
+    """Each 16UC1 frame with its pose, without a pose, and as 32FC1 metres (holes NaN) with its pose."""
+    out: list[tuple[NDArray[np.generic], NDArray[np.float64] | None]] = []
     for mm, T in frames:
         metres = mm.astype(np.float32) / np.float32(1000.0)
         metres[mm == 0] = np.nan
-        inputs += [(mm, T), (mm, None), (metres, T)]
+        out += [(mm, T), (mm, None), (metres, T)]
+    return out
+
+
+# ---------------------------------------------------------------- the whole detector
+
+
+@pytest.mark.parametrize("par", PARAMS, ids=range(len(PARAMS)))
+def test_detect_frame_equals_reference(par: DetectParams) -> None:
+    inputs = with_metres([(scene_frame(s), pose(s)) for s in range(4)])
     fast = [detect_frame(d, CAM, par, T) for d, T in inputs]
-    with monkeypatch.context() as mp:
-        use_references(mp)
-        slow = [detect_frame(d, CAM, par, T) for d, T in inputs]
-    assert sum(len(f.cubes) for f in fast) > 0
+    slow = [detect_frame(d, CAM, par, T, REF) for d, T in inputs]
+    assert sum(len(f.cubes) for f in fast) >= len(inputs)
     for a, b in zip(fast, slow, strict=True):
         assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
         assert_same_cubes(a.cubes, b.cubes)
 
 
+def test_default_kernels_are_the_fast_ones() -> None:
+    inputs = with_metres([(scene_frame(s), pose(s)) for s in range(2)])
+    for d, T in inputs:
+        assert_identical_cubes(detect_frame(d, CAM, DetectParams(), T).cubes,
+                               detect_frame(d, CAM, DetectParams(), T, DetectKernels()).cubes)
+
+
+def walking_frames(n_frames: int) -> list[tuple[NDArray[np.uint16], NDArray[np.float64]]]:
+    """Two boxes walking across the view (one towards the camera), a camera moving forward."""
+    out = []
+    for k in range(n_frames):
+        t = k / 30
+        boxes = [(2.2 - 0.4 * t, -0.9 + 0.8 * t, -0.3 + 0.8 * t, 1.6), (3.6, 1.2 - 0.6 * t, 1.8 - 0.6 * t, 1.8)]
+        T = np.eye(4)
+        T[:3, :3] = R_B_C
+        T[:3, 3] = [0.1 * t, 0.0, 1.2]
+        out.append((scene_depth(np.random.default_rng(1000 + k), boxes), T))
+    return out
+
+
+def test_detected_and_tracked_sequence_equals_reference() -> None:
+    """Frames detected in batches (as ``mavtool detect`` does) and tracked with the fast stages,
+    against each frame detected alone and tracked with the reference stages (the tracker's of
+    tests/track/test_speed.py): the same cubes and the same tracks."""
+    frames = walking_frames(45)
+    par, track_par = DetectParams(), TrackParams()
+    fast_det = [f for a in range(0, len(frames), 8)
+                for f in detect_frames([d for d, _ in frames[a:a + 8]], CAM, par, [T for _, T in frames[a:a + 8]])]
+    slow_det = [detect_frame(d, CAM, par, T, REF) for d, T in frames]
+    fast_tr, slow_tr = Tracker(track_par), Tracker(track_par, REF_TRACK_KERNELS)
+    n_tracks = 0
+    for k, ((_, T), a, b) in enumerate(zip(frames, fast_det, slow_det, strict=True)):
+        assert_same_cubes(a.cubes, b.cubes)
+        for tr, c in ((fast_tr, a.cubes), (slow_tr, b.cubes)):
+            tr.advance(k / 30, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T[:3, 3], cov_ps=c.cov_ps)
+        ta, tb = fast_tr.tracks(confirmed_only=True), slow_tr.tracks(confirmed_only=True)
+        assert [t.id for t in ta] == [t.id for t in tb]
+        for x, y in zip(ta, tb, strict=True):
+            np.testing.assert_allclose(x.x, y.x, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(x.P, y.P, rtol=0, atol=1e-9)
+        n_tracks += len(ta)
+    assert n_tracks > 45  # both walkers tracked most of the time
+
+
+def batch_inputs() -> list[tuple[NDArray[np.generic], NDArray[np.float64] | None]]:
+    """Scene frames of seeds 0..5 as 16UC1 and 32FC1, with and without pose, in one batch,
+    with a frame without any valid pixel in the middle."""
+    out: list[tuple[NDArray[np.generic], NDArray[np.float64] | None]] = []
+    for s in range(6):
+        mm = scene_frame(s)
+        metres = mm.astype(np.float32) / np.float32(1000.0)
+        metres[mm == 0] = np.nan
+        out += [(mm, pose(s)), (metres, None if s % 2 else pose(s))]
+        if s == 2:
+            out.append((np.zeros_like(mm), pose(s)))
+    return out
+
+
+@pytest.mark.parametrize("par", PARAMS, ids=range(len(PARAMS)))
+def test_detect_frames_equal_detect_frame(par: DetectParams) -> None:
+    """A batch gives bitwise the results of its frames one at a time; the batched path with
+    the reference stages (boxes of several frames at once) gives them too."""
+    inputs = batch_inputs()
+    depths, poses = [d for d, _ in inputs], [T for _, T in inputs]
+    single = [detect_frame(d, CAM, par, T) for d, T in inputs]
+    batch = detect_frames(depths, CAM, par, poses)
+    assert len(batch) == len(single)
+    assert sum(len(f.cubes) for f in single) > 0
+    assert [f.empty for f in single].count(True) == 1 and single[6].empty and single[6].n_valid == 0
+    for a, b in zip(batch, single, strict=True):
+        assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
+        assert_identical_cubes(a.cubes, b.cubes)
+    slow = detect_frames(depths, CAM, par, poses, REF)
+    for a, b in zip(slow, single, strict=True):
+        assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
+        assert_same_cubes(a.cubes, b.cubes)
+
+
+def test_detect_frames_edge_cases() -> None:
+    par = DetectParams()
+    mm = scene_frame(0)
+    assert detect_frames([], CAM, par) == []
+    # no poses at all = None for every frame
+    a = detect_frames([mm, mm], CAM, par)
+    b = detect_frames([mm, mm], CAM, par, [None, None])
+    for x, y in zip(a, b, strict=True):
+        assert_identical_cubes(x.cubes, y.cubes)
+    assert_identical_cubes(a[0].cubes, a[1].cubes)
+    # every frame is checked before any is used
+    with pytest.raises(DepthError, match="dtype"):
+        detect_frames([mm, mm.astype(np.int32)], CAM, par, [pose(0), pose(1)])
+    with pytest.raises(ValueError, match="poses"):
+        detect_frames([mm, mm], CAM, par, [pose(0)])
+    zeros = detect_frames([np.zeros_like(mm)] * 3, CAM, par)
+    assert all(f.empty and f.n_valid == 0 and len(f.cubes) == 0 for f in zeros)
+
+
+# ---------------------------------------------------------------- stage by stage
+
+
 def test_integer_umap_equals_float_bins_for_every_value() -> None:
     d = np.arange(65536, dtype=np.uint16).reshape(256, 256)
+    metres = d.astype(np.float32) / np.float32(1000.0)
     for par in PARAMS:
-        assert np.array_equal(udepth_map(d, par).counts, ref_udepth_map(d, par).counts)
+        for img in (d, metres):
+            got, ref = udepth_map(img, par), ref_udepth_map(img, par)
+            assert np.array_equal(got.counts, ref.counts) and got.n_valid == ref.n_valid
+            assert np.array_equal(got.bins, ref.bins)
     assert units_per_bin(0.001, 0.05, 100) == 50
     assert units_per_bin(0.001, 0.0505, 100) is None  # not a whole number of millimetres
 
@@ -453,22 +625,21 @@ def test_segment_clusters_equal_ndimage_label() -> None:
             poi[rng.random(shape[0]) < 0.5] = False
         for gap in (1, 2, 3):
             par = DetectParams(cluster_bin_gap=gap, segment_gap=int(rng.integers(0, 3)))
-            seg = segments_mod.poi_runs(poi, par)
+            seg = poi_runs(poi, par)
             ref = ref_poi_runs(poi, par)
             assert all(np.array_equal(getattr(seg, k), getattr(ref, k)) for k in ("row", "start", "end"))
             assert np.array_equal(segment_mask(seg, shape), ref_segment_mask(seg, shape))
-            lab = segments_mod.segment_clusters(seg, par, shape)
+            lab = segment_clusters(seg, par, shape)
             assert np.array_equal(lab, ref_segment_clusters(seg, par, shape)), (trial, gap)
     # unsorted input gets the same labels as sorted
     par = DetectParams()
-    seg = segments_mod.poi_runs(rng.random((30, 60)) < 0.4, par)
+    seg = poi_runs(rng.random((30, 60)) < 0.4, par)
     perm = rng.permutation(len(seg))
     shuffled = Segments(seg.row[perm], seg.start[perm], seg.end[perm])
-    assert np.array_equal(segments_mod.segment_clusters(shuffled, par, (30, 60)),
-                          ref_segment_clusters(shuffled, par, (30, 60)))
+    assert np.array_equal(segment_clusters(shuffled, par, (30, 60)), ref_segment_clusters(shuffled, par, (30, 60)))
 
 
-def test_poi_mask_and_tracker_helpers_exact() -> None:
+def test_poi_mask_equals_reference() -> None:
     counts = ref_udepth_map(scene_frame(0), DetectParams()).counts
     assert poi_mask(counts, CAM.fx, DetectParams()).any()
     for par in PARAMS:
@@ -476,152 +647,26 @@ def test_poi_mask_and_tracker_helpers_exact() -> None:
         for c in (counts, np.random.default_rng(1).integers(0, 200, counts.shape)):
             assert np.array_equal(poi_mask(c, CAM.fx, par), ref_poi_mask(c, CAM.fx, par))
         assert np.array_equal(poi_mask(counts + 0.5, CAM.fx, par), ref_poi_mask(counts + 0.5, CAM.fx, par))
-    rng = np.random.default_rng(2)
-    A = rng.normal(size=(4, 5, 6, 6))
-    S = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(6)
-    y = rng.normal(size=(4, 5, 6))
-    d2, ld = kalman.mahalanobis2_log_det(y, S)
-    assert np.array_equal(d2, kalman.mahalanobis2(y, S)) and np.array_equal(ld, kalman.log_det(S))
-    np.testing.assert_allclose(d2, np.einsum("...i,...ij,...j->...", y, np.linalg.inv(S), y), rtol=1e-9)
-    np.testing.assert_allclose(ld, np.linalg.slogdet(S)[1], rtol=1e-9)
-    assert gate_threshold(0.999, 3) == float(chi2.ppf(0.999, 3))
 
 
-def test_tracker_equals_reference(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Ten walkers, detections that drop out, fragments and a late newcomer."""
-    rng = np.random.default_rng(4)
-    n, frames = 10, 150
-    p0 = rng.uniform([1, -3, 0.9], [6, 3, 0.9], size=(n, 3))
-    v = rng.uniform(-1.2, 1.2, size=(n, 3)) * [1, 1, 0]
-    size = np.tile([0.6, 0.6, 1.8], (n, 1))
-    cov = np.tile(0.05**2 * np.eye(3), (n, 1, 1))
-    steps = []
-    for k in range(frames):
-        seen = rng.random(n) > 0.25
-        p = p0 + v * k / 30 + rng.normal(0, 0.03, p0.shape)
-        if k % 7 == 0:  # a fragment beside walker 0
-            p, seen = np.vstack([p, p[:1] + [0.1, 0.1, 0.0]]), np.append(seen, True)
-        m = int(seen.sum())
-        steps.append((k / 30, p[seen], np.resize(size, (m, 3)), np.resize(cov, (m, 3, 3))))
-
-    def run() -> list[list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]]:
-        tr = tracker_mod.Tracker()
-        out = []
-        for t, p, s, c in steps:
-            tr.step(t, p, s, c, c, np.zeros(len(p)), p_W_cam=np.zeros(3), cov_ps=0.1 * c)
-            out.append([(trk.id, trk.x, trk.P) for trk in tr.tracks(confirmed_only=True)])
-        return out
-
-    fast = run()
-    with monkeypatch.context() as mp:
-        use_tracker_references(mp)
-        slow = run()
-    assert sum(len(f) for f in fast) > frames
-    for a, b in zip(fast, slow, strict=True):
-        assert [x[0] for x in a] == [x[0] for x in b]
-        for (_, xa, Pa), (_, xb, Pb) in zip(a, b, strict=True):
-            assert np.array_equal(xa, xb) and np.array_equal(Pa, Pb)
-
-
-@pytest.mark.parametrize("scenario", ["static-obstacles", "pedestrians"])
-def test_run_detection_equals_reference(scenario: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from mavtool.detect.run import run_detection
-    from mavtool.sim.generate import SynthOptions, synthesize
-    from mavtool.sim.scenarios import get_scenario
-
-    scene = get_scenario(scenario)
-    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
-    log = tmp_path / "s.mcap"
-    synthesize(scene, log, SynthOptions(duration_s=1.5, seed=1, depth_rate_hz=20.0, show_progress=False))
-    fast = run_detection(log)
-    with monkeypatch.context() as mp:
-        use_references(mp)
-        slow = run_detection(log, prefetch=False)  # and read in the calling thread
-    assert len(fast.frames) == len(slow.frames) > 20
-    assert sum(len(f.cubes) for f in fast.frames) > 0
-    for a, b in zip(fast.frames, slow.frames, strict=True):
-        assert_same_cubes(a.cubes, b.cubes)
-        assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
-        for ta, tb in zip(a.tracks, b.tracks, strict=True):
-            np.testing.assert_allclose(ta.x, tb.x, rtol=0, atol=1e-9)
-            np.testing.assert_allclose(ta.P, tb.P, rtol=0, atol=1e-9)
-    assert fast.tracking is not None and slow.tracking is not None
-    assert_same_summary(fast.tracking.summary(), slow.tracking.summary())
-
-
-def assert_same_runs(runs: list[DetectionRun]) -> None:
-    """The runs of run_detection all equal the first: frames, cubes, tracks (bit for bit) and
-    the tracking evaluation."""
-    base = runs[0]
-    for run in runs[1:]:
-        assert [f.stamp_ns for f in run.frames] == [f.stamp_ns for f in base.frames]
-        for a, b in zip(run.frames, base.frames, strict=True):
-            assert_same_cubes(a.cubes, b.cubes)
-            assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
-            for ta, tb in zip(a.tracks, b.tracks, strict=True):
-                assert np.array_equal(ta.x, tb.x) and np.array_equal(ta.P, tb.P)
-        assert run.tracking is not None and base.tracking is not None
-        assert run.tracking.summary() == base.tracking.summary()
-
-
-@pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2"])
-def test_reading_ahead_in_a_process_a_thread_or_not_gives_the_same_run(fmt: str, tmp_path: Path) -> None:
-    """run_detection with the reader process (the default on Linux), the reader thread and no
-    reading ahead: the same frames, cubes, tracks and evaluation, bit for bit, from an MCAP
-    file, a ROS 1 bag and a ROS 2 bag."""
-    from mavtool.detect.run import run_detection
-    from mavtool.io.forkread import fork_available
-    from mavtool.sim.generate import SynthOptions, synthesize
-    from mavtool.sim.scenarios import get_scenario
-
-    scene = get_scenario("pedestrians")
-    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
-    log = tmp_path / {"mcap": "p.mcap", "ros1": "p.bag", "ros2": "p"}[fmt]
-    synthesize(scene, log, SynthOptions(duration_s=2.0, seed=2, depth_rate_hz=30.0, show_progress=False, fmt=fmt))  # type: ignore[arg-type]
-    modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
-    runs = [run_detection(log, prefetch=mode) for mode in modes]
-    assert len(runs[0].frames) > 50 and sum(len(f.tracks) for f in runs[0].frames) > 0
-    assert_same_runs(runs)
-
-
-def test_reading_ahead_with_poses_arriving_late(tmp_path: Path) -> None:
-    """The camera poses recorded 5 s after their stamps (150 depth frames at 30 Hz): frames
-    wait for them, more than the reader process has slots for (the rest come over whole
-    through the pipe) and beyond MAX_PENDING_FRAMES (pushed out with the pose known then).
-    The reader process, the thread and no reading ahead still give the same run."""
-    import shutil
-
-    from mavtool.detect.run import MAX_PENDING_FRAMES, TRUTH_CAMERA, run_detection
-    from mavtool.io.forkread import fork_available
-    from mavtool.io.log import open_log
-    from mavtool.io.writer import LogWriter
-    from mavtool.sim.generate import SynthOptions, synthesize
-    from mavtool.sim.scenarios import get_scenario
-
-    scene = get_scenario("pedestrians")
-    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
-    src = tmp_path / "p.mcap"
-    synthesize(scene, src, SynthOptions(duration_s=7.0, seed=3, depth_rate_hz=30.0, show_progress=False))
-    late = tmp_path / "late.mcap"
-    delay_ns = 5_000_000_000
-    with open_log(src) as log, LogWriter(late) as out:
-        for name, info in log.topics.items():
-            out.add_topic(name, info.msgtype)
-        msgs = [(m.log_time_ns + (delay_ns if m.topic == TRUTH_CAMERA else 0), m.topic, m.raw) for m in log.messages()]
-        for t_ns, topic, raw in sorted(msgs, key=lambda x: x[0]):
-            out.write(topic, t_ns, raw)
-    shutil.copy(src.with_name(src.name + ".truth.json"), late.with_name(late.name + ".truth.json"))
-    assert 150 > MAX_PENDING_FRAMES
-    modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
-    runs = [run_detection(late, prefetch=mode) for mode in modes]
-    assert len(runs[0].frames) > 200 and sum(len(f.tracks) for f in runs[0].frames) > 0
-    assert_same_runs(runs)
+def test_windowed_counts_equal_reference() -> None:
+    rng = np.random.default_rng(3)
+    for par in [*PARAMS, DetectParams(poi_window=6.0), DetectParams(poi_window=1e300)]:
+        radius = window_radius(CAM.fx, par)
+        assert np.array_equal(radius, ref_radius(CAM.fx, par))
+        maps = rng.integers(0, 50, (5, par.n_bins, 60))
+        stacked = windowed_counts(maps, radius)
+        assert np.array_equal(stacked, ref_windowed_counts(maps, radius))
+        for f in range(5):
+            assert np.array_equal(stacked[f], windowed_counts(maps[f], radius))
+        # the batch's int32 maps: the same sums and POIs as in int64
+        small = windowed_counts(maps.astype(np.int32), radius)
+        assert small.dtype == np.int32 and np.array_equal(small, stacked)
+        assert np.array_equal(poi_mask(small, CAM.fx, par), ref_poi_mask(stacked, CAM.fx, par))
 
 
 def test_truncated_edges_and_inflation_equal_reference() -> None:
     """Random boxes (many touching and overlapping), compared edge by edge."""
-    from mavtool.detect.cubes import inflate_truncated, truncated_edges
-
     rng = np.random.default_rng(9)
     par = DetectParams()
     for _ in range(300):
@@ -644,88 +689,7 @@ def test_truncated_edges_and_inflation_equal_reference() -> None:
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-15)
 
 
-def batch_inputs() -> list[tuple[NDArray[np.generic], NDArray[np.float64] | None]]:
-    """Scene frames of seeds 0..5 as 16UC1 and 32FC1, with and without pose, in one batch,
-    with a frame without any valid pixel in the middle."""
-    out: list[tuple[NDArray[np.generic], NDArray[np.float64] | None]] = []
-    for s in range(6):
-        mm = scene_frame(s)
-        metres = mm.astype(np.float32) / np.float32(1000.0)
-        metres[mm == 0] = np.nan
-        out += [(mm, pose(s)), (metres, None if s % 2 else pose(s))]
-        if s == 2:
-            out.append((np.zeros_like(mm), pose(s)))
-    return out
-
-
-def assert_identical_cubes(a: object, b: object) -> None:
-    assert type(a) is type(b)
-    for f in dataclasses.fields(a):  # type: ignore[arg-type]
-        x, y = np.asarray(getattr(a, f.name)), np.asarray(getattr(b, f.name))
-        assert x.shape == y.shape and x.dtype == y.dtype, f.name
-        assert np.array_equal(x, y), f.name
-
-
-@pytest.mark.parametrize("par", PARAMS, ids=range(len(PARAMS)))
-def test_detect_frames_equal_detect_frame(par: DetectParams, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A batch gives bitwise the results of its frames one at a time; the batched path with
-    the slow references patched in (boxes of several frames at once) gives them too."""
-    inputs = batch_inputs()
-    depths, poses = [d for d, _ in inputs], [T for _, T in inputs]
-    single = [detect_frame(d, CAM, par, T) for d, T in inputs]
-    batch = detector_mod.detect_frames(depths, CAM, par, poses)
-    assert len(batch) == len(single)
-    assert sum(len(f.cubes) for f in single) > 0
-    assert [f.empty for f in single].count(True) == 1 and single[6].empty and single[6].n_valid == 0
-    for a, b in zip(batch, single, strict=True):
-        assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
-        assert_identical_cubes(a.cubes, b.cubes)
-    with monkeypatch.context() as mp:
-        use_references(mp)
-        slow = detector_mod.detect_frames(depths, CAM, par, poses)
-    for a, b in zip(slow, single, strict=True):
-        assert (a.empty, a.n_valid) == (b.empty, b.n_valid)
-        assert_same_cubes(a.cubes, b.cubes)
-
-
-def test_detect_frames_edge_cases() -> None:
-    par = DetectParams()
-    mm = scene_frame(0)
-    assert detector_mod.detect_frames([], CAM, par) == []
-    # no poses at all = None for every frame
-    a = detector_mod.detect_frames([mm, mm], CAM, par)
-    b = detector_mod.detect_frames([mm, mm], CAM, par, [None, None])
-    for x, y in zip(a, b, strict=True):
-        assert_identical_cubes(x.cubes, y.cubes)
-    assert_identical_cubes(a[0].cubes, a[1].cubes)
-    # every frame is checked before any is used
-    with pytest.raises(detector_mod.DepthError, match="dtype"):
-        detector_mod.detect_frames([mm, mm.astype(np.int32)], CAM, par, [pose(0), pose(1)])
-    with pytest.raises(ValueError, match="poses"):
-        detector_mod.detect_frames([mm, mm], CAM, par, [pose(0)])
-    zeros = detector_mod.detect_frames([np.zeros_like(mm)] * 3, CAM, par)
-    assert all(f.empty and f.n_valid == 0 and len(f.cubes) == 0 for f in zeros)
-
-
-def test_windowed_counts_of_stacked_maps_equal_one_by_one() -> None:
-    from mavtool.detect.range_window import windowed_counts
-
-    rng = np.random.default_rng(3)
-    for par in PARAMS:
-        radius = window_radius(CAM.fx, par)
-        maps = rng.integers(0, 50, (5, par.n_bins, 60))
-        stacked = windowed_counts(maps, radius)
-        for f in range(5):
-            assert np.array_equal(stacked[f], windowed_counts(maps[f], radius))
-        # the batch's int32 maps: the same sums and POIs as in int64
-        small = windowed_counts(maps.astype(np.int32), radius)
-        assert small.dtype == np.int32 and np.array_equal(small, stacked)
-        assert np.array_equal(poi_mask(small, CAM.fx, par), ref_poi_mask(stacked, CAM.fx, par))
-
-
 def test_truncated_edges_of_several_frames_pair_within_a_frame() -> None:
-    from mavtool.detect.cubes import truncated_edges
-
     rng = np.random.default_rng(11)
     for _ in range(200):
         n = int(rng.integers(0, 9))
@@ -741,3 +705,221 @@ def test_truncated_edges_of_several_frames_pair_within_a_frame() -> None:
         for f in range(3):  # = each frame's boxes alone
             sel = frame == f
             assert np.array_equal(got[sel], truncated_edges(px[sel], d_near[sel], CAM))
+
+
+# ---------------------------------------------------------------- the pipeline over logs (mavtool/detect/run.py)
+# These exercise detect/run.py and the fast decoders and evaluation helpers it uses
+# (detect/poses.py, detect/markers.py, detect/evaluate.py); they move with those modules.
+
+
+def assert_same_runs(runs: list[run_mod.DetectionRun]) -> None:
+    """The runs of run_detection all equal the first: frames, cubes, tracks (bit for bit) and
+    the tracking evaluation."""
+    base = runs[0]
+    for run in runs[1:]:
+        assert [f.stamp_ns for f in run.frames] == [f.stamp_ns for f in base.frames]
+        for a, b in zip(run.frames, base.frames, strict=True):
+            assert_same_cubes(a.cubes, b.cubes)
+            assert [t.id for t in a.tracks] == [t.id for t in b.tracks]
+            for ta, tb in zip(a.tracks, b.tracks, strict=True):
+                assert np.array_equal(ta.x, tb.x) and np.array_equal(ta.P, tb.P)
+        assert run.tracking is not None and base.tracking is not None
+        assert run.tracking.summary() == base.tracking.summary()
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2"])
+def test_reading_ahead_in_a_process_a_thread_or_not_gives_the_same_run(fmt: str, tmp_path: Path) -> None:
+    """run_detection with the reader process (the default on Linux), the reader thread and no
+    reading ahead: the same frames, cubes, tracks and evaluation, bit for bit, from an MCAP
+    file, a ROS 1 bag and a ROS 2 bag."""
+    from mavtool.io.forkread import fork_available
+    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.scenarios import get_scenario
+
+    scene = get_scenario("pedestrians")
+    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+    log = tmp_path / {"mcap": "p.mcap", "ros1": "p.bag", "ros2": "p"}[fmt]
+    synthesize(scene, log, SynthOptions(duration_s=2.0, seed=2, depth_rate_hz=30.0, show_progress=False, fmt=fmt))  # type: ignore[arg-type]
+    modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
+    runs = [run_mod.run_detection(log, prefetch=mode) for mode in modes]
+    assert len(runs[0].frames) > 50 and sum(len(f.tracks) for f in runs[0].frames) > 0
+    assert_same_runs(runs)
+
+
+def test_reading_ahead_with_poses_arriving_late(tmp_path: Path) -> None:
+    """The camera poses recorded 5 s after their stamps (150 depth frames at 30 Hz): frames
+    wait for them, more than the reader process has slots for (the rest come over whole
+    through the pipe) and beyond MAX_PENDING_FRAMES (pushed out with the pose known then).
+    The reader process, the thread and no reading ahead still give the same run."""
+    import shutil
+
+    from mavtool.io.forkread import fork_available
+    from mavtool.io.log import open_log
+    from mavtool.io.writer import LogWriter
+    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.scenarios import get_scenario
+
+    scene = get_scenario("pedestrians")
+    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+    src = tmp_path / "p.mcap"
+    synthesize(scene, src, SynthOptions(duration_s=7.0, seed=3, depth_rate_hz=30.0, show_progress=False))
+    late = tmp_path / "late.mcap"
+    delay_ns = 5_000_000_000
+    with open_log(src) as log, LogWriter(late) as out:
+        for name, info in log.topics.items():
+            out.add_topic(name, info.msgtype)
+        msgs = [(m.log_time_ns + (delay_ns if m.topic == run_mod.TRUTH_CAMERA else 0), m.topic, m.raw) for m in log.messages()]
+        for t_ns, topic, raw in sorted(msgs, key=lambda x: x[0]):
+            out.write(topic, t_ns, raw)
+    shutil.copy(src.with_name(src.name + ".truth.json"), late.with_name(late.name + ".truth.json"))
+    assert 150 > run_mod.MAX_PENDING_FRAMES
+    modes: list[bool | str] = [False, "thread"] + (["process"] if fork_available() else [])
+    runs = [run_mod.run_detection(late, prefetch=mode) for mode in modes]
+    assert len(runs[0].frames) > 200 and sum(len(f.tracks) for f in runs[0].frames) > 0
+    assert_same_runs(runs)
+
+
+def test_evaluation_match_is_the_solvers_choice() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        nt, nd = rng.integers(1, 6, size=2)
+        a, b = rng.normal(size=(nt, 2)), rng.normal(size=(nd, 2))
+        d = np.linalg.norm(a[:, None] - b[None], axis=-1)
+        r, c = linear_sum_assignment(np.where(d <= 0.8, d, 1e6))
+        keep = d[r, c] <= 0.8
+        assert np.array_equal(evaluate_mod.match(a, b, 0.8), np.stack([r[keep], c[keep]], axis=1))
+
+
+def test_facades_equal_straightforward_forms() -> None:
+    rng = np.random.default_rng(6)
+    p, s = rng.normal(size=(7, 3)), rng.uniform(0.1, 2, size=(7, 3))
+    x, y, z = p.T
+    ln, w, h = s.T
+    ref = np.stack([z + h / 2, z - h / 2, y + w / 2, y - w / 2, x - ln / 2, x + ln / 2], axis=1)
+    assert np.array_equal(evaluate_mod.cube_facades(p, s), ref)
+    R = quat_wxyz_to_matrix(rng.normal(size=(7, 4)))
+    signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=np.float64)
+    corners = np.einsum("nij,nkj->nki", R, 0.5 * signs[None] * s[:, None]) + p[:, None]
+    lo, hi = corners.min(axis=1), corners.max(axis=1)
+    ref = np.stack([hi[:, 2], lo[:, 2], hi[:, 1], lo[:, 1], lo[:, 0], hi[:, 0]], axis=1)
+    assert np.array_equal(evaluate_mod.box_facades(p, s, R), ref)
+
+
+def test_streamed_quaternion_samples_equal_matrix_samples() -> None:
+    rng = np.random.default_rng(7)
+    n = 50
+    t = np.cumsum(rng.uniform(0.005, 0.02, n)) + 1.7e9
+    t[20] = t[19]  # a repeated stamp replaces the sample before
+    p, q = rng.normal(size=(n, 3)), rng.normal(size=(n, 4))
+    T_X_C = se3(quat_wxyz_to_matrix(rng.normal(size=4)), rng.normal(size=3))
+    a, b = StreamingCameraPoses(T_X_C, "a"), StreamingCameraPoses(T_X_C, "b")
+    stamps = np.sort(rng.uniform(t[0] - 0.03, t[-1] + 0.03, 40))
+    for i in range(n):
+        a.add(float(t[i]), se3(quat_wxyz_to_matrix(q[i]), p[i]))
+        if i % 9 == 4:
+            b.add(float(t[i]), se3(quat_wxyz_to_matrix(q[i]), p[i]))  # mixed with add_pq
+        else:
+            b.add_pq(float(t[i]), p[i], q[i])
+        if i % 10 == 9:
+            for fast, slow in zip(b.at(stamps), a.at(stamps), strict=True):
+                assert np.array_equal(fast, slow)
+    # one call for many stamps equals one call per stamp
+    many = a.at(stamps)
+    for k, s in enumerate(stamps):
+        T, ok = a.at(np.array([s]))
+        assert np.array_equal(T[0], many[0][k]) and ok[0] == many[1][k]
+
+
+# ---------------------------------------------------------------- truth markers
+
+
+def marker_arrays(store: Any, seed: int) -> list[tuple[bytes, list[int], list[int], list[tuple[float, ...]]]]:
+    """Serialised MarkerArrays of ``store``'s Marker layout with what they must give."""
+    rng = np.random.default_rng(seed)
+    T = store.types
+    fields = {f[0] for f in store.fielddefs["visualization_msgs/msg/Marker"][1]}
+    out = []
+    for _ in range(25):
+        markers, stamps, ids, rows = [], [], [], []
+        for _ in range(int(rng.integers(0, 5))):
+            sec, nsec = int(rng.integers(0, 2**31)), int(rng.integers(0, 10**9))
+            mtype, action, mid = int(rng.integers(0, 4)), int(rng.choice([0, 0, 2])), int(rng.integers(-5, 99))
+            pos, quat, scale = rng.normal(size=3), rng.normal(size=4), rng.uniform(0.1, 2, 3)
+            kw: dict[str, Any] = dict(
+                header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
+                                                frame_id="w" * int(rng.integers(0, 9))),
+                ns="n" * int(rng.integers(0, 7)), id=mid, type=mtype, action=action,
+                pose=T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](x=pos[0], y=pos[1], z=pos[2]),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=quat[1], y=quat[2], z=quat[3], w=quat[0])),
+                scale=T["geometry_msgs/msg/Vector3"](x=scale[0], y=scale[1], z=scale[2]),
+                color=T["std_msgs/msg/ColorRGBA"](r=0.1, g=0.2, b=0.3, a=0.4),
+                lifetime=T["builtin_interfaces/msg/Duration"](sec=1, nanosec=2),
+                frame_locked=bool(rng.integers(0, 2)),
+                points=[T["geometry_msgs/msg/Point"](x=1.0, y=2.0, z=3.0)] * int(rng.integers(0, 3)),
+                colors=[T["std_msgs/msg/ColorRGBA"](r=1.0, g=0.0, b=0.0, a=1.0)] * int(rng.integers(0, 3)),
+                text="t" * int(rng.integers(0, 5)), mesh_resource="m" * int(rng.integers(0, 3)),
+                mesh_use_embedded_materials=bool(rng.integers(0, 2)),
+            )
+            if "texture" in fields:
+                kw.update(
+                    texture_resource="r" * int(rng.integers(0, 3)),
+                    texture=T["sensor_msgs/msg/CompressedImage"](
+                        header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                                                        frame_id="c"),
+                        format="png"[: int(rng.integers(0, 4))], data=np.arange(int(rng.integers(0, 6)), dtype=np.uint8)),
+                    uv_coordinates=[T["visualization_msgs/msg/UVCoordinate"](u=0.5, v=0.25)] * int(rng.integers(0, 3)),
+                    mesh_file=T["visualization_msgs/msg/MeshFile"](filename="f" * int(rng.integers(0, 4)),
+                                                                   data=np.zeros(int(rng.integers(0, 5)), np.uint8)),
+                )
+            markers.append(T["visualization_msgs/msg/Marker"](**kw))
+            stamps.append(sec * 1_000_000_000 + nsec)
+            if mtype == 1 and action == 0:
+                ids.append(mid)
+                rows.append((*pos, *quat, *scale))
+        raw = bytes(store.serialize_cdr(T["visualization_msgs/msg/MarkerArray"](markers=markers),
+                                        "visualization_msgs/msg/MarkerArray"))
+        out.append((raw, stamps, ids, [tuple(float(v) for v in r) for r in rows]))
+    return out
+
+
+@pytest.mark.parametrize("store_name", ["ROS2_HUMBLE", "ROS2_FOXY"])
+def test_truth_markers_read_like_the_decoder(store_name: str) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(getattr(Stores, store_name))
+    for raw, stamps, ids, rows in marker_arrays(store, seed=len(store_name)):
+        got = markers_mod.cube_rows_cdr(raw)
+        assert got is not None
+        assert got[0] == stamps and got[1] == ids and got[2] == rows
+        msg = store.deserialize_cdr(raw, "visualization_msgs/msg/MarkerArray")
+        assert run_mod.cube_rows(msg) == (got[1], got[2])
+        for cut in (1, 5, len(raw) // 2):  # damaged payloads are left to the generic decoder
+            if len(raw) - cut > 8:
+                assert markers_mod.cube_rows_cdr(raw[:-cut]) is None
+        assert markers_mod.cube_rows_cdr(b"\x00\x00" + raw[2:]) is None  # big-endian CDR
+
+
+def test_pose_stamped_read_like_the_decoder() -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    from mavtool.io.poses import pose_sample
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    rng = np.random.default_rng(8)
+    for k in range(40):
+        p, q = rng.normal(size=3), rng.normal(size=4)
+        msg = T["geometry_msgs/msg/PoseStamped"](
+            header=T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=int(rng.integers(0, 2**31)), nanosec=int(rng.integers(0, 10**9))),
+                frame_id="f" * (k % 11)),
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=q[1], y=q[2], z=q[3], w=q[0])))
+        raw = bytes(store.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+        decoded = store.deserialize_cdr(raw, "geometry_msgs/msg/PoseStamped")
+        assert poses_mod.pose_stamped_cdr(raw) == pose_sample(decoded, "pose")
+        assert poses_mod.pose_stamped_cdr(raw[:-4]) is None
+        assert poses_mod.pose_stamped_cdr(raw + bytes(8)) is None
+        assert poses_mod.pose_stamped_cdr(b"\x00\x00" + raw[2:]) is None
