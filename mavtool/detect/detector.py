@@ -8,7 +8,7 @@ through the gathers, the row pass (one floor pass per frame), the geometry, the 
 pairs (within a frame only) and the per-box world transform. The results equal those of
 one frame at a time; :func:`detect_frame` is the batch of one.
 
-The stages come from a :class:`~mavtool.detect.kernels.DetectKernels` (``kernels``; default:
+The stages come from a :class:`~mavtool.detect.stages.DetectKernels` (``kernels``; default:
 the shipped fast ones), so that a test can run the same chain with reference stages.
 """
 
@@ -23,11 +23,11 @@ from numpy.typing import NDArray
 from mavtool.camera import PinholeCamera
 from mavtool.detect.cubes import Cubes
 from mavtool.detect.heights import floor_free_bins_many
-from mavtool.detect.kernels import FAST_DETECT_KERNELS, DetectKernels
 from mavtool.detect.occlusion import inflate_occluded_depth, occluded_sides
 from mavtool.detect.params import DetectParams
 from mavtool.detect.range_window import window_radius, windowed_counts
 from mavtool.detect.segments import UBoxes, stacked_runs, thresholds, ubox_from_runs, unstack_boxes
+from mavtool.detect.stages import FAST_DETECT_KERNELS, DetectKernels
 from mavtool.detect.udepth import UDepth
 from mavtool.geometry import FloatArray
 

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.geometry import FloatArray
-from mavtool.track.kernels import distances as fast_distances
+from mavtool.track.steps import distances as fast_distances
 
 Distances = Callable[[FloatArray, FloatArray], FloatArray]
 

@@ -22,7 +22,7 @@ correlates centre and extent: :func:`mavtool.detect.cubes.inflate_truncated`), s
 Kalman update places a partly visible obstacle from its visible edge and its known size.
 
 The numeric steps (filter, gates, assignment, bookkeeping) come from a
-:class:`~mavtool.track.kernels.TrackKernels` given to the tracker (default: the fast ones).
+:class:`~mavtool.track.steps.TrackKernels` given to the tracker (default: the fast ones).
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ import numpy as np
 from mavtool.geometry import FloatArray
 from mavtool.track import kalman
 from mavtool.track.footprint import duplicates, inside_any
-from mavtool.track.kernels import FAST_TRACK_KERNELS, TrackKernels
 from mavtool.track.params import TrackParams
+from mavtool.track.steps import FAST_TRACK_KERNELS, TrackKernels
 from mavtool.track.velocity import ImmBank, two_model
 
 

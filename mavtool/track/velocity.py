@@ -33,7 +33,7 @@ from scipy.linalg import expm
 
 from mavtool.geometry import FloatArray
 from mavtool.track import kalman
-from mavtool.track.kernels import FAST_TRACK_KERNELS, TrackKernels
+from mavtool.track.steps import FAST_TRACK_KERNELS, TrackKernels
 
 
 @dataclass(frozen=True)

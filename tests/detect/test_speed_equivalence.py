@@ -7,7 +7,7 @@ shipped helpers: a U-map by ``np.add.at`` over exact integer (16UC1) or float32 
 loop per box over full-height slices for the rows (floor tested per pixel), a full-grid search
 of each box's main run of rows, one box at a time for the depth modes and centroids, and
 ``np.stack`` / ``einsum`` cube geometry, covariances and world transform. They are given to
-the detector as a :class:`~mavtool.detect.kernels.DetectKernels`; detection with them must give
+the detector as a :class:`~mavtool.detect.stages.DetectKernels`; detection with them must give
 the same cubes as the shipped code on synthetic scene frames (several poses, parameter sets,
 16UC1 and 32FC1, batches), and a sequence of frames detected and tracked with the references
 (detector and tracker) the same tracks.
@@ -35,10 +35,10 @@ from mavtool.detect import run as run_mod
 from mavtool.detect.cubes import inflate_truncated, truncated_edges
 from mavtool.detect.detector import DepthError
 from mavtool.detect.heights import main_row_runs
-from mavtool.detect.kernels import DetectKernels
 from mavtool.detect.poses import StreamingCameraPoses
 from mavtool.detect.range_window import window_radius, windowed_counts
 from mavtool.detect.segments import Segments, UBoxes, poi_mask, poi_runs, segment_clusters, segment_mask
+from mavtool.detect.stages import DetectKernels
 from mavtool.detect.udepth import UDepth, udepth_map, units_per_bin
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, se3
 from mavtool.track.params import TrackParams

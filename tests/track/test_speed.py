@@ -6,7 +6,7 @@ this file, H P, H P^T and x H^T as matrix products, Mahalanobis distances by ``s
 ``slogdet``, ``np.linalg.norm`` distances, ``scipy``'s chi-square quantile for every gate, the
 Hungarian solver for every association, set differences by ``np.setdiff1d``, every far
 detection spawned (and deleted), no cheap gate pre-test. They are given to the tracker as a
-:class:`~mavtool.track.kernels.TrackKernels`; the tracks (ids, states, covariances, hits,
+:class:`~mavtool.track.steps.TrackKernels`; the tracks (ids, states, covariances, hits,
 times) must be identical, bit for bit.
 """
 
@@ -22,8 +22,8 @@ from scipy.stats import chi2
 
 from mavtool.track import kalman
 from mavtool.track.assignment import assign, unique_pairs
-from mavtool.track.kernels import TrackKernels, surely_outside
 from mavtool.track.params import TrackParams
+from mavtool.track.steps import TrackKernels, surely_outside
 from mavtool.track.tracker import Tracker
 
 FloatArray = NDArray[np.float64]
