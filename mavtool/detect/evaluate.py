@@ -22,7 +22,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from mavtool.geometry import FloatArray, yaw_matrix
-from mavtool.track.associate import unique_pairs
+from mavtool.track.assignment import unique_pairs
 
 FACADES = ("top", "bottom", "left", "right", "front", "back")
 
