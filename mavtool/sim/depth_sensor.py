@@ -17,7 +17,7 @@ left view (:func:`mavtool.sim.render.render`):
    background beside the left side of a foreground object). This is exact shadow-ray
    geometry, not a heuristic width.
 4. Noise: ``z_meas = z + sigma_z * N(0, 1)`` i.i.d. per pixel
-   (:func:`mavtool.sim.render.standard_normal16`) with
+   (:func:`mavtool.sim.raster.standard_normal16`) with
    ``sigma_z = z^2 sigma_d / (f_x b)`` (first-order propagation of a disparity error
    ``sigma_d``, SPEC section 1 / issue). ``sigma_d`` = 0.08 px, the typical subpixel RMS
    that Intel's D400 depth-RMS formula ``RMS = z^2 subpixel / (f b)`` uses (white paper
@@ -43,8 +43,9 @@ from numpy.typing import NDArray
 
 from mavtool.camera import D435I_BASELINE_M, PinholeCamera
 from mavtool.params import Params, params_from_mapping, params_from_yaml
-from mavtool.sim.render import RenderResult, intersect, rect_pixels, render, screen_rect, standard_normal16
-from mavtool.sim.shapes import Primitive, Room, aabb_corners_W
+from mavtool.sim.raster import rect_pixels, screen_rect, standard_normal16
+from mavtool.sim.render import RenderResult, render
+from mavtool.sim.shapes import Primitive, Room, aabb_corners_W, intersect
 
 FloatArray = NDArray[np.floating[Any]]
 

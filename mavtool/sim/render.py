@@ -1,40 +1,22 @@
 """Vectorised ray casting of rooms, boxes, cylinders and ellipsoids into a pinhole camera.
 
-NOTES FOR THE GENERATOR (engineer G) -- interface changes are listed here:
-- API as agreed: ``render(prims, T_W_C, cam) -> RenderResult``,
-  ``render_infrared(prims, T_W_C, cam, rng, *, exposure_noise_std=2.0) -> uint8 (H, W)``,
-  ``depth_sensor.measure_depth(prims, T_W_C, cam, rng, noise=DepthNoise()) -> uint16 mm``.
-- Additions (optional, for speed): ``shade_infrared(rr, prims, T_W_C, cam, rng, ...)`` turns an
-  existing ``RenderResult`` into the infrared image, and
-  ``depth_sensor.depth_from_render(rr, prims, T_W_C, cam, rng, noise)`` turns it into the
-  depth image. At a stamp where depth (60 Hz) and infra1 (15 Hz) coincide, render once
-  and call both: ``render_infrared`` == ``shade_infrared(render(...))`` exactly.
-- ``RenderResult`` has one extra field, ``cos_inc`` (|cos| of the incidence angle);
-  ``z`` is float64 as agreed, ``p_W`` / ``normal_W`` / ``cos_inc`` are float32.
-- Depth needs the rectified (undistorted) camera: ``measure_depth`` raises ValueError for
-  a distorted one. ``render`` / ``render_infrared`` take either.
-- The right image: ``render_infrared(prims, T_W_C @ T_C1_C2, PinholeCamera.d435i_infra2(), ...)``
-  (infra2 rectified == infra1 intrinsics; camera_info P[0,3] = -fx b via
-  ``camera_info_fields(D435I_BASELINE_M)``).
-- Noise draws use ``rng.integers`` (``standard_normal16``): one uint16 per pixel per image.
-- Speed on one core (bench/bench_render.py, CPU time on the loaded shared machine):
-  ~5-6 ms per depth frame, ~9-10 ms per infrared frame with its own render, ~6.5 ms to
-  shade an existing render: rendering alone runs at ~1.6-1.9x real time for 60 Hz depth +
-  15 Hz stereo with infra1 sharing the depth render.
-- Optional emitter dots (off by default): pass ``emitter_T_W_E=emitter_pose(T_W_C1)`` (the
-  *left* imager's pose, for both images) to ``shade_infrared`` / ``render_infrared``.
-- Intersections and normals now live in :mod:`mavtool.sim.shapes` (``intersect``,
-  ``room_exit``, ``solid_normal_W``, ``surface_normal_W``, ``T_MIN``): import them from there.
-- ``Room`` occupies ``[origin, origin + size]`` (not centred); the camera must be inside it.
-- Texture on a primitive is fixed to the primitive's own frame (centre + yaw), keyed by
-  ``obstacle_id`` (or, when None, by the primitive's index in the list): keep the list
-  order stable over a log for primitives without an id.
+Use: ``render(prims, T_W_C, cam) -> RenderResult`` is the geometry of one view;
+``shade_infrared(rr, prims, T_W_C, cam, rng, ...)`` turns a render into the infrared image and
+:func:`mavtool.sim.depth_sensor.depth_from_render` into the depth image, so a stamp where depth
+and infra1 coincide is rendered once (``render_infrared`` == ``shade_infrared(render(...))``
+exactly). The right image: ``render_infrared(prims, T_W_C @ T_C1_C2, PinholeCamera.d435i_infra2(), ...)``
+(infra2 rectified == infra1 intrinsics). Depth needs the rectified (undistorted) camera;
+``render`` / ``render_infrared`` take either. ``Room`` occupies ``[origin, origin + size]``
+and the camera must be inside it. Texture on a primitive is keyed by ``obstacle_id`` (or,
+when None, by its index in the list): keep the list order stable over a log for primitives
+without an id. Noise draws use ``rng.integers`` (:func:`~mavtool.sim.raster.standard_normal16`):
+one uint16 per pixel per image.
 
 Model
 -----
-Rays: for every pixel centre the ray ``d_C = (x, y, 1)`` (unit z, undistorted normalised
-coordinates, so radtan distortion, when the camera has it, is applied exactly by the ray
-grid); in world ``d_W = R_W_C d_C`` from the camera centre ``o_W``. A hit at ray
+Rays (:mod:`mavtool.sim.raster`): for every pixel centre the ray ``d_C = (x, y, 1)`` (unit z,
+undistorted normalised coordinates, so radtan distortion, when the camera has it, is applied
+exactly by the ray grid); in world ``d_W = R_W_C d_C`` from the camera centre ``o_W``. A hit at ray
 parameter t is at depth ``z = t`` along the optical axis. Closed-form intersections
 (:func:`mavtool.sim.shapes.intersect`): room, box, cylinder, ellipsoid. The nearest hit
 with t > 1e-9 wins; ``hit_id`` is its index in ``prims``.
@@ -51,16 +33,15 @@ Infrared image (``shade_infrared``): albedo from the world-fixed procedural text
 a Lambertian model with a light direction fixed in W (view-independent, so the same
 surface point has the same noise-free value from every pose at the same footprint):
 ``DN = dark + gain * albedo * (ambient + (1 - ambient) * max(n . l_W, 0))``, then additive
-Gaussian exposure (read) noise of ``exposure_noise_std`` DN (:func:`standard_normal16`),
+Gaussian exposure (read) noise of ``exposure_noise_std`` DN (:func:`~mavtool.sim.raster.standard_normal16`),
 rounded and clipped to uint8.
 No emitter dots by default; with a projector pose (``emitter_T_W_E``, see
-:func:`emitter_pose`) the D435's dot pattern is added (:class:`~mavtool.sim.texture.EmitterParams`).
+:func:`~mavtool.sim.emitter.emitter_pose`) the D435's dot pattern is added (:mod:`mavtool.sim.emitter`).
 Pixels without a hit read ``dark``.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -72,65 +53,15 @@ from numpy.typing import NDArray
 
 from mavtool.camera import PinholeCamera
 from mavtool.params import Params, params_from_mapping, params_from_yaml
-from mavtool.sim.shapes import (
-    T_MIN,
-    Primitive,
-    Room,
-    aabb_corners_W,
-    intersect,
-    room_exit,
-    solid_normal_W,
-)
-from mavtool.sim.texture import (
-    DEFAULT_EMITTER,
-    DEFAULT_TEXTURE,
-    EmitterParams,
-    TextureParams,
-    emitter_dots,
-    texture_albedo,
-)
+from mavtool.sim.emitter import DEFAULT_EMITTER, EmitterParams, emitter_dots
+from mavtool.sim.raster import ray_inv_norm, rect_pixels, screen_rect, standard_normal16, world_rays
+from mavtool.sim.shapes import Primitive, Room, intersect, room_exit, solid_normal_W
+from mavtool.sim.texture import DEFAULT_TEXTURE, TextureParams, texture_albedo
 
 FloatArray = NDArray[np.floating[Any]]
 """float32 or float64 arrays (the renderer works in float32 where precision allows)."""
 F32 = NDArray[np.float32]
 IntArray = NDArray[np.int32]
-
-
-
-@functools.lru_cache(maxsize=8)
-def _index_grid(H: int, W: int) -> NDArray[np.intp]:
-    g = np.arange(H * W, dtype=np.intp).reshape(H, W)
-    g.setflags(write=False)
-    return g
-
-
-def rect_pixels(shape: tuple[int, ...], rect: tuple[int, int, int, int], mask: NDArray[np.bool_]) -> NDArray[np.intp]:
-    """Flat (row-major) indices into an image of ``shape`` of the True pixels of ``mask``, the
-    (row0:row1, col0:col1) window ``rect`` of that image."""
-    r0, r1, c0, c1 = rect
-    return _index_grid(int(shape[0]), int(shape[1]))[r0:r1, c0:c1][mask]
-
-
-@functools.lru_cache(maxsize=1)
-def _normal_quantiles() -> NDArray[np.float32]:
-    from scipy.special import ndtri
-
-    q = ndtri((np.arange(65536) + 0.5) / 65536.0).astype(np.float32)
-    q.setflags(write=False)
-    return q
-
-
-def standard_normal16(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.float32]:
-    """Standard-normal float32 noise by inverse-CDF sampling of 16-bit uniforms.
-
-    Each sample is ``Phi^-1((k + 1/2) / 65536)`` for a uniform integer k in [0, 65536): a
-    65536-level quantisation of N(0, 1), truncated at +-4.32 (std 0.99999, mass beyond the
-    truncation 1.5e-5). About 3x faster than ``rng.standard_normal`` and more than exact
-    enough for image noise (exposure noise of a few DN, depth noise before mm rounding).
-    Deterministic for the generator's state.
-    """
-    k = rng.integers(0, 65536, size=shape, dtype=np.uint16)
-    return np.take(_normal_quantiles(), k)
 
 
 @dataclass(frozen=True)
@@ -185,97 +116,6 @@ class InfraredParams(Params):
         return params_from_yaml(cls, path, section)
 
 
-# ---------------------------------------------------------------------------------------
-# screen-space culling
-# ---------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=16)
-def _distortion_margin_px(cam: PinholeCamera) -> int:
-    if not cam.is_distorted:
-        return 0
-    x, y = cam.normalized_grid()
-    xd, yd = cam.distort(x, y)
-    disp = np.hypot(cam.fx * (xd - x), cam.fy * (yd - y))
-    return int(np.ceil(disp.max())) + 1
-
-
-_BOX_EDGES = np.array([(i, i | bit) for bit in (1, 2, 4) for i in range(8) if not i & bit])
-"""The 12 edges of the box returned by :func:`aabb_corners_W` (corner index 4 ix + 2 iy + iz)."""
-
-
-def screen_rect(
-    prim: Primitive, T_C_W: FloatArray, cam: PinholeCamera
-) -> tuple[int, int, int, int] | None:
-    """Pixel rectangle (row0, row1, col0, col1), half-open, that contains the primitive's image;
-    None when it is certainly outside the view; the whole image for a room.
-
-    The primitive's bounding box is clipped against the plane z_C = T_MIN (rays only hit at
-    z > T_MIN), so a box beside or partly behind the camera keeps a tight rectangle.
-    """
-    full = (0, cam.height, 0, cam.width)
-    if isinstance(prim, Room):
-        return full
-    P = aabb_corners_W(prim) @ T_C_W[:3, :3].T + T_C_W[:3, 3]
-    z = P[:, 2]
-    front = z > T_MIN
-    if not front.any():
-        return None
-    if not front.all():
-        a, b = P[_BOX_EDGES[:, 0]], P[_BOX_EDGES[:, 1]]
-        cross = (a[:, 2] > T_MIN) != (b[:, 2] > T_MIN)
-        a, b = a[cross], b[cross]
-        s = (T_MIN - a[:, 2]) / (b[:, 2] - a[:, 2])
-        clip = a + s[:, None] * (b - a)
-        clip[:, 2] = T_MIN
-        P = np.concatenate([P[front], clip])
-        z = P[:, 2]
-    u = cam.fx * P[:, 0] / z + cam.cx
-    v = cam.fy * P[:, 1] / z + cam.cy
-    m = _distortion_margin_px(cam) + 1
-    c0 = int(max(np.floor(u.min()) - m, 0))
-    c1 = int(min(np.ceil(u.max()) + m + 1, cam.width))
-    r0 = int(max(np.floor(v.min()) - m, 0))
-    r1 = int(min(np.ceil(v.max()) + m + 1, cam.height))
-    if c0 >= c1 or r0 >= r1:
-        return None
-    return r0, r1, c0, c1
-
-
-# ---------------------------------------------------------------------------------------
-# rendering
-# ---------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=16)
-def _separable_grid(cam: PinholeCamera) -> tuple[F32, F32] | None:
-    """(1, W) x and (H, 1) y normalised coordinates when the grid is separable (no distortion)."""
-    if cam.is_distorted:
-        return None
-    x = ((np.arange(cam.width) - cam.cx) / cam.fx)[None, :].astype(np.float32)
-    y = ((np.arange(cam.height) - cam.cy) / cam.fy)[:, None].astype(np.float32)
-    return x, y
-
-
-@functools.lru_cache(maxsize=16)
-def _grid32(cam: PinholeCamera) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    x, y = cam.normalized_grid()
-    return x.astype(np.float32), y.astype(np.float32)
-
-
-@functools.lru_cache(maxsize=16)
-def ray_inv_norm(cam: PinholeCamera) -> NDArray[np.float32]:
-    """(H, W) float32 1 / |d_C| of the unit-z rays (rotation invariant: the same in every frame)."""
-    x, y = cam.normalized_grid()
-    r = (1.0 / np.sqrt(x * x + y * y + 1.0)).astype(np.float32)
-    r.setflags(write=False)
-    return r
-
-
-def world_rays(T_W_C: FloatArray, cam: PinholeCamera) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(H, W) float32 x, y, z components in W of the unit-z pixel rays of ``cam`` at pose ``T_W_C``."""
-    R = [[float(v) for v in row] for row in np.asarray(T_W_C, dtype=np.float64)[:3, :3]]
-    sep = _separable_grid(cam)
-    x, y = sep if sep is not None else _grid32(cam)
-    if sep is not None:
-        return tuple((R[i][0] * x + R[i][2]) + R[i][1] * y for i in range(3))
-    return tuple(R[i][0] * x + R[i][1] * y + R[i][2] for i in range(3))  # type: ignore[return-value]
 
 
 def render(prims: Sequence[Primitive], T_W_C: FloatArray, cam: PinholeCamera) -> RenderResult:
@@ -380,8 +220,8 @@ def shade_infrared(
 
     ``exposure_noise_std`` (DN) overrides ``params.exposure_noise_std``; 0 gives the noise-free
     image (no random numbers drawn). ``emitter_T_W_E``: pose of the active projector
-    (:func:`emitter_pose` of the *left* imager, for both images of the pair) to add its dot
-    pattern (:class:`~mavtool.sim.texture.EmitterParams`); None (default) = emitter off.
+    (:func:`~mavtool.sim.emitter.emitter_pose` of the *left* imager, for both images of the pair) to add its dot
+    pattern (:class:`~mavtool.sim.emitter.EmitterParams`); None (default) = emitter off.
     """
     sigma = params.exposure_noise_std if exposure_noise_std is None else exposure_noise_std
     T_C_W = np.linalg.inv(np.asarray(T_W_C, dtype=np.float64))
@@ -428,10 +268,3 @@ def render_infrared(
         emitter_T_W_E=emitter_T_W_E,
         emitter=emitter,
     )
-
-
-def emitter_pose(T_W_C1: FloatArray, emitter: EmitterParams = DEFAULT_EMITTER) -> FloatArray:
-    """T_W_E of the active projector: ``emitter.offset_m`` along x_C of the left imager C1."""
-    T_C1_E = np.eye(4)
-    T_C1_E[0, 3] = emitter.offset_m
-    return np.asarray(T_W_C1, dtype=np.float64) @ T_C1_E

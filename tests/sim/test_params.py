@@ -20,6 +20,7 @@ import pytest
 from mavtool.errors import ParamError
 from mavtool.params import Params, field_types, param_classes, with_overrides
 from mavtool.sim.calib_log import CalibLogParams
+from mavtool.sim.emitter import EmitterParams
 from mavtool.sim.depth_sensor import DepthNoise
 from mavtool.sim.generate import SynthOptions
 from mavtool.sim.imu import ImuClock, ImuNoise, ImuParams
@@ -28,7 +29,7 @@ from mavtool.sim.render import InfraredParams
 from mavtool.sim.scenarios import get_scenario
 from mavtool.sim.scene import Scene, SensorRig, rig_with_overrides
 from mavtool.sim.sysid_log import SysidLogParams
-from mavtool.sim.texture import EmitterParams, TextureParams, band_has_frequency
+from mavtool.sim.texture import TextureParams, band_has_frequency
 
 #: every parameter class of the simulator, with the arguments it needs to be built
 SIM_CLASSES: dict[type[Params], dict[str, Any]] = {

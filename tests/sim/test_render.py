@@ -12,7 +12,9 @@ import pytest
 
 from mavtool.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
 from mavtool.sim.depth_sensor import DepthNoise, depth_from_render, measure_depth
-from mavtool.sim.render import intersect, render, render_infrared, screen_rect, shade_infrared, world_rays
+from mavtool.sim.raster import screen_rect, world_rays
+from mavtool.sim.render import render, render_infrared, shade_infrared
+from mavtool.sim.shapes import intersect
 from mavtool.sim.shapes import Box, Cylinder, Ellipsoid, Room
 
 CAM = PinholeCamera.d435i_infra1()
@@ -520,8 +522,8 @@ def test_emitter_dots_follow_projector_geometry():
     """Optional projector: its dots are fixed in projector angles, so on a wall at z they sit
     at u = fx x_p + fx e / z + cx (shift fx e (1/z1 - 1/z2) between two distances), are seen
     by the right imager with disparity f b / z, and fall off as 1 / z^2. Off by default."""
-    from mavtool.sim.render import emitter_pose
-    from mavtool.sim.texture import DEFAULT_EMITTER, TextureParams
+    from mavtool.sim.emitter import DEFAULT_EMITTER, emitter_pose
+    from mavtool.sim.texture import TextureParams
 
     flat = TextureParams(contrast=0.0)  # uniform albedo 0.5: the dots alone carry structure
     rng = np.random.default_rng(0)
