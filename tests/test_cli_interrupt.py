@@ -13,7 +13,6 @@ from click.testing import CliRunner
 
 from mavtool.cli import cli
 from mavtool.errors import EXIT_GATE, EXIT_INTERRUPTED
-
 from tests.io.test_log_synthetic import _records, write_log
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from mavtool.geometry import FloatArray, matrix_to_quat_wxyz, rotation_angle, se3_inverse
 from mavtool.lie import RobustMean, online_estimates, se3_mean
+from mavtool.stats import summary
 
 
 def per_frame_T_M_C(T_W_M: FloatArray, T_W_L: FloatArray, T_L_P: FloatArray, T_C_P: FloatArray) -> FloatArray:
@@ -86,16 +87,6 @@ def pose_errors(T_est: FloatArray, T_ref: FloatArray) -> tuple[FloatArray, Float
     return dt, dr
 
 
-def stats(x: FloatArray) -> dict[str, float]:
+def stats(x: FloatArray) -> dict[str, float | None]:
     """mean, median, rmse, std, p95, max of a sample (NaN for an empty one)."""
-    x = np.asarray(x, dtype=np.float64)
-    if x.size == 0:
-        return {k: float("nan") for k in ("mean", "median", "rmse", "std", "p95", "max")}
-    return {
-        "mean": float(x.mean()),
-        "median": float(np.median(x)),
-        "rmse": float(np.sqrt(np.mean(x**2))),
-        "std": float(x.std()),
-        "p95": float(np.percentile(x, 95)),
-        "max": float(x.max()),
-    }
+    return summary(x, ("mean", "median", "rmse", "std", "p95", "max"))

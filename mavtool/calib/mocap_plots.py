@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mavtool.calib.mocap import CalibMocapResult
+from mavtool.calib.mocap_calibrate import CalibMocapResult
 from mavtool.calib.mocap_estimate import pose_errors
 from mavtool.io.output import atomic_path, make_dirs
 

@@ -17,19 +17,19 @@ OUT_FILES = ("calib_mocap_convergence.png", "calib_mocap_floor.png")
 @click.argument("log", type=InputPath(path_type=Path))
 @click.option("--image-topic", help="Camera images (default: the log's calibration metadata, else the left infrared topic).")
 @click.option("--camera-body", help="Mocap pose topic of the MAV's marker frame M.")
-@click.option("--landmark", help="Mocap topics of the CENTRE,RIGHT,TOP landmark markers (comma-separated).")
+@click.option("--landmark", "landmark_markers", help="Mocap topics of the CENTRE,RIGHT,TOP landmark markers (comma-separated).")
 @click.option("--landmark-body", help="Mocap pose topic of a landmark rigid body (instead of --landmark).")
 @click.option("--depth-topic", help="Depth topic for the floor check, or 'none'.")
 @click.option("--pattern", help="chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT].")
-@click.option("--pattern-in-landmark", type=InputPath(dir_okay=False), help="YAML/JSON with T_L_P (4x4).")
+@click.option("--pattern-in-landmark", "T_L_P", type=InputPath(dir_okay=False), help="YAML/JSON with T_L_P (4x4).")
 @click.option("--alpha", type=float, help="Learning factor of the online estimate, in (0, 1].  [default: 0.01]")
 @click.option("--config", type=InputPath(dir_okay=False), help="YAML with calibration parameters.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), help="Folder for the PNG plots.")
 @click.option("--json", "json_path", type=click.Path(path_type=Path), help="Write the results as JSON here.")
 @click.option("--yaml", "yaml_path", type=click.Path(path_type=Path), help="Write the calibration as YAML here.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, landmark: str | None, landmark_body: str | None,
-                depth_topic: str | None, pattern: str | None, pattern_in_landmark: str | None, alpha: float | None,
+def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, landmark_markers: str | None,
+                landmark_body: str | None, depth_topic: str | None, pattern: str | None, T_L_P: str | None, alpha: float | None,
                 config: str | None, out_dir: Path | None, json_path: Path | None, yaml_path: Path | None, quiet: bool) -> None:
     """Estimate T_M_C, the camera in the mocap marker frame, from LOG.
 
@@ -38,12 +38,8 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
     online estimate (Eq. A-5 on SE(3)) and the floor check (Fig. A-5). Weak results (few
     frames, no floor check) are warned about on stderr and listed under "warnings" in the JSON.
     """
-    from mavtool.calib.mocap import (
-        CalibMocapParams,
-        calibrate_mocap,
-        read_transform_file,
-        write_calibration_yaml,
-    )
+    from mavtool.calib.mocap import CalibMocapParams, read_transform_file
+    from mavtool.calib.mocap_calibrate import calibrate_mocap, write_calibration_yaml
     from mavtool.calib.mocap_pattern import PatternSpec
     from mavtool.commands.messages import echo_warnings
     from mavtool.errors import ParamError, UsageError
@@ -51,16 +47,16 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
     from mavtool.table import render_table
 
     guard_outputs(
-        [log, pattern_in_landmark, config],
+        [log, T_L_P, config],
         [Output("--json", json_path), Output("--yaml", yaml_path), Output("--out", out_dir, kind="dir", names=OUT_FILES)],
     )
-    if landmark and landmark_body:
+    if landmark_markers and landmark_body:
         raise UsageError("give --landmark or --landmark-body, not both")
     markers = None
-    if landmark:
-        parts = tuple(s.strip() for s in landmark.split(","))
+    if landmark_markers:
+        parts = tuple(s.strip() for s in landmark_markers.split(","))
         if len(parts) != 3 or not all(parts):
-            raise UsageError(f"--landmark {landmark!r}: needs three comma-separated topics CENTRE,RIGHT,TOP")
+            raise UsageError(f"--landmark {landmark_markers!r}: needs three comma-separated topics CENTRE,RIGHT,TOP")
         markers = (parts[0], parts[1], parts[2])
     spec = None
     if pattern:
@@ -71,10 +67,10 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
     params = CalibMocapParams.from_yaml(config) if config else CalibMocapParams()
     if alpha is not None:
         params = dataclasses.replace(params, alpha=alpha)
-    T_L_P = read_transform_file(pattern_in_landmark) if pattern_in_landmark else None
+    T_L_P_matrix = read_transform_file(T_L_P) if T_L_P else None
     res = calibrate_mocap(
         log, params, image_topic=image_topic, camera_body=camera_body, landmark_markers=markers, landmark_body=landmark_body,
-        depth_topic=depth_topic, pattern=spec, T_L_P=T_L_P, show_progress=not quiet,
+        depth_topic=depth_topic, pattern=spec, T_L_P=T_L_P_matrix, show_progress=not quiet,
     )
     d = res.to_dict()
     est = res.batch.estimate

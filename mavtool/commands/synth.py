@@ -4,7 +4,7 @@ Before anything is generated: the flags are checked (``--duration``, ``--seed``,
 ``--depth-rate`` as :class:`~mavtool.sim.generate.SynthOptions`), the outputs (``--out`` with
 its ``.truth.json`` sidecar, ``--json``) against the inputs (``--config``) and for being
 writable, the config's sections as parameter classes, and the memory and disk space the log
-needs against the machine (:mod:`mavtool.sim.budget`). The log, its sidecar and the JSON
+needs against the machine (:mod:`mavtool.sim.log_budget`). The log, its sidecar and the JSON
 summary appear together when the command finishes, or not at all.
 """
 
@@ -21,9 +21,7 @@ import click
 from mavtool.sim.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
-    from mavtool.sim.depth_sensor import DepthNoise
     from mavtool.sim.generate import SynthOptions
-    from mavtool.sim.scene import Scene
 
 #: scenarios with a generator of their own (module, function, default duration s): the
 #: calibration board flight of App. A-3 and the excitation flight of App. A-4
@@ -85,14 +83,17 @@ def synth(
         return
     from mavtool.io.output import write_json
     from mavtool.sim.generate import synthesize
+    from mavtool.sim.log_budget import check_need, scene_need
     from mavtool.sim.scenarios import get_scenario
+    from mavtool.sim.scene import scene_with_config
     from mavtool.table import render_table
 
     scene = get_scenario(scenario)
     if config_path is not None:
-        scene, depth_noise = _apply_config(scene, config_path)
+        scene, depth_noise = scene_with_config(scene, config_path)
         opts = _replace_options(opts, depth_noise=depth_noise)
-    _check_budget(scene, opts, out)
+    need, duration_s = scene_need(scene, opts)
+    check_need(need, duration_s, out, option="--duration")
     with _disk_full(out):
         summary = synthesize(scene, out, opts)
     rows = [[name, mtype, count] for name, (mtype, count) in summary.topics.items()]
@@ -164,35 +165,14 @@ def _guard(out: Path, fmt: str, config_path: Path | None, json_path: Path | None
         raise UsageError(f"--out {out}: {exc}") from None
 
 
-def _check_budget(scene: Scene, opts: SynthOptions, out: Path) -> None:
-    """Refuse (exit 2) a log that does not fit in this machine's memory or in the output's folder."""
-    from mavtool.sim.budget import check_need, synth_need
-
-    rig = scene.rig
-    duration = float(opts.duration_s if opts.duration_s is not None else scene.duration_s)
-    depth_rate = (opts.depth_rate_hz or rig.depth_rate_hz) if rig.depth_rate_hz is not None else None
-    need = synth_need(
-        duration,
-        rig.imu.accel_clock.period_s,
-        rig.imu.gyro_clock.period_s,
-        rig.ir_rate_hz,
-        depth_rate,
-        rig.mocap.rate_hz if rig.mocap is not None else None,
-        1 + len(scene.obstacles),
-        scene.truth_imu_decimation,
-        (opts.imu_mode or rig.imu_mode) == "united",
-        opts.compression != "none",
-    )
-    check_need(need, duration, out)
-
-
 def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | None) -> None:
     """Run one of :data:`SPECIAL_SCENARIOS` and print what it wrote."""
     import importlib
     import time
 
     from mavtool.io.output import write_json
-    from mavtool.sim.budget import calib_need, check_need, sysid_need
+    from mavtool.sim.generate import SynthSummary
+    from mavtool.sim.log_budget import calib_need, check_need, sysid_need
     from mavtool.table import render_table
 
     module, func, default_s = SPECIAL_SCENARIOS[scenario]
@@ -208,39 +188,17 @@ def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | Non
     else:
         p = mod.SysidLogParams()
         need = sysid_need(duration_s, p.cmd_rate_hz, p.sim_rate_hz, p.mocap_rate_hz)
-    check_need(need, duration_s, out)
+    check_need(need, duration_s, out, option="--duration")
     t0 = time.perf_counter()
     if opts.show_progress:
         click.echo(f"writing {scenario} ({duration_s:g} s) to {out} ...", err=True)
     with _disk_full(out):
         _, log = getattr(mod, func)(out, opts.fmt, opts.seed, duration_s, **kwargs)
     wall = time.perf_counter() - t0
-    topics = log.topics
-    click.echo(render_table(["topic", "type", "messages"], [[n, t, c] for n, (t, c) in topics.items()], title=f"{out} ({opts.fmt})"))
-    click.echo(render_table(["scenario", "seed", "log s", "wall s", "real-time factor"], [[scenario, opts.seed, duration_s, wall, duration_s / wall]]))
-    truth = Path(f"{out}.truth.json")
-    click.echo(f"truth: {truth}")
+    summary = SynthSummary(str(out), f"{out}.truth.json", scenario, opts.fmt, opts.seed, duration_s, wall, dict(log.topics), log.size_bytes)
+    rows = [[n, t, c] for n, (t, c) in summary.topics.items()]
+    click.echo(render_table(["topic", "type", "messages"], rows, title=f"{out} ({opts.fmt})"))
+    click.echo(render_table(["scenario", "seed", "log s", "wall s", "real-time factor"], [[scenario, opts.seed, duration_s, wall, summary.realtime_factor]]))
+    click.echo(f"truth: {summary.truth_path}")
     if json_path is not None:
-        write_json(json_path, {
-            "path": str(out), "truth_path": str(truth), "scenario": scenario, "format": opts.fmt, "seed": opts.seed,
-            "duration_s": duration_s, "wall_s": wall, "realtime_factor": duration_s / wall,
-            "size_bytes": log.size_bytes,
-            "topics": {n: {"type": t, "count": c} for n, (t, c) in topics.items()},
-        })
-
-
-def _apply_config(scene: Scene, path: Path) -> tuple[Scene, DepthNoise]:
-    """The scene with its rig parameters from the YAML file, and the depth noise model.
-
-    BadInput (exit 3) for a file that cannot be read or parsed; ParamError (exit 2) naming the
-    file and the dotted key (``gyro_clock.rate_hz``) for an unknown section or key or a bad value.
-    """
-    from mavtool.params import load_yaml, params_from_document
-    from mavtool.sim.depth_sensor import DepthNoise
-    from mavtool.sim.scene import rig_with_overrides
-
-    doc = load_yaml(path)
-    doc = {} if doc is None else doc
-    rig = rig_with_overrides(scene.rig, doc, str(path))
-    depth = params_from_document(DepthNoise, doc.get("depth_noise"), path, "depth_noise")
-    return scene.with_(rig=rig), depth
+        write_json(json_path, summary.to_dict())

@@ -9,7 +9,6 @@ go to stderr, one line each, and into the JSON of their estimate.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -17,11 +16,11 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from mavtool.commands.messages import say
-from mavtool.errors import BadInput, GateFailed, ParamError, UsageError
+from mavtool.errors import BadInput, ParamError, UsageError
 
 if TYPE_CHECKING:
     from mavtool.metrics.checks import Side
-    from mavtool.metrics.evaluate import EvalParams
+    from mavtool.metrics.trajectory_eval import EvalParams
     from mavtool.trajectory import Trajectory
 
 
@@ -32,11 +31,6 @@ def _n_align(value: str) -> int | None:
         return int(value)
     except ValueError:
         raise ParamError("n_align", value, "must be a whole number of poses or 'all'") from None
-
-
-def _gate(key: str, value: float | None) -> None:
-    if value is not None and not (math.isfinite(value) and value >= 0):
-        raise ParamError(key, value, "must be a finite number >= 0 [m]")
 
 
 def _input_file(option: str, path: str | None) -> None:
@@ -53,7 +47,7 @@ def _input_file(option: str, path: str | None) -> None:
 def resolve_params(config: str | None, flags: Mapping[str, Any]) -> tuple[EvalParams, frozenset[str]]:
     """The parameters of ``--config`` (checked alone, errors name the file) with the flags over them,
     and the names the user set in either. ``rpe_unit`` f without a delta anywhere takes 1 frame."""
-    from mavtool.metrics.evaluate import EvalParams
+    from mavtool.metrics.trajectory_eval import EvalParams
     from mavtool.params import load_yaml
 
     doc = load_yaml(config) if config else None
@@ -149,14 +143,14 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     from mavtool.io.output import Output, guard_outputs
     from mavtool.io.trajsource import is_log_spec, source_path
     from mavtool.metrics.checks import EvalInputError
-    from mavtool.metrics.evaluate import evaluate
-    from mavtool.metrics.plots import PLOT_NAMES
-    from mavtool.metrics.report import render_report, report_dict
+    from mavtool.metrics.gates import check_gates, check_thresholds
+    from mavtool.metrics.trajectory_eval import evaluate
+    from mavtool.metrics.trajectory_plots import PLOT_NAMES
+    from mavtool.metrics.trajectory_report import render_report, report_dict
 
     if labels and len(labels) != len(estimates):
         raise UsageError(f"--label given {len(labels)} times for {len(estimates)} estimates")
-    _gate("fail_ate", fail_ate)
-    _gate("fail_rpe", fail_rpe)
+    check_thresholds(fail_ate, fail_rpe)
     guard_outputs(
         [source_path(gt), *(source_path(e) for e in estimates), gt_times, gt_extrinsic, est_extrinsic, config],
         [Output("--json", json_path), Output("--plot", plot_dir, kind="dir", names=PLOT_NAMES)],
@@ -211,20 +205,11 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
 
         write_json(json_path, report_dict(gt, gt_traj, results, params))
     if plot_dir:
-        from mavtool.metrics.plots import plot_evaluation
+        from mavtool.metrics.trajectory_plots import plot_evaluation
 
         for p in plot_evaluation(gt_traj, results, plot_dir):
             click.echo(f"plot: {p}", err=True)
-    failed = []
-    for r in results:
-        d = r.to_dict()
-        if fail_ate is not None and not d["ate"]["trans"]["rmse"] <= fail_ate:
-            failed.append(f"{r.label}: ATE RMSE {d['ate']['trans']['rmse']:.4g} m > {fail_ate:g} m")
-        if fail_rpe is not None and not d["rpe"]["trans"]["mean"] <= fail_rpe:
-            mean = d["rpe"]["trans"]["mean"]
-            failed.append(f"{r.label}: no RPE pairs to gate on" if math.isnan(mean) else f"{r.label}: mean RPE {mean:.4g} m > {fail_rpe:g} m")
-    if failed:
-        raise GateFailed("; ".join(failed))
+    check_gates(results, fail_ate, fail_rpe)
 
 
 __all__ = ["Path", "vio_eval"]

@@ -13,6 +13,7 @@ re-orthonormalised; translation in mm converted to m): p_C = R_C_I p_I + t_C.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, ClassVar, Literal
@@ -21,7 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.errors import ParamError
-from mavtool.params import Params, params_from_document
+from mavtool.params import Params, load_yaml, params_from_document
+from mavtool.sim.depth_sensor import DepthNoise
 from mavtool.sim.imu import ImuNoise, ImuParams
 from mavtool.sim.mocap import MocapParams
 from mavtool.sim.motion import MavMotion, ObstacleMotion
@@ -269,3 +271,17 @@ def rig_with_overrides(rig: SensorRig, m: Mapping[str, Any], source: str | None 
         except ParamError as exc:
             raise exc.within("camera", source) from None
     return out
+
+
+def scene_with_config(scene: Scene, path: str | os.PathLike[str]) -> tuple[Scene, DepthNoise]:
+    """The scene with its rig parameters from the YAML file ``path`` (sections of
+    :func:`rig_with_overrides` and ``depth_noise``), and the depth noise model.
+
+    BadInput (exit 3) for a file that cannot be read or parsed; ParamError (exit 2) naming the
+    file and the dotted key (``gyro_clock.rate_hz``) for an unknown section or key or a bad value.
+    """
+    doc = load_yaml(path)
+    doc = {} if doc is None else doc
+    rig = rig_with_overrides(scene.rig, doc, str(path))
+    depth = params_from_document(DepthNoise, doc.get("depth_noise"), path, "depth_noise")
+    return scene.with_(rig=rig), depth

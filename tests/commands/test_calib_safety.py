@@ -560,7 +560,7 @@ def test_sysid_plot_folder_is_made_inside_the_transaction(tmp_path: Path, sysid_
 
 def test_plot_writers_make_their_folders_inside_the_transaction(tmp_path: Path, calib_src: Path) -> None:
     """The plot writers create ``--out`` through the transaction: an interrupt leaves no folder, no file."""
-    from mavtool.calib.mocap import calibrate_mocap
+    from mavtool.calib.mocap_calibrate import calibrate_mocap
     from mavtool.calib.mocap_plots import plot_calibration
     from mavtool.calib.sysid import SysidResult
     from mavtool.calib.sysid_plots import plot_sysid

@@ -102,8 +102,8 @@ def test_log_too_large_for_the_free_disk_space(tmp_path: Path, monkeypatch: pyte
 
 def _need_and_run(scenario: str, duration: float, compression: str | None, out: Path) -> tuple[int, int, int, int]:
     """(estimated memory, traced peak, estimated disk lower bound, size written) of one run."""
-    from mavtool.sim.budget import synth_need
     from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.log_budget import synth_need
     from mavtool.sim.scenarios import get_scenario
 
     scene = get_scenario(scenario)
@@ -287,8 +287,8 @@ def test_outputs_appear_together(tmp_path: Path) -> None:
 @pytest.mark.parametrize(("scenario", "fmt"), [("sysid", "mcap"), ("sysid", "ros1"), ("sysid", "ros2"), ("calib-mocap", "mcap")])
 def test_special_scenario_json_counts_the_log_it_wrote(scenario: str, fmt: str, tmp_path: Path) -> None:
     from mavtool.io.log import open_log
-    from mavtool.sim.budget import calib_need, sysid_need
     from mavtool.sim.calib_log import CalibLogParams
+    from mavtool.sim.log_budget import calib_need, sysid_need
     from mavtool.sim.sysid_log import SysidLogParams
 
     out = tmp_path / LOG_NAME[fmt]

@@ -339,7 +339,7 @@ def test_unwritable_outputs_exit_3_before_work(gt: Path, est: Path, tmp_path: Pa
 
 
 def test_interrupted_plot_leaves_no_partial_set(gt: Path, est: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import mavtool.metrics.plots as plots
+    import mavtool.metrics.trajectory_plots as plots
 
     calls = []
     original = plots._save

@@ -68,8 +68,9 @@ def test_hostile_values_give_one_line(tmp_path: Path, value: str) -> None:
     (a MemoryError under the ceiling here)."""
     import dataclasses
 
-    from mavtool.detect.params import DetectParams
     from mavtool.metrics.evaluate import EvalParams
+
+    from mavtool.detect.params import DetectParams
     from mavtool.sim.scene import SensorRig
 
     p = tmp_path / "p.yaml"

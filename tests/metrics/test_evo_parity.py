@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from mavtool.metrics.evaluate import EvalParams, evaluate
-from mavtool.metrics.stats import summarize
+from mavtool.metrics.error_stats import summarize
+from mavtool.metrics.trajectory_eval import EvalParams, evaluate
 from mavtool.trajectory import Trajectory
 
 REF = json.loads((Path(__file__).parent / "data" / "evo_reference.json").read_text())

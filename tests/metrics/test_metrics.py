@@ -9,10 +9,10 @@ from scipy.spatial.transform import Rotation
 from mavtool.geometry import matrix_to_quat_wxyz, yaw_matrix
 from mavtool.metrics.align import align
 from mavtool.metrics.associate import associate, nearest_indices
-from mavtool.metrics.evaluate import EvalParams, evaluate
+from mavtool.metrics.error_stats import summarize
 from mavtool.metrics.rpe import pairs
 from mavtool.metrics.scale import scale_error
-from mavtool.metrics.stats import summarize
+from mavtool.metrics.trajectory_eval import EvalParams, evaluate
 from mavtool.trajectory import Trajectory
 
 

@@ -30,8 +30,8 @@ from mavtool.metrics.checks import (
     check_poses,
     pair_unstamped,
 )
-from mavtool.metrics.evaluate import EvalParams, evaluate
 from mavtool.metrics.scale import scale_error
+from mavtool.metrics.trajectory_eval import EvalParams, evaluate
 from mavtool.trajectory import Trajectory
 from tests.metrics.test_metrics import wavy
 

@@ -20,8 +20,8 @@ import pytest
 from mavtool.errors import ParamError
 from mavtool.params import Params, field_types, param_classes, with_overrides
 from mavtool.sim.calib_log import CalibLogParams
-from mavtool.sim.emitter import EmitterParams
 from mavtool.sim.depth_sensor import DepthNoise
+from mavtool.sim.emitter import EmitterParams
 from mavtool.sim.generate import SynthOptions
 from mavtool.sim.imu import ImuClock, ImuNoise, ImuParams
 from mavtool.sim.mocap import MocapParams

@@ -14,8 +14,7 @@ from mavtool.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
 from mavtool.sim.depth_sensor import DepthNoise, depth_from_render, measure_depth
 from mavtool.sim.raster import screen_rect, world_rays
 from mavtool.sim.render import render, render_infrared, shade_infrared
-from mavtool.sim.shapes import intersect
-from mavtool.sim.shapes import Box, Cylinder, Ellipsoid, Room
+from mavtool.sim.shapes import Box, Cylinder, Ellipsoid, Room, intersect
 
 CAM = PinholeCamera.d435i_infra1()
 FX = CAM.fx

@@ -35,9 +35,9 @@ from mavtool.metrics.checks import (
     rpe_warnings,
     scale_warnings,
 )
+from mavtool.metrics.error_stats import summarize
 from mavtool.metrics.rpe import RpeSeries, RpeUnit, pairs, rpe
 from mavtool.metrics.scale import ScaleError, scale_error
-from mavtool.metrics.stats import summarize
 from mavtool.params import Params, load_yaml, params_from_document
 from mavtool.trajectory import Trajectory
 

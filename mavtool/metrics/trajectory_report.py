@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from mavtool.metrics.evaluate import EstimateResult, EvalParams
-from mavtool.metrics.stats import summarize
+from mavtool.metrics.error_stats import summarize
+from mavtool.metrics.trajectory_eval import EstimateResult, EvalParams
 from mavtool.table import render_table
 from mavtool.trajectory import Trajectory
 

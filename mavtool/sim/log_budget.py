@@ -17,8 +17,8 @@ mocap poses or integration steps at once. :func:`synth_need`, :func:`calib_need`
 
 :func:`check_need` compares them with the memory available and the free space of the output's
 folder (:mod:`mavtool.resources`: ``MemAvailable`` of ``/proc/meminfo``, :func:`shutil.disk_usage`)
-and raises :class:`~mavtool.errors.ParamError` on ``--duration`` (exit code 2) for a log too large
-for this machine.
+and raises :class:`~mavtool.errors.ParamError` on the duration (exit code 2) for a log too large
+for this machine; :func:`scene_need` is :func:`synth_need` for a scene and the generator's options.
 """
 
 from __future__ import annotations
@@ -27,6 +27,11 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from mavtool.sim.generate import SynthOptions
+    from mavtool.sim.scene import Scene
 
 WORKING_SET_BYTES = 128 << 20
 """Memory of one generation window (rendered frames, the window's IMU messages, the texture pyramid), bytes."""
@@ -104,6 +109,27 @@ def synth_need(
     return Need(what, _bytes(memory + WORKING_SET_BYTES), _bytes(_disk(images, small, compressed)))
 
 
+def scene_need(scene: Scene, opts: SynthOptions) -> tuple[Need, float]:
+    """The :func:`synth_need` of generating ``scene`` with ``opts`` (the options' duration, depth
+    rate, IMU mode and compression over the scene's), and that duration (s)."""
+    rig = scene.rig
+    duration = float(opts.duration_s if opts.duration_s is not None else scene.duration_s)
+    depth_rate = (opts.depth_rate_hz or rig.depth_rate_hz) if rig.depth_rate_hz is not None else None
+    need = synth_need(
+        duration,
+        rig.imu.accel_clock.period_s,
+        rig.imu.gyro_clock.period_s,
+        rig.ir_rate_hz,
+        depth_rate,
+        rig.mocap.rate_hz if rig.mocap is not None else None,
+        1 + len(scene.obstacles),
+        scene.truth_imu_decimation,
+        (opts.imu_mode or rig.imu_mode) == "united",
+        opts.compression != "none",
+    )
+    return need, duration
+
+
 def calib_need(duration_s: float, image_rate_hz: float, depth_every: int, mocap_rate_hz: float) -> Need:
     """The calibration log (:func:`mavtool.sim.calib_log.write_calib_mocap_log`)."""
     n_img, n_moc = _count(duration_s, image_rate_hz), _count(duration_s, mocap_rate_hz)
@@ -130,8 +156,8 @@ def _bytes(x: float) -> int:
     return int(x) if math.isfinite(x) and x < 2**62 else 2**62
 
 
-def check_need(need: Need, duration_s: float, out: str | os.PathLike[str], option: str = "--duration") -> None:
-    """ParamError on ``option`` (exit code 2) when ``need`` exceeds what this machine holds: the
+def check_need(need: Need, duration_s: float, out: str | os.PathLike[str], option: str = "duration_s") -> None:
+    """ParamError on ``option`` (the key naming the duration; exit code 2) when ``need`` exceeds what this machine holds: the
     memory available (:func:`mavtool.resources.require_memory`) or the free space of the folder
     of ``out`` (:func:`mavtool.resources.require_disk`)."""
     from mavtool.resources import require_disk, require_memory

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mavtool.io.output import atomic_path, make_dirs
-from mavtool.metrics.evaluate import EstimateResult
+from mavtool.metrics.trajectory_eval import EstimateResult
 from mavtool.trajectory import Trajectory
 
 #: the files :func:`plot_evaluation` writes into its folder
