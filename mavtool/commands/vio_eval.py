@@ -78,14 +78,14 @@ def frames_for_unstamped(params: EvalParams, given: frozenset[str], gt: str) -> 
     return dataclasses.replace(params, rpe_unit="f", rpe_delta=delta), note
 
 
-def bad_input(spec: str, problem: str) -> BadInput:
+def bad_input(spec: str, problem: str, hint: str | None = None) -> BadInput:
     """BadInput on the trajectory ``spec``: its file, or its log and topic."""
     from mavtool.io.trajsource import source_path
 
     path = source_path(spec)
     if path == Path(spec):
-        return BadInput(spec, problem)
-    return BadInput(path, problem, spec[len(str(path)) + 1:])
+        return BadInput(spec, problem, hint=hint)
+    return BadInput(path, problem, spec[len(str(path)) + 1:], hint=hint)
 
 
 def _load(spec: str, fmt: str | None, times: str | None, side: Side, said: list[tuple[str, str]]) -> Trajectory:
@@ -99,7 +99,7 @@ def _load(spec: str, fmt: str | None, times: str | None, side: Side, said: list[
     try:
         check_poses(traj, side)
     except EvalInputError as exc:
-        raise bad_input(spec, str(exc)) from None
+        raise bad_input(spec, exc.problem, exc.hint) from exc
     said += [("warning", f"{spec}: {w}") for w in numeric]
     return traj
 
@@ -194,7 +194,7 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
         try:
             results.append(evaluate(gt_traj, est, params, labels[k] if labels else None, source=spec))
         except EvalInputError as exc:
-            raise bad_input(gt if exc.side == "ref" else spec, str(exc)) from None
+            raise bad_input(gt if exc.side == "ref" else spec, exc.problem, exc.hint) from exc
     said += [("warning", f"{r.label}: {w}") for r in results for w in r.warnings]
     for kind, text in said:  # after every estimate is evaluated: an error above stays the only line
         say(kind, text)

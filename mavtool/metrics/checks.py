@@ -45,6 +45,7 @@ from typing import Literal
 
 import numpy as np
 
+from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
 from mavtool.metrics.align import Alignment
 from mavtool.metrics.scale import ScaleError
@@ -77,10 +78,17 @@ _DOF = {"none": 0, "se3": 6, "sim3": 7, "scale": 1, "posyaw": 4}
 
 
 class EvalInputError(ValueError):
-    """The data cannot be evaluated. ``side`` names the trajectory at fault: 'ref' or 'est'."""
+    """The data cannot be evaluated. ``side`` names the trajectory at fault: 'ref' or 'est'.
 
-    def __init__(self, message: str, side: Side = "est") -> None:
-        super().__init__(message)
+    ``hint``: an optional remedy naming :class:`~mavtool.metrics.trajectory_eval.EvalParams`
+    fields in braces (``"raise {max_diff}"``), as :class:`mavtool.errors.BadInput` takes it;
+    ``str()`` spells each name as ``name=``.
+    """
+
+    def __init__(self, message: str, side: Side = "est", hint: str | None = None) -> None:
+        self.problem = message
+        self.hint = hint
+        super().__init__(str(BadInput(None, message, hint=hint)))
         self.side: Side = side
 
 

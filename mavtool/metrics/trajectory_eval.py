@@ -167,8 +167,8 @@ def _evaluate(ref: Trajectory, est: Trajectory, params: EvalParams, label: str |
     if m < need:
         raise NotEnoughMatches(
             f"only {m} of {len(est)} poses matched the ground truth within {params.max_diff} s"
-            f" (t_offset {params.t_offset} s; {params.align} alignment and the metrics need {need}):"
-            " check the stamps or raise --max-diff"
+            f" (t_offset {params.t_offset} s; {params.align} alignment and the metrics need {need})",
+            hint="check the stamps or raise {max_diff}",
         )
     k = m if params.n_align is None else min(params.n_align, m)
     check_window(pairs_.est.p_W[:k], pairs_.ref.p_W[:k], params.align)

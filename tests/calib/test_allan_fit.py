@@ -8,6 +8,7 @@ import pytest
 from mavtool.calib.allan_analysis import AllanParams, analyse_sensor, analyse_streams
 from mavtool.calib.allan_fit import FitParams
 from mavtool.calib.imu_stream import ImuSeries, ImuStreams
+from tests.calib.test_allan_numerics import edf_table5
 
 # Table A-1: accel white m/s^2/sqrt(Hz), accel walk m/s^3/sqrt(Hz), gyro white rad/s/sqrt(Hz), gyro walk rad/s^2/sqrt(Hz)
 ACC_N, ACC_K, GYR_N, GYR_K = 1.317e-3, 3.163e-4, 1.143e-4, 3.013e-6
@@ -26,6 +27,52 @@ def stamps(n: int, rate: float) -> np.ndarray:
     return T0 + np.round(np.arange(n) * 1e9 / rate).astype(np.int64)
 
 
+def sigma_min_closed_form(white: float, walk: float) -> tuple[float, float]:
+    """Minimum of sigma^2(tau) = N^2 / tau + K^2 tau / 3 (white noise plus random walk, IEEE 952):
+    at tau* = sqrt(3) N / K, sigma_min = sqrt(2 N K / sqrt(3)). Returns (tau* s, sigma_min)."""
+    return np.sqrt(3.0) * white / walk, np.sqrt(2.0 * white * walk / np.sqrt(3.0))
+
+
+#: ratio of the ADEV flicker floor to the bias instability B (IEEE 952): sqrt(2 ln 2 / pi) ~ 0.664
+FLICKER_FLOOR = np.sqrt(2.0 * np.log(2.0) / np.pi)
+
+
+def white_rel_sigma(n_samples: int, m: int) -> float:
+    """Relative std of one overlapping-ADEV point of white (rate) noise: 1 / sqrt(2 edf), edf of
+    SP1065 Table 5 (white FM, N = n_samples + 1 phase points)."""
+    edf = edf_table5(np.array(n_samples + 1.0), np.array(float(m)), "white_fm")
+    return float(1.0 / np.sqrt(2.0 * edf))
+
+
+@pytest.fixture(scope="module")
+def ensemble() -> dict[str, dict[str, np.ndarray]]:
+    """Relative errors of K and B read off 8 seeded 4-hour records per sensor, at 10 Hz (the spread
+    of the +1/2 region and of the minimum depends on tau / T, not on the sample rate; white noise of
+    the same density): the empirical spread the 4-hour test's tolerances come from."""
+    rate, n = 10.0, int(4 * 3600 * 10.0)
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for name, white, walk in (("accel", ACC_N, ACC_K), ("gyro", GYR_N, GYR_K)):
+        b_true = sigma_min_closed_form(white, walk)[1] / FLICKER_FLOOR
+        k_err, b_err = [], []
+        for seed in range(8):
+            y = imu_noise(np.random.default_rng([7, seed]), n, rate, white, walk)
+            for axis in analyse_sensor(ImuSeries(name, None, stamps(n, rate), y), "synthetic", AllanParams()).axes:
+                if axis.random_walk is not None:
+                    k_err.append(axis.random_walk.value / walk - 1.0)
+                b_err.append(axis.bias_instability.value / b_true - 1.0)
+        out[name] = {"K": np.array(k_err), "B": np.array(b_err)}
+    return out
+
+
+def test_ensemble_readings_are_unbiased(ensemble: dict[str, dict[str, np.ndarray]]) -> None:
+    """Over the ensemble, the mean K and B errors are within 3 standard errors of zero."""
+    for name in ("accel", "gyro"):
+        for key in ("K", "B"):
+            e = ensemble[name][key]
+            assert e.size >= 20  # the +1/2 region is found on (almost) every axis
+            assert abs(e.mean()) < 3 * e.std(ddof=1) / np.sqrt(e.size), (name, key, e.mean())
+
+
 @pytest.fixture(scope="module")
 def four_hours() -> ImuStreams:
     rng = np.random.default_rng(20261213)
@@ -36,25 +83,42 @@ def four_hours() -> ImuStreams:
     return ImuStreams("synthetic", accel, gyro, None)
 
 
-def test_four_hour_log_recovers_table_a1(four_hours: ImuStreams) -> None:
+#: K errors reached on the 4-hour record of :func:`four_hours` (measured 2.5 %, -2.9 %, 3.3 %): the regression guard
+ACC_K_REL_TOL = 0.05
+
+
+def test_four_hour_log_recovers_table_a1(four_hours: ImuStreams, ensemble: dict[str, dict[str, np.ndarray]]) -> None:
     r = analyse_streams(four_hours)
     assert r.accel.rate_hz == pytest.approx(250.0, rel=1e-9)
     assert r.gyro.rate_hz == pytest.approx(200.0, rel=1e-9)
     assert r.accel.taus[-1] == pytest.approx(3600.0, rel=1e-3)  # up to T/4
-    for axis in r.accel.axes:
-        assert axis.white is not None and axis.random_walk is not None
-        assert axis.white.value == pytest.approx(ACC_N, rel=0.03)
-        assert axis.random_walk.value == pytest.approx(ACC_K, rel=0.20)
-        assert axis.random_walk.tau_lo_s > 3 * np.sqrt(3) * ACC_N / ACC_K * 0.9  # only where the slope is +1/2
-        assert axis.random_walk.uncertainty > 0
-    for k, axis in enumerate(r.accel.axes):  # B = min ADEV / 0.664, a separate number from K
-        assert axis.bias_instability.tau_s < axis.random_walk.tau_lo_s  # type: ignore[union-attr]
-        assert axis.bias_instability.value == pytest.approx(r.accel.adev[:, k].min() / 0.664, rel=1e-12)
-    for axis in r.gyro.axes:
-        assert axis.white is not None
-        assert axis.white.value == pytest.approx(GYR_N, rel=0.03)
-        if axis.random_walk is not None:  # the gyro +1/2 region is short in 4 h: within 3 of its sigmas
-            assert abs(axis.random_walk.value - GYR_K) < 3 * axis.random_walk.uncertainty
+    for s, series, white, walk in ((r.accel, four_hours.accel, ACC_N, ACC_K), (r.gyro, four_hours.gyro, GYR_N, GYR_K)):
+        # N: within 4 sigma of the ADEV point at 1 s alone (the fit over the -1/2 region does better)
+        tol_n = 4 * white_rel_sigma(series.t_ns.size, round(s.rate_hz))
+        assert tol_n < 0.02
+        spread_k = ensemble[s.sensor]["K"].std(ddof=1)
+        k_err = []
+        for axis in s.axes:
+            assert axis.white is not None and axis.random_walk is not None
+            assert axis.white.value == pytest.approx(white, rel=tol_n)
+            if s.sensor == "accel":  # only where the slope is +1/2 (the gyro's region is short in 4 h)
+                assert axis.random_walk.tau_lo_s > 3 * np.sqrt(3) * white / walk * 0.9
+            k_err.append(axis.random_walk.value / walk - 1.0)
+        # each axis within 4, the mean of the three axes within 3 standard errors of the ensemble spread
+        assert np.all(np.abs(k_err) < 4 * spread_k), (s.sensor, k_err, spread_k)
+        assert abs(np.mean(k_err)) < 3 * spread_k / np.sqrt(3), (s.sensor, k_err, spread_k)
+        if s.sensor == "accel":
+            assert np.all(np.abs(k_err) < ACC_K_REL_TOL), k_err
+        # B (minimum ADEV / 0.664) against the closed-form minimum of the white + random-walk curve
+        tau_star, sigma_min = sigma_min_closed_form(white, walk)
+        spread_b = ensemble[s.sensor]["B"].std(ddof=1)
+        b_err = []
+        for axis in s.axes:
+            assert 0.7 * tau_star < axis.bias_instability.tau_s < 1.4 * tau_star  # a flat minimum
+            assert axis.bias_instability.tau_s < axis.random_walk.tau_lo_s  # type: ignore[union-attr]
+            b_err.append(axis.bias_instability.value * FLICKER_FLOOR / sigma_min - 1.0)
+        assert np.all(np.abs(b_err) < 4 * spread_b), (s.sensor, b_err, spread_b)
+        assert abs(np.mean(b_err)) < 3 * spread_b / np.sqrt(3), (s.sensor, b_err, spread_b)
     # combined values: max over axes by default, mean on request
     assert r.accel.combined.method == "max"
     assert r.accel.combined.white_noise_density is not None

@@ -15,7 +15,21 @@ from mavtool.calib.allan import (
     overlapping_adev_phase,
     overlapping_adev_segments,
 )
-from mavtool.calib.allan_ci import edf_overlapping_adev
+from mavtool.calib.allan_ci import adev_interval
+
+
+def edf_table5(n_phase: np.ndarray, m: np.ndarray, noise: str) -> np.ndarray:
+    """Equivalent degrees of freedom of the overlapping ADEV, Howe's approximations of NIST SP1065
+    Table 5 (Sec. 5.3), written out here: N phase points, averaging factor m."""
+    n, m = np.asarray(n_phase, dtype=np.float64), np.asarray(m, dtype=np.float64)
+    if noise == "white_pm":
+        return (n + 1) * (n - 2 * m) / (2 * (n - m))
+    if noise == "white_fm":
+        return (3 * (n - 1) / (2 * m) - 2 * (n - 2) / n) * 4 * m**2 / (4 * m**2 + 5)
+    if noise == "flicker_fm":
+        return np.where(m == 1, 2 * (n - 2) ** 2 / (2.3 * n - 4.9), 5 * n**2 / (4 * m * (n + 3 * m)))
+    assert noise == "rw_fm"
+    return (n - 2) / m * ((n - 1) ** 2 - 3 * m * (n - 1) + 4 * m**2) / (n - 3) ** 2
 
 
 def brute_oadev(y: np.ndarray, rate: float, m: int) -> tuple[float, int]:
@@ -70,7 +84,8 @@ def test_white_noise_closed_form() -> None:
     taus, adev, counts = overlapping_adev(y, rate, np.array([1, 4, 25, 100, 1000]) / rate)
     m = np.round(taus * rate)
     expected = s / np.sqrt(m)
-    edf = edf_overlapping_adev(counts + 2 * m, m, "white_fm")
+    # sigma_hat^2 edf / sigma^2 ~ chi2(edf): the relative std of sigma_hat is ~ 1 / sqrt(2 edf)
+    edf = edf_table5(counts + 2 * m, m, "white_fm")
     rel_sigma = 1.0 / np.sqrt(2 * edf)
     assert np.all(np.abs(adev / expected - 1) < 4 * rel_sigma)
     # the noise density reading: N = s / sqrt(rate) equals ADEV at tau = 1 s of the -1/2 line
@@ -189,3 +204,59 @@ def test_many_segments_mask_equals_pooling_each_piece() -> None:
                 cnt[j] += c[0]
     assert np.array_equal(counts, cnt)
     np.testing.assert_allclose(adev, np.sqrt(sq / cnt[:, None]), rtol=1e-10)
+
+
+# ------------------------------------------------------------------ confidence intervals
+@pytest.mark.parametrize(("slope", "noise"), [(-1.0, "white_pm"), (-0.45, "white_fm"), (0.05, "flicker_fm"), (0.5, "rw_fm")])
+def test_adev_interval_is_the_chi_square_interval_of_table5(slope: float, noise: str) -> None:
+    """sigma sqrt(edf / chi2_{(1+p)/2}) .. sigma sqrt(edf / chi2_{(1-p)/2}), noise type from the slope."""
+    from scipy.stats import chi2
+
+    n = np.array([1001.0, 20_000.0, 20_000.0, 556_990.0])
+    m = np.array([1.0, 16.0, 512.0, 40_000.0])
+    sigma = np.array([0.3, 2e-3, 5e-4, 7e-9])
+    for p in (0.683, 0.95):
+        ci = adev_interval(sigma, m, n, np.full(4, slope), confidence=p)
+        edf = edf_table5(n, m, noise)
+        np.testing.assert_allclose(ci.edf, edf, rtol=1e-12)
+        np.testing.assert_allclose(ci.lower, sigma * np.sqrt(edf / chi2.ppf((1 + p) / 2, edf)), rtol=1e-12)
+        np.testing.assert_allclose(ci.upper, sigma * np.sqrt(edf / chi2.ppf((1 - p) / 2, edf)), rtol=1e-12)
+        assert np.all(ci.lower < sigma) and np.all(sigma < ci.upper)
+
+
+def test_adev_interval_covers_white_noise_at_its_confidence() -> None:
+    """2000 seeded white-noise series: the 68.3 % interval holds the true ADEV s / sqrt(m) in
+    68.3 % of them, within 4 binomial standard deviations."""
+    rng = np.random.default_rng(1065)
+    reps, n, s = 2000, 4000, 1.5
+    y = rng.standard_normal((n, reps)) * s
+    ms = np.array([1, 10, 100])
+    _t, adev, counts = overlapping_adev(y, 1.0, ms.astype(np.float64))
+    for j, m in enumerate(ms):
+        ci = adev_interval(adev[j], m, counts[j] + 2 * m, np.full(reps, -0.5))
+        covered = np.mean((ci.lower <= s / np.sqrt(m)) & (s / np.sqrt(m) <= ci.upper))
+        assert abs(covered - 0.683) < 4 * np.sqrt(0.683 * 0.317 / reps)
+
+
+#: Stable32 tables with 68.3 % confidence bounds (Min / Max Sigma) and Stable32's noise identification
+STABLE32_CI = [
+    ("ocxo/oadev_octave.txt", 19_983),
+    ("phasedat/phase_dat_oadev_octave.txt", 1001),
+    ("Cs5071A/oadev_decade.txt", 556_990),
+    ("gps/stable32_OADEV_octave.txt", 241_218),
+    ("pink_frequency/s32_oadev_octave.txt", 10_001),
+    ("Keysight53230A_ti_noise_floor/tic_oadev.txt", 55_688),
+]
+
+
+@pytest.mark.parametrize(("table_file", "n_phase"), STABLE32_CI, ids=[t for t, _ in STABLE32_CI])
+def test_adev_interval_matches_stable32_bounds(shared_data: Path, table_file: str, n_phase: int) -> None:
+    """Stable32's Min / Max Sigma at its own noise exponent alpha (2 white PM, 0 white FM, -1 flicker
+    FM, -2 random-walk FM; slope mu = -(alpha + 1) / 2): within 1 %. Flicker PM (alpha 1) has the
+    slope of white PM, which the interval cannot tell apart: those rows are left out."""
+    tab = _table(shared_data / "allan" / "allantools" / table_file)
+    tab = tab[tab[:, 3] != 1]
+    af, alpha, lo, sigma, hi = tab[:, 0], tab[:, 3], tab[:, 4], tab[:, 5], tab[:, 6]
+    ci = adev_interval(sigma, af, np.full(af.size, float(n_phase)), -(alpha + 1) / 2)
+    np.testing.assert_allclose(ci.lower, lo, rtol=0.01)
+    np.testing.assert_allclose(ci.upper, hi, rtol=0.01)
