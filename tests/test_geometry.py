@@ -61,8 +61,32 @@ def test_se3_inverse_and_yaw() -> None:
     np.testing.assert_allclose(skew(v) @ w, np.cross(v, w))
 
 
+def _rodrigues(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations by ``angle`` (rad) about unit ``axis``: I + sin a [u]x + (1 - cos a) [u]x^2."""
+    ux = np.zeros((len(axis), 3, 3))
+    ux[:, 0, 1], ux[:, 0, 2], ux[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    ux -= ux.transpose(0, 2, 1)
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * ux + (1 - c) * ux @ ux
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_matrix_to_quat_of_orthonormalised_noisy_matrix(seed: int) -> None:
-    R = Rotation.random(50, random_state=seed).as_matrix()
+    """q = (cos a/2, sin a/2 u) with w >= 0 for rotations by a about u (angles up to pi, where the
+    trace branch fails); a matrix with 1e-7 noise, orthonormalised by SVD, gives it within 1e-6."""
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=(50, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = np.concatenate([rng.uniform(0, np.pi, 44), [0.0, 1e-9, np.pi - 1e-9, np.pi - 1e-3, 3.0, 2.5]])
+    expected = np.concatenate([np.cos(angle / 2)[:, None], np.sin(angle / 2)[:, None] * axis], axis=1)
+    R = _rodrigues(axis, angle)
     q = matrix_to_quat_wxyz(R)
-    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-15)
+    assert np.all(q[:, 0] >= 0)
+    close = angle < np.pi - 1e-6  # at a = pi, q and -q both have w = 0
+    np.testing.assert_allclose(q[close], expected[close], atol=1e-12)
+    np.testing.assert_allclose(np.abs(np.sum(q[~close] * expected[~close], axis=1)), 1.0, atol=1e-12)
+    U, _, Vt = np.linalg.svd(R + rng.normal(scale=1e-7, size=R.shape))
+    R_orth = U @ Vt
+    q_n = matrix_to_quat_wxyz(R_orth)
+    np.testing.assert_allclose(np.abs(np.sum(q_n * expected, axis=1)), 1.0, atol=1e-6)
+    np.testing.assert_allclose(q_n[angle < 3.0], expected[angle < 3.0], atol=1e-6)  # away from pi: the sign too

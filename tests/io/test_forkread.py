@@ -207,7 +207,10 @@ def test_child_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
 def test_consumer_holding_a_window_of_results(window: int) -> None:
     """The consumer keeps the last ``window`` results (as run_detection keeps frames waiting for
     poses), sometimes more than there are slots, and is sometimes slower, sometimes faster than
-    the child: every result it held is intact when it lets go of it, and nothing stalls."""
+    the child: every result it held is intact when it lets go of it, every result was made in
+    the one child process (the reading ran ahead beside the consumer, never in it), and the
+    stream ends. (A stall would hang here rather than take long: no wall-time bound is asserted.)"""
+    import os
     import time
 
     rng = np.random.default_rng(window)
@@ -215,11 +218,12 @@ def test_consumer_holding_a_window_of_results(window: int) -> None:
 
     def slow_frame(k: int) -> dict[str, object]:
         time.sleep(pauses[0, k])
-        return frame(k)
+        return {**frame(k), "pid": os.getpid()}
 
     held: list[dict[str, object]] = []
-    t0 = time.monotonic()
+    makers: set[object] = set()
     for k, got in enumerate(forked(lambda: range(60), slow_frame, n_slots=3, slot_bytes=SLOT)):
+        makers.add(got["pid"])
         held.append(got)
         time.sleep(pauses[1, k])
         if len(held) > window:
@@ -227,7 +231,7 @@ def test_consumer_holding_a_window_of_results(window: int) -> None:
             assert same(old, frame(int(old["k"])))  # type: ignore[call-overload]
     assert [h["k"] for h in held] == list(range(60 - window, 60))
     assert all(same(h, frame(int(h["k"]))) for h in held)  # type: ignore[call-overload]
-    assert time.monotonic() - t0 < 20.0
+    assert len(makers) == 1 and os.getpid() not in makers
 
 
 def test_results_dropped_after_the_child_ended_write_nothing(tmp_path: Path) -> None:

@@ -128,7 +128,7 @@ def test_reindex_case_counts_from_each_storage_file(shared_data: Path) -> None:
         with open_log(folder) as log:
             assert log.message_count == sum(per_file) == 3177
             assert log.topics["/chatter"].msgtype == "std_msgs/msg/String"
-            assert [m.decode().data for m in log.messages()][:1] != [""]
+            assert [m.decode().data for m in log.messages()] == ["test"] * 3177  # the test's publisher sends "test"
 
 
 def test_empty_bag_inputs_are_not_modified(shared_data: Path) -> None:
@@ -145,7 +145,7 @@ def test_talker_messages_decode(shared_data: Path) -> None:
     for sub in ("mcap", "sqlite3"):
         with open_log(shared_data / PY / sub / "talker") as log:
             data = [m.decode().data for m in log.messages(["/topic"])]
-        assert len(data) == 10 and all(isinstance(d, str) and d for d in data)
+        assert data == [f"Hello, world! {k}" for k in range(10)]  # rosbag2_py's talker, counting from 0
 
 
 @pytest.mark.parametrize("rel", list(BAD))

@@ -176,10 +176,11 @@ def test_ros2_metadata_mismatch_falls_back_to_storage(tmp_path: Path) -> None:
     """metadata.yaml whose QoS disagrees with the storage (rosbags then yields nothing)."""
     p = write_log(tmp_path / "bag", "ros2-mcap", _records("ros2-mcap"))
     meta = (p / "metadata.yaml").read_text()
-    assert "offered_qos_profiles: ''" in meta or "offered_qos_profiles" in meta
     import yaml
 
     doc = yaml.safe_load(meta)
+    written = doc["rosbag2_bagfile_information"]["topics_with_message_count"]
+    assert [t["topic_metadata"]["offered_qos_profiles"] for t in written] == [[], [], []]  # written empty
     for t in doc["rosbag2_bagfile_information"]["topics_with_message_count"]:
         t["topic_metadata"]["offered_qos_profiles"] = [
             {"history": 3, "depth": 0, "reliability": 1, "durability": 2, "deadline": {"sec": 0, "nsec": 0},

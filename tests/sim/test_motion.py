@@ -7,7 +7,7 @@ import pytest
 
 from mavtool.sim.imu import ImuClock, specific_force_I
 from mavtool.sim.mocap import MocapParams
-from mavtool.sim.motion import G, LinearWalk, smooth_triangle
+from mavtool.sim.motion import G, smooth_triangle
 from mavtool.sim.scenarios import SCENARIOS, get_scenario
 from mavtool.sim.scene import table_a2_T_C_I
 
@@ -69,8 +69,17 @@ def test_pedestrians_walk_cross_and_occlude() -> None:
     # ~1.2 m/s: the mean speed (a back-and-forth covers 4 half-strokes per period) and the peak
     assert np.mean(sa) == pytest.approx(1.2, rel=0.02) and sa.max() < 1.55
     assert np.min(np.linalg.norm(pa - pb, axis=1)) > 0.8 * np.sqrt(2)  # boxes never touch
-    # the paths cross (segments intersect)
-    assert isinstance(a.motion, LinearWalk) and isinstance(b.motion, LinearWalk)
+    # the paths cross: the segments swept by the two centres (their extreme points) intersect in the plane
+    def sweep(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = p[:, :2] - p[0, :2]
+        far = p[np.argmax(np.linalg.norm(d, axis=1)), :2]
+        return p[np.argmax(np.linalg.norm(p[:, :2] - far, axis=1)), :2], far
+
+    (a0, a1), (b0, b1) = sweep(pa), sweep(pb)
+    # a0 + u (a1 - a0) = b0 + v (b1 - b0) with u, v in (0, 1)
+    u, v = np.linalg.solve(np.column_stack([a1 - a0, b0 - b1]), b0 - a0)
+    assert 0.1 < u < 0.9 and 0.1 < v < 0.9
+    assert np.linalg.norm(a1 - a0) > 1.0 and np.linalg.norm(b1 - b0) > 1.0  # walks, not jitter
     # occlusion from the MAV: bearing intervals of the two boxes overlap at some instants
     mav = scene.mav.state(t).p_W
     half_angle = lambda p: np.arctan2(0.4 * np.sqrt(2), np.linalg.norm(p[:, :2] - mav[:, :2], axis=1))  # noqa: E731
