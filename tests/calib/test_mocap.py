@@ -6,9 +6,10 @@ T_M_C are known exactly, images are rendered from them.
 
 from __future__ import annotations
 
+import inspect
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from mavtool.calib.mocap_estimate import pose_errors
 from mavtool.calib.mocap_landmark import DegenerateLandmark, landmark_frame
 from mavtool.calib.mocap_pattern import PatternSpec, detect, solve_pnp
 from mavtool.camera import PinholeCamera
-from mavtool.commands.calib_mocap import calib_mocap
+from mavtool.cli import cli
 from mavtool.geometry import se3, se3_inverse
 from mavtool.lie import interpolate_poses, so3_exp
 from mavtool.sim.calib_log import CalibLogParams, board_image, camera_trajectory, write_calib_mocap_log
@@ -116,7 +117,7 @@ def calib_logs(tmp_path_factory: pytest.TempPathFactory) -> dict[int, tuple[Path
 def test_cli_recovers_T_M_C(calib_logs: dict[int, tuple[Path, dict[str, Any]]], seed: int, tmp_path: Path) -> None:
     path, truth = calib_logs[seed]
     js, ym = tmp_path / "c.json", tmp_path / "c.yaml"
-    res = CliRunner().invoke(calib_mocap, [str(path), "--json", str(js), "--yaml", str(ym), "--out", str(tmp_path / "plots"), "--quiet"])
+    res = CliRunner().invoke(cli, ["calib-mocap", str(path), "--json", str(js), "--yaml", str(ym), "--out", str(tmp_path / "plots"), "--quiet"])
     assert res.exit_code == 0, res.output
     assert "floor check" in res.output
     d = json.loads(js.read_text())
@@ -154,24 +155,10 @@ def _rewrite(src: Path, dst: Path, topic: str, change: Any) -> None:
             w.write(m.topic, m.log_time_ns, change(m.decode()) if m.topic == topic else m.raw)
 
 
-def _group() -> Any:
-    """A group with mavtool's error handling (BadInput -> one line, exit 3) holding calib-mocap."""
-    import click
-
-    from mavtool.cli import LazyGroup
-
-    @click.group(cls=LazyGroup)
-    def g() -> None:
-        pass
-
-    g.add_command(calib_mocap)
-    return g
-
-
 def _bad_run(tmp_path: Path, src: Path, topic: str, change: Any) -> str:
     bad = tmp_path / "bad.mcap"
     _rewrite(src, bad, topic, change)
-    res = CliRunner().invoke(_group(), ["calib-mocap", str(bad), "--quiet"])
+    res = CliRunner().invoke(cli, ["calib-mocap", str(bad), "--quiet"])
     assert res.exit_code == 3, res.output
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith(f"mavtool: error: {bad}")
@@ -227,3 +214,39 @@ def test_charuco_board_pnp_closed_form() -> None:
     assert pnp is not None
     dt, dr = pose_errors(pnp.T_C_P, se3(np.eye(3), np.array([0.0, 0.0, 1.0])))
     assert dt < 5e-4 and dr < 0.05
+
+
+class _NoTopics:
+    """A log with no topics (what :func:`resolve_topics` asks of a log)."""
+
+    path = "empty.mcap"
+    topics: ClassVar[dict[str, Any]] = {}
+
+    def topics_by_role(self, role: str) -> list[str]:
+        return []
+
+
+def test_missing_inputs_hint_at_the_parameters_calib_mocap_has() -> None:
+    """Each 'what is missing' error names the parameter that gives it: the keyword of
+    read_calib_inputs (``image_topic=``) for a library caller, an option of ``mavtool calib-mocap``."""
+    import string
+
+    from mavtool.calib.mocap import read_calib_inputs, resolve_topics
+    from mavtool.commands.calib_mocap import calib_mocap
+    from mavtool.errors import BadInput
+
+    cases = [
+        ((None, None, None, None, None), ["image_topic"]),
+        (("/img", None, None, None, None), ["camera_body"]),
+        (("/img", "/body", None, None, None), ["landmark_markers", "landmark_body"]),
+    ]
+    options = {p.name for p in calib_mocap.params}
+    keywords = set(inspect.signature(read_calib_inputs).parameters)
+    for args, names in cases:
+        with pytest.raises(BadInput) as err:
+            resolve_topics(_NoTopics(), {}, *args)
+        hinted = [f for _, f, _, _ in string.Formatter().parse(err.value.hint or "") if f]
+        assert hinted == names
+        assert set(names) <= options and set(names) <= keywords
+        assert all(f"{n}=" in str(err.value) for n in names)
+    assert {"pattern", "T_L_P"} <= options & keywords  # the two hints of read_calib_inputs itself
