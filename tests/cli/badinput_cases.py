@@ -700,7 +700,7 @@ def cases_config_files() -> Iterator[Case]:
 def _sections(cmd: str) -> dict[str | None, type]:
     """The parameter classes a command's config file holds: section (None: top level) -> class."""
     if cmd == "vio-eval":
-        from mavtool.metrics.evaluate import EvalParams
+        from mavtool.metrics.trajectory_eval import EvalParams
 
         return {None: EvalParams}
     if cmd == "allan":

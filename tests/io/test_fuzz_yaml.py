@@ -68,7 +68,7 @@ def test_hostile_values_give_one_line(tmp_path: Path, value: str) -> None:
     (a MemoryError under the ceiling here)."""
     import dataclasses
 
-    from mavtool.metrics.evaluate import EvalParams
+    from mavtool.metrics.trajectory_eval import EvalParams
 
     from mavtool.detect.params import DetectParams
     from mavtool.sim.scene import SensorRig
