@@ -68,9 +68,8 @@ def test_hostile_values_give_one_line(tmp_path: Path, value: str) -> None:
     (a MemoryError under the ceiling here)."""
     import dataclasses
 
-    from mavtool.metrics.trajectory_eval import EvalParams
-
     from mavtool.detect.params import DetectParams
+    from mavtool.metrics.trajectory_eval import EvalParams
     from mavtool.sim.scene import SensorRig
 
     p = tmp_path / "p.yaml"
