@@ -59,10 +59,14 @@ def _one_line(text: str) -> str:
     return " ".join(lines) if lines else ""
 
 
+#: ctx.meta key of the words after the program name (click empties ctx.args before the subcommand runs)
+_ARGS_KEY = "mavtool.args"
+
+
 def _invoked_command(group: click.Group, ctx: click.Context) -> click.Command | None:
     """The leaf command of this invocation (``plan sim`` for ``mavtool plan sim ...``)."""
     cmd: click.Command | None = group.get_command(ctx, ctx.invoked_subcommand) if ctx.invoked_subcommand else None
-    words = [a for a in [*ctx.protected_args, *ctx.args][1:] if not a.startswith("-")]
+    words = [a for a in ctx.meta.get(_ARGS_KEY, [])[1:] if not a.startswith("-")]
     while isinstance(cmd, click.Group) and words:
         sub = cmd.get_command(ctx, words.pop(0))
         if sub is None:
@@ -141,6 +145,7 @@ class LazyGroup(click.Group):
         from mavtool import interrupt
 
         interrupt.clear()
+        ctx.meta[_ARGS_KEY] = [*ctx.protected_args, *ctx.args]
         try:
             from mavtool.io.output import output_transaction
 
