@@ -66,7 +66,7 @@ _ARGS_KEY = "mavtool.args"
 def _invoked_command(group: click.Group, ctx: click.Context) -> click.Command | None:
     """The leaf command of this invocation (``plan sim`` for ``mavtool plan sim ...``)."""
     cmd: click.Command | None = group.get_command(ctx, ctx.invoked_subcommand) if ctx.invoked_subcommand else None
-    words = [a for a in ctx.meta.get(_ARGS_KEY, [])[1:] if not a.startswith("-")]
+    words = [a for a in ctx.meta.get(_ARGS_KEY, []) if not a.startswith("-")][1:]
     while isinstance(cmd, click.Group) and words:
         sub = cmd.get_command(ctx, words.pop(0))
         if sub is None:
@@ -141,11 +141,14 @@ class LazyGroup(click.Group):
             sys.exit(EXIT_INTERRUPTED)
         sys.exit(rv if isinstance(rv, int) else 0)
 
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        ctx.meta[_ARGS_KEY] = list(args)
+        return super().parse_args(ctx, args)
+
     def invoke(self, ctx: click.Context) -> Any:
         from mavtool import interrupt
 
         interrupt.clear()
-        ctx.meta[_ARGS_KEY] = [*ctx.protected_args, *ctx.args]
         try:
             from mavtool.io.output import output_transaction
 

@@ -166,3 +166,34 @@ def test_a_closed_output_pipe_stops_quietly(tmp_path: Path) -> None:
     res = CliRunner().invoke(_group(BrokenPipeError(32, "Broken pipe"), out), ["run"])
     assert res.exit_code == 141 and "internal error" not in res.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_input_hints_are_spelt_as_the_leaf_commands_options() -> None:
+    """A library hint names a keyword argument; the nested command that has it as an option
+    spells it as its flag, one without such an option drops the hint."""
+    from click.testing import CliRunner
+
+    from mavtool.cli import LazyGroup
+    from mavtool.errors import BadInput
+
+    @click.group(cls=LazyGroup)
+    def root() -> None:
+        pass
+
+    @root.group()
+    def grp() -> None:
+        pass
+
+    @grp.command()
+    @click.option("--depth-topic")
+    def has(depth_topic: str | None) -> None:
+        raise BadInput("x.mcap", "no depth image topic", hint="give {depth_topic}")
+
+    @grp.command()
+    def lacks() -> None:
+        raise BadInput("x.mcap", "no depth image topic", hint="give {depth_topic}")
+
+    r = CliRunner().invoke(root, ["grp", "has"])
+    assert (r.exit_code, r.output.strip()) == (3, "mavtool: error: x.mcap: no depth image topic; give --depth-topic")
+    r = CliRunner().invoke(root, ["grp", "lacks"])
+    assert (r.exit_code, r.output.strip()) == (3, "mavtool: error: x.mcap: no depth image topic")
