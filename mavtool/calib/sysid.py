@@ -1,31 +1,22 @@
 """Platform identification of the Bebop 2 model (App. A-4, SPEC §2, Table A-3).
 
-From logged velocity commands (geometry_msgs Twist / TwistStamped, bebop_autonomy
-convention, converted to model inputs with the input limits ``u_max``: phi_d =
--linear.y tilt_max, theta_d = linear.x tilt_max, vz_d = linear.z vz_max, wz_d =
-angular.z wz_max) and mocap poses of the body (marker frame taken as the body frame B, FLU):
+From logged velocity commands (converted to model inputs with the input limits ``u_max``,
+:mod:`mavtool.vehicle.cmd_vel`) and mocap poses of the body (marker frame taken as the
+body frame B, FLU), read by :mod:`mavtool.calib.sysid_read`:
 
-1. Smoothing splines (scipy ``make_smoothing_spline``) of the positions give the velocity;
-   attitude (phi, theta, psi) from ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (the model's
-   convention, :func:`mavtool.plan.model.attitude_matrix`), splined likewise. The spline's
-   weight is set from a cut-off frequency: with sample spacing h the sum of squares is about
-   ``(1/h) int (y - f)^2 dt``, so the smoother's response is ``1 / (1 + lam h (2 pi f)^4)`` and
-   ``lam = 1 / (h (2 pi f_c)^4)`` (scipy's GCV choice is O(n^2) here).
+1. Smoothing splines of the positions give the velocity; attitude (phi, theta, psi) from
+   ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (the model's convention,
+   :func:`mavtool.vehicle.dynamics.attitude_matrix`), splined likewise (``cutoff_hz``).
 2. First-order loops (K, tau) for vz, phi and theta: output-error least squares of the
-   exact zero-order-hold response of ``tau y' = K u - y`` (simulated on a 1 ms grid with
-   ``scipy.signal.lfilter``, from the measured initial value) against the measurement.
-3. Drag A_x, A_y: linear least squares of the model's horizontal equation in W,
-   ``Rz(psi) a_tilt - dv_W/dt = A_x e_fwd v_fwd + A_y e_left v_left`` (a_tilt from the measured
-   attitude, e_fwd / e_left the yaw frame's axes), with every term passed through the same
-   slower smoothing spline (``drag_cutoff_hz``) so that the twice-differentiated mocap noise
-   stays small and both sides see the same filter.
-4. 95 % confidence intervals from the residual variance and the Jacobian, inflated by the
-   residuals' integrated autocorrelation (coloured residuals would otherwise give CIs too narrow).
+   exact zero-order-hold response on a ``grid_dt_s`` grid.
+3. Drag A_x, A_y: linear least squares of the horizontal equation, every term through the
+   slower smoothing spline (``drag_cutoff_hz``).
+4. 95 % confidence intervals inflated by the residuals' integrated autocorrelation.
 5. Validation on the held-out end of the log: the full model (numpy RK4 of
-   :mod:`mavtool.plan.model`) simulated from the measured state over windows of
+   :mod:`mavtool.vehicle.dynamics`) simulated from the measured state over windows of
    ``validation_horizon_s``, R^2 and RMSE of vz, phi, theta and the yaw-frame velocities.
 
-Units: s, m, m/s, rad. Computation is separate from reading the log (:func:`read_sysid_inputs`).
+Steps 1-4 are :mod:`mavtool.calib.sysid_fit`. Units: s, m, m/s, rad.
 """
 
 from __future__ import annotations
@@ -38,21 +29,24 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from mavtool.calib.numerics import check_positions
+from mavtool.calib.sysid_fit import (
+    TAU_BOUNDS,
+    ChannelFit,
+    Smoothed,
+    fit_drag_from_measurements,
+    fit_first_order,
+    smooth_measurements,
+    yaw_frame,
+    zoh,
+)
+from mavtool.calib.sysid_read import SysidInputs
 from mavtool.diagnostics import collect_numeric_warnings
 from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray
 from mavtool.params import Params, params_from_yaml
-from mavtool.plan.params import BebopParams, MpcParams
 from mavtool.resources import require_memory
+from mavtool.vehicle.params import BEBOP_LIMITS, TABLE_A3, BebopParams, table_a3_name
 
-TABLE_NAMES = ("K_vz", "K_phi", "K_theta", "tau_vz", "tau_phi", "tau_theta", "A_x", "A_y")
-FIELD = {"K_vz": "k_vz", "K_phi": "k_phi", "K_theta": "k_theta", "tau_vz": "tau_vz", "tau_phi": "tau_phi",
-         "tau_theta": "tau_theta", "A_x": "a_x", "A_y": "a_y"}
-"""Table A-3 names -> BebopParams field names."""
-
-#: bounds of the time constants in the output-error fit (s): a value at a bound is not identified
-TAU_BOUNDS = (1e-3, 10.0)
 #: fewest pose samples of the fit part and of the held-out part
 MIN_FIT_SAMPLES = 50
 MIN_VALIDATION_SAMPLES = 10
@@ -92,7 +86,7 @@ class SysidParams(Params):
         "g": "> 0",
     }
 
-    u_max: tuple[float, float, float, float] = MpcParams().u_max
+    u_max: tuple[float, float, float, float] = BEBOP_LIMITS.u_max
     validation_fraction: float = 0.25
     validation_horizon_s: float = 5.0
     grid_dt_s: float = 0.001
@@ -116,141 +110,6 @@ class SysidParams(Params):
 
 
 @dataclass(frozen=True)
-class SysidInputs:
-    """Commands (model inputs, held from their stamp on) and body poses."""
-
-    t_cmd: FloatArray
-    u: FloatArray
-    """(n, 4) phi_d, theta_d, vz_d, wz_d."""
-    t: FloatArray
-    p_W: FloatArray
-    R_W_B: FloatArray
-
-
-def euler_from_matrix(R: FloatArray) -> FloatArray:
-    """(n, 3) (phi, theta, psi) of ``R = Rz(psi) Rx(phi) Ry(theta)``; psi unwrapped."""
-    phi = np.arcsin(np.clip(R[:, 2, 1], -1.0, 1.0))
-    theta = np.arctan2(-R[:, 2, 0], R[:, 2, 2])
-    psi = np.unwrap(np.arctan2(-R[:, 0, 1], R[:, 1, 1]))
-    return np.stack([phi, theta, psi], axis=1)
-
-
-def cmd_to_inputs(cmd: FloatArray, u_max: tuple[float, float, float, float]) -> FloatArray:
-    """Normalised cmd_vel (n, 4) = (linear.x, linear.y, linear.z, angular.z) -> inputs (n, 4)."""
-    return np.stack([-cmd[:, 1] * u_max[0], cmd[:, 0] * u_max[1], cmd[:, 2] * u_max[2], cmd[:, 3] * u_max[3]], axis=1)
-
-
-# ----------------------------------------------------------------------------- fitting
-
-
-def zoh(t_cmd: FloatArray, u: FloatArray, t: FloatArray) -> FloatArray:
-    """Commands held from their stamp on, sampled at ``t`` (before the first command: 0)."""
-    k = np.searchsorted(t_cmd, t, side="right") - 1
-    out = np.where((k >= 0)[:, None] if u.ndim == 2 else k >= 0, u[np.clip(k, 0, None)], 0.0)
-    return np.asarray(out)
-
-
-def first_order_response(u: FloatArray, y0: float, K: float, tau: float, dt: float) -> FloatArray:
-    """Exact ZOH response of ``tau y' = K u - y`` on a uniform grid (u[k] held over [k, k+1))."""
-    from scipy.signal import lfilter
-
-    a = np.exp(-dt / tau)
-    y, _ = lfilter([0.0, (1 - a) * K], [1.0, -a], u, zi=[a * y0])
-    y[0] = y0
-    return np.asarray(y)
-
-
-def _inflation(res: FloatArray) -> float:
-    """Integrated autocorrelation 1 + 2 sum rho_k (up to the first rho_k < 0.05) of residuals, >= 1."""
-    r = res - res.mean()
-    n = len(r)
-    if n < 10:
-        return 1.0
-    f = np.fft.rfft(r, 2 * n)
-    ac = np.fft.irfft(f * np.conj(f))[:n]
-    ac /= ac[0] if ac[0] > 0 else 1.0
-    below = np.flatnonzero(ac[1:] < 0.05)
-    m = int(below[0]) if below.size else n - 1
-    return float(max(1.0, 1.0 + 2.0 * ac[1 : m + 1].sum()))
-
-
-@dataclass(frozen=True)
-class ChannelFit:
-    """Estimates, their 95 % half-widths and the fit residual RMS of one channel."""
-
-    values: FloatArray
-    ci95: FloatArray
-    rms: float
-
-
-def fit_first_order(t_grid: FloatArray, u_grid: FloatArray, t_meas: FloatArray, y_meas: FloatArray) -> ChannelFit:
-    """(K, tau) of ``tau y' = K u - y`` by output-error least squares (scipy least_squares)."""
-    from scipy.optimize import least_squares
-
-    dt = float(t_grid[1] - t_grid[0])
-    y0 = float(y_meas[0])
-
-    def resid(th: FloatArray) -> FloatArray:
-        y = first_order_response(u_grid, y0, th[0], th[1], dt)
-        return np.interp(t_meas, t_grid, y) - y_meas
-
-    # start: static gain from the regression y ~ K u, tau 0.3 s
-    uu = np.interp(t_meas, t_grid, u_grid)
-    k0 = float(uu @ y_meas) / max(float(uu @ uu), 1e-12) or 1.0
-    sol = least_squares(resid, [k0, 0.3], bounds=([-np.inf, TAU_BOUNDS[0]], [np.inf, TAU_BOUNDS[1]]), x_scale=[1.0, 0.1])
-    return _with_ci(sol.x, sol.jac, sol.fun)
-
-
-def _with_ci(x: FloatArray, J: FloatArray, res: FloatArray) -> ChannelFit:
-    n, k = J.shape
-    s2 = float(res @ res) / max(n - k, 1)
-    cov = np.linalg.pinv(J.T @ J) * s2 * _inflation(res)
-    return ChannelFit(np.asarray(x, dtype=np.float64), 1.959964 * np.sqrt(np.clip(np.diag(cov), 0, None)), float(np.sqrt(np.mean(res**2))))
-
-
-def fit_drag(y: FloatArray, X: FloatArray) -> ChannelFit:
-    """(A_x, A_y) of ``y = X (A_x, A_y)`` by linear least squares (y (m,), X (m, 2))."""
-    A = np.asarray(np.linalg.lstsq(X, y, rcond=None)[0], dtype=np.float64)
-    return _with_ci(A, X, y - X @ A)
-
-
-@dataclass(frozen=True)
-class Smoothed:
-    """Spline-smoothed measurements at the mocap stamps (relative time, s)."""
-
-    t: FloatArray
-    p: FloatArray
-    v: FloatArray
-    a: FloatArray
-    att: FloatArray
-    """(n, 3) phi, theta, psi."""
-
-
-def spline_lam(t: FloatArray, cutoff_hz: float) -> float:
-    """Smoothing-spline weight for a cut-off frequency (module docstring)."""
-    h = float(np.median(np.diff(t)))
-    return 1.0 / (h * (2 * np.pi * cutoff_hz) ** 4)
-
-
-def smooth(t: FloatArray, y: FloatArray, cutoff_hz: float, derivatives: int = 0) -> list[FloatArray]:
-    """Values (and up to ``derivatives`` derivatives) at ``t`` of the smoothing spline of y (n,)."""
-    from scipy.interpolate import make_smoothing_spline
-
-    s = make_smoothing_spline(t, y, lam=spline_lam(t, cutoff_hz))
-    return [s(t), *[s.derivative(d)(t) for d in range(1, derivatives + 1)]]
-
-
-def smooth_measurements(t: FloatArray, p_W: FloatArray, R_W_B: FloatArray, cutoff_hz: float) -> Smoothed:
-    """Smoothing splines of position (with 1st, 2nd derivatives) and attitude at ``cutoff_hz``."""
-    att = euler_from_matrix(R_W_B)
-    P, V, A, E = (np.empty_like(p_W) for _ in range(4))
-    for i in range(3):
-        P[:, i], V[:, i], A[:, i] = smooth(t, p_W[:, i], cutoff_hz, 2)
-        E[:, i] = smooth(t, att[:, i], cutoff_hz)[0]
-    return Smoothed(t, P, V, A, E)
-
-
-@dataclass(frozen=True)
 class SysidResult:
     """Identified parameters, CIs, validation metrics and the traces for the plots."""
 
@@ -268,8 +127,8 @@ class SysidResult:
     its fit bound, a validation channel without variation, repeated stamps, numerics)."""
 
     def bebop_params(self, g: float = 9.81) -> BebopParams:
-        """The fitted values as the planner's model parameters."""
-        return BebopParams(**{FIELD[k]: float(v) for k, v in self.params.items()}, g=g)
+        """The fitted values as the vehicle's model parameters."""
+        return BebopParams.from_table_a3(self.params, g=g)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -281,29 +140,6 @@ class SysidResult:
             "model": dataclasses.asdict(self.bebop_params()),
             "warnings": list(self.warnings),
         }
-
-
-def _fit_drag(sm: Smoothed, p_W: FloatArray, fit: np.ndarray, params: SysidParams) -> ChannelFit:
-    """Drag from the horizontal equation in W, every term smoothed at ``drag_cutoff_hz``."""
-    t, fc = sm.t, params.drag_cutoff_hz
-    phi, theta, psi = sm.att[:, 0], sm.att[:, 1], sm.att[:, 2]
-    c, s = np.cos(psi), np.sin(psi)
-    a_fwd, a_left = params.g * np.tan(theta) / np.cos(phi), -params.g * np.tan(phi)
-    v_Y = _yaw_frame(psi, sm.v)
-    tilt_W = [c * a_fwd - s * a_left, s * a_fwd + c * a_left]
-    reg_x = [c * v_Y[:, 0], s * v_Y[:, 0]]  # e_fwd v_fwd (x, y components)
-    reg_y = [-s * v_Y[:, 1], c * v_Y[:, 1]]  # e_left v_left
-    y, X = [], []
-    for i in range(2):
-        acc = smooth(t, p_W[:, i], fc, 2)[2]
-        y.append(smooth(t, tilt_W[i], fc)[0][fit] - acc[fit])
-        X.append(np.stack([smooth(t, reg_x[i], fc)[0][fit], smooth(t, reg_y[i], fc)[0][fit]], axis=1))
-    return fit_drag(np.concatenate(y), np.concatenate(X))
-
-
-def _yaw_frame(psi: FloatArray, v: FloatArray) -> FloatArray:
-    c, s = np.cos(psi), np.sin(psi)
-    return np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]], axis=1)
 
 
 def identify(inp: SysidInputs, params: SysidParams = SysidParams(), source: str | None = None, topic: str | None = None) -> SysidResult:
@@ -331,7 +167,7 @@ def _weak_fits(values: dict[str, float], ci: dict[str, float]) -> list[str]:
         lo, hi = TAU_BOUNDS
         if values[k] <= lo * (1 + 1e-6) or values[k] >= hi * (1 - 1e-6):
             out.append(f"{k} = {values[k]:.4g} s lies at the bound of the fit ({lo:g}-{hi:g} s): not identified")
-    for k in TABLE_NAMES:
+    for k in TABLE_A3:
         if not ci[k] < abs(values[k]):
             out.append(f"{k} = {values[k]:.4g} +- {ci[k]:.3g} (95 %): the log excites it too little to tell it from 0")
     return out
@@ -375,7 +211,7 @@ def _identify(inp: SysidInputs, params: SysidParams, source: str | None, topic: 
         if np.ptp(u_grid[:, col]) < 1e-9:
             raise BadInput(source, f"no {name} command excitation in the fit part of the log", topic)
         fits[name] = fit_first_order(grid, u_grid[:, col], t[fit], y[fit])
-    drag = _fit_drag(sm, inp.p_W, fit, params)
+    drag = fit_drag_from_measurements(sm, inp.p_W, fit, params.drag_cutoff_hz, params.g)
     values = {
         "K_vz": fits["vz"].values[0], "tau_vz": fits["vz"].values[1],
         "K_phi": fits["phi"].values[0], "tau_phi": fits["phi"].values[1],
@@ -388,19 +224,19 @@ def _identify(inp: SysidInputs, params: SysidParams, source: str | None, topic: 
         "K_theta": fits["theta"].ci95[0], "tau_theta": fits["theta"].ci95[1],
         "A_x": drag.ci95[0], "A_y": drag.ci95[1],
     }
-    params_out = {k: float(values[k]) for k in TABLE_NAMES}
-    ci_out = {k: float(ci[k]) for k in TABLE_NAMES}
+    params_out = {k: float(values[k]) for k in TABLE_A3}
+    ci_out = {k: float(ci[k]) for k in TABLE_A3}
     rms = {"vz_mps": fits["vz"].rms, "phi_rad": fits["phi"].rms, "theta_rad": fits["theta"].rms,
            "a_horizontal_mps2": drag.rms}
-    bad = [k for k in TABLE_NAMES if not np.isfinite(params_out[k])]
+    bad = [k for k in TABLE_A3 if not np.isfinite(params_out[k])]
     if bad:
         raise BadInput(source, f"the fit gave no finite value for {', '.join(bad)}: the data do not determine the model", topic)
     try:
-        model = BebopParams(**{FIELD[k]: v for k, v in params_out.items()}, g=params.g)
+        model = BebopParams.from_table_a3(params_out, g=params.g)
     except ParamError as exc:
-        if exc.key not in FIELD.values():
+        if exc.key not in TABLE_A3.values():
             raise  # g: a parameter of this identification, not a result
-        name = next(k for k, f in FIELD.items() if f == exc.key)
+        name = table_a3_name(exc.key)
         raise BadInput(source, f"identified {name} = {exc.value!r}, which the model does not take ({exc.allowed}): "
                                "are the commands in the bebop_autonomy convention?", topic) from None
     notes.extend(_weak_fits(params_out, ci_out))
@@ -421,7 +257,7 @@ def validate(
     """Simulate the full model over consecutive windows of the held-out part, each started
     from the measured state; returns times and measured / predicted traces (vz, phi, theta,
     v_fwd, v_left). All windows are stepped together (a batch of states per time step)."""
-    from mavtool.plan.model import rk4_step
+    from mavtool.vehicle.dynamics import rk4_step
 
     t = sm.t[sel]
     dt = VALIDATION_DT
@@ -445,8 +281,8 @@ def validate(
     Xf = X.reshape(-1, 9)[keep]
     order = np.argsort(tt_f, kind="stable")
     tt_f, Xf = tt_f[order], Xf[order]
-    vY_pred = _yaw_frame(Xf[:, 8], Xf[:, 3:5])
-    vY_meas = _yaw_frame(sm.att[:, 2], sm.v)
+    vY_pred = yaw_frame(Xf[:, 8], Xf[:, 3:5])
+    vY_meas = yaw_frame(sm.att[:, 2], sm.v)
     meas = {
         "vz": np.interp(tt_f, sm.t, sm.v[:, 2]),
         "phi": np.interp(tt_f, sm.t, sm.att[:, 0]),
@@ -458,63 +294,8 @@ def validate(
     return tt_f, meas, pred
 
 
-# ----------------------------------------------------------------------------- reading
-
-
-def read_sysid_inputs(path: str | Path, cmd_topic: str | None = None, body: str | None = None,
-                      params: SysidParams = SysidParams()) -> tuple[SysidInputs, str, str]:
-    """Commands and body poses from a log; returns (inputs, cmd topic, body topic).
-
-    Raises:
-        BadInput: missing / ambiguous topics, wrong types, NaN, stamps going backwards.
-    """
-    from mavtool.io.log import open_log
-    from mavtool.io.poses import read_pose_topic
-    from mavtool.io.stamps import ns_to_s, stamp_ns
-
-    p = Path(path)
-    with open_log(p) as log:
-        if cmd_topic is None:
-            cands = log.topics_by_role("cmd_vel")
-            if len(cands) != 1:
-                raise BadInput(p, f"give --cmd-topic (cmd_vel topics found: {', '.join(cands) or 'none'})")
-            cmd_topic = cands[0]
-        if body is None:
-            cands = log.topics_by_role("mocap_pose")
-            if len(cands) != 1:
-                raise BadInput(p, f"give --body (mocap pose topics found: {', '.join(cands) or 'none'})")
-            body = cands[0]
-        if cmd_topic not in log.topics:
-            raise BadInput(p, f"no such topic in the log (topics: {', '.join(log.topics)})", cmd_topic)
-        mtype = log.topics[cmd_topic].msgtype
-        if mtype not in ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped"):
-            raise BadInput(p, f"type {mtype} is not geometry_msgs Twist / TwistStamped", cmd_topic)
-        t_ns, vals = [], []
-        for m in log.messages([cmd_topic]):
-            msg = m.decode()
-            tw = msg.twist if hasattr(msg, "twist") else msg
-            t_ns.append(stamp_ns(msg.header) if hasattr(msg, "header") else m.log_time_ns)
-            vals.append((tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.z))
-    if not vals:
-        raise BadInput(p, "command topic has no messages", cmd_topic)
-    cmd = np.asarray(vals, dtype=np.float64)
-    if not np.all(np.isfinite(cmd)):
-        raise BadInput(p, f"NaN or infinite command at message index {int(np.argmax(~np.isfinite(cmd).all(1)))}", cmd_topic)
-    tc = np.asarray(t_ns, dtype=np.int64)
-    if np.any(np.diff(tc) < 0):
-        raise BadInput(p, f"command stamps go backwards at message index {int(np.argmax(np.diff(tc) < 0)) + 1}", cmd_topic)
-    big = np.abs(cmd) > MAX_COMMAND
-    if np.any(big):
-        i = int(np.argmax(big.any(axis=1)))
-        raise BadInput(p, f"command {float(np.abs(cmd[i]).max()):.3g} at message index {i}: bebop_autonomy commands are "
-                          f"normalised to [-1, 1] (refusing above {MAX_COMMAND:g})", cmd_topic)
-    traj = read_pose_topic(p, body)
-    check_positions(p, body, traj.t, traj.p_W)
-    return SysidInputs(np.asarray(ns_to_s(tc)), cmd_to_inputs(cmd, params.u_max), traj.t, traj.p_W, traj.R_W_X), cmd_topic, body
-
-
 def write_model_yaml(path: str | Path, result: SysidResult) -> None:
-    """The fitted model as the planner's parameter YAML (section ``model``, BebopParams keys)."""
+    """The fitted model as the planner's parameter YAML (section ``model``, :class:`~mavtool.vehicle.params.BebopParams` keys)."""
     import yaml
 
     from mavtool.io.output import atomic_write

@@ -50,7 +50,7 @@ def check_batch_size(scenario: str, seed: int, runs: int, params: PlanParams) ->
     """UsageError when ``runs`` runs of ``scenario`` would hold more samples than :data:`MAX_BATCH_SAMPLES`;
     ParamError (from :meth:`SimParams.check_run_size`) when one run is too large."""
     from mavtool.errors import UsageError
-    from mavtool.plan.scenarios import make_scenario
+    from mavtool.plan.worlds import make_scenario
 
     sim = params.sim
     limit = make_scenario(scenario, seed).time_limit
@@ -106,7 +106,7 @@ def sim(
     from mavtool.errors import ParamError
     from mavtool.io.output import Output, guard_outputs, make_dirs, write_json
     from mavtool.plan.params import load_plan_params, plan_params_to_dict
-    from mavtool.plan.report import TABLE_HEADER, run_to_json, summary, table_rows
+    from mavtool.plan.run_report import TABLE_HEADER, run_to_json, summary, table_rows
     from mavtool.plan.simulate import run_batch
     from mavtool.table import render_table
 
@@ -151,7 +151,12 @@ def sim(
 
         write_runs_mcap(mcap_path, results, params.mpc.dt)
     if out_dir:
-        from mavtool.plan.plots import plot_distance_hist, plot_distance_time, plot_solve_times, plot_top_view
+        from mavtool.plan.run_plots import (
+            plot_distance_hist,
+            plot_distance_time,
+            plot_solve_times,
+            plot_top_view,
+        )
 
         out = make_dirs(out_dir)
         time_png, hist_png, solve_png, top_png = (out / n for n in PLOT_NAMES)

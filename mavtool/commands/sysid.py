@@ -26,34 +26,28 @@ def sysid(log: Path, cmd_topic: str | None, body: str | None, config: str | None
     (App. A-4) from LOG, with 95 % confidence intervals and validation on the held-out end.
     Weak results (a loop barely excited, a time constant at its fit bound) are warned about on
     stderr and listed under "warnings" in the JSON."""
-    from mavtool.calib.sysid import (
-        FIELD,
-        TABLE_NAMES,
-        SysidParams,
-        identify,
-        read_sysid_inputs,
-        write_model_yaml,
-    )
+    from mavtool.calib.sysid import SysidParams, identify, write_model_yaml
+    from mavtool.calib.sysid_read import read_sysid_inputs
     from mavtool.commands.messages import echo_warnings
     from mavtool.io.output import Output, guard_outputs, write_json
-    from mavtool.plan.params import BebopParams
     from mavtool.table import render_table
+    from mavtool.vehicle.params import TABLE_A3, BebopParams
 
     guard_outputs(
         [log, config],
         [Output("--json", json_path), Output("--params-yaml", params_yaml), Output("--out", out_dir, kind="dir", names=OUT_FILES)],
     )
     params = SysidParams.from_yaml(config) if config else SysidParams()
-    inp, cmd_t, body_t = read_sysid_inputs(log, cmd_topic, body, params)
+    inp, cmd_t, body_t = read_sysid_inputs(log, cmd_topic, body, params.u_max)
     res = identify(inp, params, str(log), body_t)
-    ref = BebopParams()
+    ref = BebopParams().table_a3()
 
     rows = [
-        ["Value", *[res.params[k] for k in TABLE_NAMES]],
-        ["95% CI +-", *[res.ci95[k] for k in TABLE_NAMES]],
-        ["Table A-3", *[float(getattr(ref, FIELD[k])) for k in TABLE_NAMES]],
+        ["Value", *[res.params[k] for k in TABLE_A3]],
+        ["95% CI +-", *[res.ci95[k] for k in TABLE_A3]],
+        ["Table A-3", *[ref[k] for k in TABLE_A3]],
     ]
-    click.echo(render_table(["Parameters", *TABLE_NAMES], rows, title=f"{log}: identified Bebop 2 model ({cmd_t}, {body_t})"))
+    click.echo(render_table(["Parameters", *TABLE_A3], rows, title=f"{log}: identified Bebop 2 model ({cmd_t}, {body_t})"))
     vrows = [[k, v["r2"], v["rmse"]] for k, v in res.validation.items()]
     click.echo(render_table(["validation", "R^2", "RMSE"], vrows, title=f"held-out {res.n_val} samples (rad, m/s)"))
     echo_warnings(res.warnings)

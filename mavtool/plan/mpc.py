@@ -25,24 +25,20 @@ are parameters, not decision variables.
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import os
-import sys
-import tempfile
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray
-from mavtool.plan.model import NU, NX, casadi_functions
-from mavtool.plan.params import SOLVERS, BebopParams, MpcParams, check_rk4_step
-from mavtool.plan.signals import held_signals, run_in_child
+from mavtool.plan.casadi_model import casadi_functions
+from mavtool.plan.jit_cache import jit_solver
+from mavtool.plan.params import SOLVERS, MpcParams
+from mavtool.plan.signals import held_signals
+from mavtool.vehicle.dynamics import NU, NX
+from mavtool.vehicle.params import BebopParams, check_rk4_step
 
 _SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 N_FOV = 5
@@ -151,7 +147,7 @@ class CcMpc:
 
     Raises:
         ParamError: an unknown solver, or an MPC step ``dt`` that RK4 cannot integrate stably
-            for the model (:func:`mavtool.plan.params.check_rk4_step`).
+            for the model (:func:`mavtool.vehicle.params.check_rk4_step`).
     """
 
     def __init__(self, params: MpcParams | None = None, model: BebopParams | None = None, solver: str | None = None) -> None:
@@ -295,7 +291,7 @@ class CcMpc:
                     "warm_start_init_point": "no",
                 },
             }
-        self._solver = _jit_cached(nlp, opts, self.solver_name, prm, self.model) if prm.jit else ca.nlpsol(
+        self._solver = jit_solver(nlp, opts, self.solver_name, prm, self.model) if prm.jit else ca.nlpsol(
             "ccmpc", self.solver_name, nlp, opts
         )
         self._cost_fn = ca.Function("J", [nlp["x"], P], [J])
@@ -350,76 +346,6 @@ class CcMpc:
         """The objective at ``w`` for parameters ``P``."""
         with held_signals():
             return float(self._cost_fn(w, P))
-
-
-def _cache_dir() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "mavtool" / "plan"
-
-
-def _jit_cached(nlp: dict[str, Any], opts: dict[str, Any], solver: str, prm: MpcParams, model: BebopParams) -> Any:
-    """The solver with its NLP functions compiled to machine code (gcc via casadi's JIT),
-    cached on disk (``~/.cache/mavtool/plan``) keyed by the parameters, the solver, the
-    casadi version and the source of this module and the model: the first build compiles
-    (tens of seconds), later ones load in well under a second."""
-    import casadi as ca
-
-    here = Path(__file__).resolve().parent
-    key = hashlib.sha256(
-        json.dumps([solver, dataclasses.asdict(prm), dataclasses.asdict(model), getattr(ca, "__version__", "")], sort_keys=True, default=str).encode()
-        + (here / "mpc.py").read_bytes()
-        + (here / "model.py").read_bytes()
-    ).hexdigest()[:24]
-    path = _cache_dir() / f"ccmpc_{solver}_{key}.casadi"
-    if path.exists():
-        try:
-            with held_signals(capture_stderr=False):  # an interruption is not a corrupt entry
-                return ca.Function.load(str(path))
-        except Exception:  # a corrupt cache entry: rebuild it
-            path.unlink(missing_ok=True)
-    jit_opts = dict(opts)
-    jit_opts.update({"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_options": {"flags": ["-O1"], "verbose": False}})
-    print(f"mavtool: compiling the {solver} MPC with gcc (once for these parameters, about a minute; cached in {path.parent})",
-          file=sys.stderr, flush=True)
-    with tempfile.TemporaryDirectory(prefix="mavtool-jit-") as work:
-        def build() -> int:  # in a child process: casadi runs gcc through system()
-            try:
-                fn = ca.nlpsol("ccmpc", solver, nlp, jit_opts)
-            except RuntimeError as exc:
-                Path("error.txt").write_text(str(exc).splitlines()[0][:120] if str(exc) else "unknown error")
-                return 2
-            save_cache_entry(fn, path)
-            return 0
-
-        code = run_in_child(build, Path(work))
-        error = Path(work, "error.txt").read_text() if Path(work, "error.txt").exists() else f"exit status {code}"
-    if code == 0 and path.exists():
-        with held_signals(capture_stderr=False):
-            return ca.Function.load(str(path))
-    # no working compiler (or no cache to hand the build over): solve without machine code
-    print(f"mavtool: compiling failed ({error}); solving without JIT", file=sys.stderr)
-    return ca.nlpsol("ccmpc", solver, nlp, opts)
-
-
-def save_cache_entry(fn: Any, path: Path) -> None:
-    """Write the casadi Function ``fn`` to ``path`` through a temporary file beside it.
-
-    The temporary file is removed when the write fails or is interrupted (Ctrl-C, SIGTERM),
-    so the cache never holds a partial entry or a stray ``.tmp``. A cache that cannot be
-    written (read-only home) is skipped with a note: it only costs the next compile.
-    """
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with held_signals(capture_stderr=False):
-            fn.save(str(tmp))
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        print(f"mavtool: cannot cache the compiled MPC in {path.parent} ({exc.strerror or exc})", file=sys.stderr)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _split(gk: list[Any], lo: list[float], hi: list[float]) -> tuple[list[list[float]], list[list[float]]]:

@@ -1,4 +1,5 @@
-"""Parameters of the planner: Bebop 2 model (Table A-3), MPC (Ch. 6, paper Sec. IV-V), simulation.
+"""Parameters of the planner: MPC (Ch. 6, paper Sec. IV-V), simulation, and the Bebop 2 model they fly
+(:class:`mavtool.vehicle.params.BebopParams`, Table A-3).
 
 Every value has the thesis's default where the thesis gives one; the tuning weights the
 thesis does not print are chosen here and named as such. All three dataclasses load from
@@ -8,7 +9,7 @@ Each class checks its fields where it is built (:class:`mavtool.params.Params`):
 finite, the range in ``LIMITS`` (chosen from what the quantity means: a time constant or a
 step is > 0, a weight >= 0, a probability bound in (0, 0.5)), and rules between fields
 (``z_min < z_max``; the RK4 steps of the MPC and of the simulation must be stable for the
-fastest loop of the model, see :func:`check_rk4_step`). A violation is a
+fastest loop of the model, see :func:`mavtool.vehicle.params.check_rk4_step`). A violation is a
 :class:`~mavtool.errors.ParamError` (exit code 2) naming the dotted key (``mpc.dt``) and,
 from a file, the file.
 
@@ -26,10 +27,8 @@ from typing import Any, ClassVar, Literal
 
 from mavtool.errors import ParamError
 from mavtool.params import Params, load_yaml, params_from_document
+from mavtool.vehicle.params import BEBOP_LIMITS, BebopParams, InputLimits, check_rk4_step
 
-#: the stability interval of classical RK4 on the negative real axis is (-RK4_STABLE, 0):
-#: the root of 1 + z + z^2/2 + z^3/6 + z^4/24 = 1 (|R(z)| < 1 inside)
-RK4_STABLE = 2.785293563
 #: samples (state + distances) one simulated run may hold: about 0.3 kB each
 MAX_RUN_SAMPLES = 1_000_000
 #: MPC solves one simulated run may make (a kept plan is about 2 kB)
@@ -40,64 +39,12 @@ SOLVERS: tuple[str, ...] = ("fatrop", "ipopt")
 
 
 @dataclass(frozen=True)
-class BebopParams(Params):
-    """Bebop 2 dynamics parameters (Table A-3) and gravity.
-
-    Attributes:
-        k_vz, k_phi, k_theta: static gains of the vertical-speed, roll and pitch loops (-, > 0).
-        tau_vz, tau_phi, tau_theta: their first-order time constants (s, > 0).
-        a_x, a_y: linear drag coefficients in the yaw-aligned frame (1/s, >= 0).
-        g: gravity (m/s^2, > 0).
-    """
-
-    LIMITS: ClassVar[Mapping[str, str]] = {
-        "k_vz": "> 0", "k_phi": "> 0", "k_theta": "> 0",
-        "tau_vz": "> 0", "tau_phi": "> 0", "tau_theta": "> 0",
-        "a_x": ">= 0", "a_y": ">= 0",
-        "g": "> 0",
-    }
-
-    k_vz: float = 1.2270
-    k_phi: float = 1.0181
-    k_theta: float = 1.0167
-    tau_vz: float = 0.3367
-    tau_phi: float = 0.2386
-    tau_theta: float = 0.2386
-    a_x: float = 0.1840
-    a_y: float = 0.2007
-    g: float = 9.81
-
-    def fastest_rate(self) -> tuple[str, float]:
-        """The largest decay rate of the model's linear parts (1/s) and the field that sets it:
-        1/tau of the three first-order loops and the drag coefficients."""
-        rates = {"tau_vz": 1.0 / self.tau_vz, "tau_phi": 1.0 / self.tau_phi, "tau_theta": 1.0 / self.tau_theta,
-                 "a_x": self.a_x, "a_y": self.a_y}
-        name = max(rates, key=lambda k: rates[k])
-        return name, rates[name]
-
-
-def check_rk4_step(model: BebopParams, h: float, key: str, value: Any = None, what: str = "the step") -> None:
-    """ParamError on ``key`` unless an RK4 step of ``h`` seconds is stable for the model's fastest loop.
-
-    A first-order loop ``dx/dt = -x / tau`` under RK4 with step h decays only while
-    ``h / tau < RK4_STABLE``; beyond, the integration grows without bound and the solver
-    spins on NaN.
-    """
-    name, rate = model.fastest_rate()
-    if not h * rate < RK4_STABLE:
-        limit = RK4_STABLE / rate
-        shown = getattr(model, name)
-        raise ParamError(key, h if value is None else value,
-                         f"{what} must be < {limit:.4g} s: RK4 diverges beyond for model.{name} = {shown:g}")
-
-
-@dataclass(frozen=True)
 class MpcParams(Params):
     """The chance-constrained MPC of Eq. 7 (paper) / Eq. 6-1 (thesis).
 
     Thesis values: ``n_steps`` 25, ``dt`` 60 ms (1.5 s horizon), ``r_mav`` 0.4 m, two closest
-    obstacles, ``delta`` 0.03, FOV from the D435i intrinsics (Table A-2) with the 5 m range. Input limits as in the public
-    CC-MPC code (SPEC §6): tilt 12 deg, |vz| 1 m/s, yaw rate 90 deg/s; slack weight 1e4.
+    obstacles, ``delta`` 0.03, FOV from the D435i intrinsics (Table A-2) with the 5 m range. Input limits
+    by default the vehicle's (:data:`mavtool.vehicle.params.BEBOP_LIMITS`); slack weight 1e4.
     The cost weights (``q_*``) and sigmoid shapes are tuning values chosen here (the thesis
     does not print them).
 
@@ -141,9 +88,9 @@ class MpcParams(Params):
     r_mav: float = 0.4
     n_obstacles: int = 2
     delta: float = 0.03
-    max_tilt_deg: float = 12.0
-    max_vz: float = 1.0
-    max_yaw_rate_deg: float = 90.0
+    max_tilt_deg: float = BEBOP_LIMITS.max_tilt_deg
+    max_vz: float = BEBOP_LIMITS.max_vz
+    max_yaw_rate_deg: float = BEBOP_LIMITS.max_yaw_rate_deg
     q_goal: float = 60.0
     goal_norm_min: float = 1.0
     q_u: tuple[float, float, float, float] = (2.0, 2.0, 2.0, 1.0)
@@ -177,8 +124,7 @@ class MpcParams(Params):
     @property
     def u_max(self) -> tuple[float, float, float, float]:
         """Input bounds (phi_d, theta_d [rad], vz_d [m/s], wz_d [rad/s])."""
-        tilt = math.radians(self.max_tilt_deg)
-        return (tilt, tilt, self.max_vz, math.radians(self.max_yaw_rate_deg))
+        return InputLimits(self.max_tilt_deg, self.max_vz, self.max_yaw_rate_deg).u_max
 
     @property
     def chance_gain(self) -> float:
@@ -255,7 +201,7 @@ class PlanParams(Params):
 
     Rules between sections: the MPC step ``mpc.dt`` and the simulation step
     ``1 / (sim.control_rate_hz * sim.substeps)`` are stable RK4 steps for the model
-    (:func:`check_rk4_step`).
+    (:func:`mavtool.vehicle.params.check_rk4_step`).
     """
 
     model: BebopParams = field(default_factory=BebopParams)

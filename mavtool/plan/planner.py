@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from mavtool.geometry import FloatArray
+from mavtool.plan.casadi_model import casadi_functions
 from mavtool.plan.chance import collision_probability_linear
 from mavtool.plan.fov import Intrinsics, camera_pose_W, frustum_halfspaces_W
-from mavtool.plan.model import NX, attitude_matrix, casadi_functions, rollout
 from mavtool.plan.mpc import CcMpc, MpcResult, StageData
 from mavtool.plan.obstacles import (
     ObstacleEstimate,
@@ -34,8 +34,10 @@ from mavtool.plan.obstacles import (
     predict_constant_velocity,
     stage_arrays,
 )
-from mavtool.plan.params import BebopParams, MpcParams
+from mavtool.plan.params import MpcParams
 from mavtool.plan.signals import held_signals
+from mavtool.vehicle.dynamics import NX, attitude_matrix, rollout
+from mavtool.vehicle.params import BebopParams
 
 YAW_SPEED_MIN = 0.3
 

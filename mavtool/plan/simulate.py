@@ -23,11 +23,11 @@ import numpy as np
 
 from mavtool.geometry import FloatArray
 from mavtool.plan.ellipsoid_distance import point_ellipsoid_distance
-from mavtool.plan.model import rk4_step
 from mavtool.plan.params import PlanParams
 from mavtool.plan.perception import make_perception
 from mavtool.plan.planner import CcMpcPlanner
-from mavtool.plan.scenarios import Scenario
+from mavtool.plan.worlds import Scenario
+from mavtool.vehicle.dynamics import rk4_step
 
 
 @dataclass(frozen=True)
@@ -184,7 +184,7 @@ def run_batch(
     perception: str = "truth",
 ) -> list[RunResult]:
     """``simulate_run`` for each seed of scenario ``scenario_name`` with one planner."""
-    from mavtool.plan.scenarios import make_scenario
+    from mavtool.plan.worlds import make_scenario
     from mavtool.progress import progress
 
     planner = CcMpcPlanner(params.mpc, params.model, solver)

@@ -1,6 +1,6 @@
 """Synthetic platform-identification log (``mavtool synth sysid``), App. A-4.
 
-The Bebop 2 model of SPEC §2 (:mod:`mavtool.plan.model`, Table A-3 parameters by default)
+The Bebop 2 model of SPEC §2 (:mod:`mavtool.vehicle.dynamics`, Table A-3 parameters by default)
 is flown with excitation commands (random steps and chirps on each of roll, pitch,
 vertical speed and yaw rate) plus a weak position hold that keeps it inside a mocap
 volume, integrated by the model's RK4 step at ``sim_rate_hz``. Process noise: white
@@ -9,7 +9,7 @@ accelerations on the horizontal and vertical velocity and white rates on roll an
 
 - ``/bebop/cmd_vel`` geometry_msgs/Twist at ``cmd_rate_hz`` (bebop_autonomy convention,
   normalised: linear.x = theta_d / tilt_max, linear.y = -phi_d / tilt_max,
-  linear.z = vz_d / vz_max, angular.z = wz_d / wz_max; see ``inputs_to_cmd_vel``); the
+  linear.z = vz_d / vz_max, angular.z = wz_d / wz_max; :mod:`mavtool.vehicle.cmd_vel`); the
   command at log time t is applied from t on (zero latency).
 - ``/vrpn_client_node/bebop/pose`` geometry_msgs/PoseStamped at 150 Hz: T_W_B with the
   model's attitude ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (marker frame = body frame), with
@@ -37,19 +37,15 @@ from mavtool.geometry import FloatArray, se3
 from mavtool.io.output import to_jsonable, write_json
 from mavtool.io.writer import TYPESTORE, LogWriter
 from mavtool.params import Params
-from mavtool.plan.model import attitude_matrix, inputs_to_cmd_vel, rhs_components
-from mavtool.plan.params import BebopParams, MpcParams
 from mavtool.sim import mocap as mocap_model
 from mavtool.sim import truth as tr
 from mavtool.sim.generate import EPOCH_NS, WrittenLog, written_log
+from mavtool.vehicle.cmd_vel import CMD_CONVENTION, inputs_to_cmd_vel
+from mavtool.vehicle.dynamics import attitude_matrix, rk4_scalar
+from mavtool.vehicle.params import BEBOP_LIMITS, BebopParams
 
 CMD = "/bebop/cmd_vel"
 BODY = "/vrpn_client_node/bebop/pose"
-TABLE_NAMES = {"K_vz": "k_vz", "K_phi": "k_phi", "K_theta": "k_theta", "tau_vz": "tau_vz", "tau_phi": "tau_phi",
-               "tau_theta": "tau_theta", "A_x": "a_x", "A_y": "a_y"}
-"""Table A-3 names -> :class:`~mavtool.plan.params.BebopParams` field names."""
-
-
 @dataclass(frozen=True)
 class SysidLogParams(Params):
     """Excitation, feedback, noise and rates (SI units, angles rad).
@@ -88,20 +84,6 @@ class SysidLogParams(Params):
         self.require(lo <= hi, "step_hold_s", "must be (min, max) with min <= max")
 
 
-def rk4_scalar(x: list[float], u: list[float], h: float, model: BebopParams) -> list[float]:
-    """One RK4 step of the model on Python floats: the same right-hand side as
-    :func:`mavtool.plan.model.rk4_step` (its component function), ~20x faster for one state."""
-    def f(y: list[float]) -> list[float]:
-        out: list[float] = rhs_components(y, u, model, math.sin, math.cos, math.tan)
-        return out
-
-    k1 = f(x)
-    k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
-    k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
-    k4 = f([a + h * b for a, b in zip(x, k3, strict=True)])
-    return [a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
-
-
 def _excitation(rng: np.random.Generator, t: FloatArray, p: SysidLogParams, amp: float) -> FloatArray:
     """Random steps (hold times uniform in ``step_hold_s``) and, in part of the log, a chirp."""
     n = len(t)
@@ -123,7 +105,7 @@ def _excitation(rng: np.random.Generator, t: FloatArray, p: SysidLogParams, amp:
 
 def simulate_flight(
     duration: float, seed: int, model: BebopParams | None = None, p: SysidLogParams = SysidLogParams(),
-    u_max: tuple[float, float, float, float] = MpcParams().u_max,
+    u_max: tuple[float, float, float, float] = BEBOP_LIMITS.u_max,
 ) -> dict[str, FloatArray]:
     """Fly the model: returns command times (s) and inputs (n, 4), state times (s) and states (m, 9).
 
@@ -177,7 +159,7 @@ def generate_sysid_log(
     """:func:`write_sysid_log` that also returns what it wrote (topics, counts, size)."""
     out = Path(out)
     model = model or BebopParams()
-    u_max = MpcParams().u_max
+    u_max = BEBOP_LIMITS.u_max
     sim = simulate_flight(duration, seed, model, params, u_max)
     mp = mocap_model.MocapParams()
     step = round(params.sim_rate_hz / params.mocap_rate_hz)
@@ -192,10 +174,10 @@ def generate_sysid_log(
         "seed": seed,
         "duration_s": duration,
         "epoch_ns": EPOCH_NS,
-        "params": {k: getattr(model, v) for k, v in TABLE_NAMES.items()},
+        "params": model.table_a3(),
         "model": dataclasses.asdict(model),
         "u_max": list(u_max),
-        "cmd_convention": "bebop_autonomy: linear.x = theta_d/tilt_max, linear.y = -phi_d/tilt_max, linear.z = vz_d/vz_max, angular.z = wz_d/wz_max",
+        "cmd_convention": CMD_CONVENTION,
         "excitation": to_jsonable(dataclasses.asdict(params)),
         "mocap": {"rate_hz": params.mocap_rate_hz, "position_noise_m": mp.position_noise_m, "rotation_noise_rad": mp.rotation_noise_rad},
         "topics": {"cmd_vel": CMD, "body": BODY},

@@ -1,6 +1,6 @@
 """Platform identification (mavtool sysid): conventions, first-order fits, CLI on synthetic flights.
 
-Truth: the synthetic log flies the planner's model (mavtool.plan.model) with Table A-3 values
+Truth: the synthetic log flies the vehicle model (mavtool.vehicle.dynamics) with Table A-3 values
 changed per test, so a fit that just returned the table would fail.
 """
 
@@ -15,27 +15,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mavtool.calib.sysid import (
-    FIELD,
-    cmd_to_inputs,
-    euler_from_matrix,
-    first_order_response,
-    fit_first_order,
-    zoh,
-)
-from mavtool.commands.sysid import sysid
-from mavtool.plan.model import attitude_matrix, inputs_to_cmd_vel
-from mavtool.plan.params import BebopParams, MpcParams, load_plan_params
+from mavtool.calib.sysid_fit import first_order_response, fit_first_order, zoh
+from mavtool.cli import cli
+from mavtool.plan.params import load_plan_params
 from mavtool.sim.sysid_log import write_sysid_log
-
-
-def test_euler_and_command_conventions_round_trip() -> None:
-    rng = np.random.default_rng(0)
-    e = np.stack([rng.uniform(-0.4, 0.4, 50), rng.uniform(-0.4, 0.4, 50), np.linspace(-3, 3, 50)], axis=1)
-    np.testing.assert_allclose(euler_from_matrix(attitude_matrix(e[:, 0], e[:, 1], e[:, 2])), e, atol=1e-12)
-    u = rng.uniform(-0.2, 0.2, (20, 4))
-    u_max = MpcParams().u_max
-    np.testing.assert_allclose(cmd_to_inputs(inputs_to_cmd_vel(u, u_max), u_max), u, atol=1e-15)
+from mavtool.vehicle.params import TABLE_A3, BebopParams
 
 
 def test_first_order_step_response_closed_form() -> None:
@@ -63,7 +47,7 @@ def test_fit_first_order_recovers_parameters() -> None:
 def _perturbed(seed: int) -> BebopParams:
     rng = np.random.default_rng(seed)
     base = BebopParams()
-    return dataclasses.replace(base, **{f: getattr(base, f) * rng.uniform(0.85, 1.15) for f in FIELD.values()})
+    return dataclasses.replace(base, **{f: getattr(base, f) * rng.uniform(0.85, 1.15) for f in TABLE_A3.values()})
 
 
 @pytest.mark.parametrize("seed", [3])
@@ -72,7 +56,7 @@ def test_cli_recovers_parameters_within_3_percent(tmp_path: Path, seed: int) -> 
     log = tmp_path / "sysid.mcap"
     truth = write_sysid_log(log, seed=seed, duration=60.0, model=model)
     js, ym = tmp_path / "s.json", tmp_path / "model.yaml"
-    res = CliRunner().invoke(sysid, [str(log), "--json", str(js), "--params-yaml", str(ym), "--out", str(tmp_path / "plots")])
+    res = CliRunner().invoke(cli, ["sysid", str(log), "--json", str(js), "--params-yaml", str(ym), "--out", str(tmp_path / "plots")])
     assert res.exit_code == 0, res.output
     assert "K_vz" in res.output and "Table A-3" in res.output
     d = json.loads(js.read_text())
@@ -88,9 +72,6 @@ def test_cli_recovers_parameters_within_3_percent(tmp_path: Path, seed: int) -> 
 
 
 def test_commands_without_motion_exit_3(tmp_path: Path) -> None:
-    import click
-
-    from mavtool.cli import LazyGroup
     from mavtool.io.writer import TYPESTORE, LogWriter
     from mavtool.sim import truth as tr
 
@@ -108,12 +89,7 @@ def test_commands_without_motion_exit_3(tmp_path: Path) -> None:
             v = T["geometry_msgs/msg/Vector3"]
             w.write("/bebop/cmd_vel", int(t_ns[i]), T["geometry_msgs/msg/Twist"](linear=v(x=0.3, y=0.0, z=0.1), angular=v(x=0.0, y=0.0, z=0.0)))
 
-    @click.group(cls=LazyGroup)
-    def g() -> None:
-        pass
-
-    g.add_command(sysid)
-    res = CliRunner().invoke(g, ["sysid", str(log)])
+    res = CliRunner().invoke(cli, ["sysid", str(log)])
     assert res.exit_code == 3, res.output
     lines: Any = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and "commands without motion" in lines[0] and str(log) in lines[0]

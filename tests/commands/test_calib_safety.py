@@ -499,7 +499,8 @@ def test_sysid_held_out_part_too_short(tmp_path: Path, sysid_log: Path) -> None:
 
 def test_sysid_repeated_pose_stamps_are_a_warning(sysid_src: Path) -> None:
     """A pose repeated at its stamp (a republished message) is dropped with a warning; the fit is the same."""
-    from mavtool.calib.sysid import SysidParams, identify, read_sysid_inputs
+    from mavtool.calib.sysid import SysidParams, identify
+    from mavtool.calib.sysid_read import read_sysid_inputs
 
     inp, _c, _b = read_sysid_inputs(sysid_src)
     ref = identify(inp, SysidParams(), str(sysid_src))

@@ -19,7 +19,7 @@ from mavtool.plan.fov import (
     frustum_halfspaces_C,
     frustum_halfspaces_W,
 )
-from mavtool.plan.model import attitude_matrix
+from mavtool.vehicle.dynamics import attitude_matrix
 
 
 def _brute_force(points: np.ndarray, axes: np.ndarray) -> np.ndarray:
@@ -133,3 +133,12 @@ def test_fov_halfspaces_in_world_follow_the_mav() -> None:
     assert np.max(behind @ A_W.T - b_W) > 0
     ahead = p_W_B + 3.0 * R_W_B[:, 0]
     assert np.all(ahead @ A_W.T - b_W < 0)
+
+
+def test_euler_zxy_inverts_attitude_matrix() -> None:
+    from mavtool.plan.replay import euler_zxy
+
+    rng = np.random.default_rng(5)
+    ang = rng.uniform([-0.5, -0.5, -3.0], [0.5, 0.5, 3.0], (50, 3))
+    R = attitude_matrix(ang[:, 0], ang[:, 1], ang[:, 2])
+    assert np.allclose(euler_zxy(R), ang, atol=1e-12)

@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from mavtool.plan.model import rollout
 
 from mavtool.plan.chance import chance_margin
-from mavtool.plan.model import rollout
 from mavtool.plan.obstacles import ObstacleEstimate
 from mavtool.plan.params import MpcParams, PlanParams, SimParams
 from mavtool.plan.planner import CcMpcPlanner, brake_command
-from mavtool.plan.scenarios import Scenario, TrueObstacle
 from mavtool.plan.simulate import simulate_run
+from mavtool.plan.worlds import Scenario, TrueObstacle
 
 pytest.importorskip("casadi")
 

@@ -18,15 +18,15 @@ import numpy as np
 import pytest
 
 from mavtool.errors import BadInput, ParamError
-from mavtool.plan.model import rk4_step
 from mavtool.plan.params import (
-    BebopParams,
     MpcParams,
     PlanParams,
     SimParams,
     load_plan_params,
     plan_params_from_dict,
 )
+from mavtool.vehicle.dynamics import rk4_step
+from mavtool.vehicle.params import BebopParams
 
 NAN, INF = math.nan, math.inf
 NOT_NUMBERS: list[Any] = [NAN, INF, -INF, "abc", None, True, [1.0]]
@@ -189,8 +189,8 @@ def test_a_run_too_large_to_hold_is_refused_before_it_starts() -> None:
     assert err.value.key == "time_limit"
     # the scenario's own limit (time_limit 0) is checked where the run starts
     from mavtool.plan.planner import CcMpcPlanner
-    from mavtool.plan.scenarios import make_scenario
     from mavtool.plan.simulate import simulate_run
+    from mavtool.plan.worlds import make_scenario
 
     params = PlanParams(sim=SimParams(control_rate_hz=1000.0, substeps=100))
     scen = make_scenario("two-humans", 0)  # 30 s: 3e4 solves, 3e6 samples

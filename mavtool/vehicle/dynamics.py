@@ -1,4 +1,4 @@
-"""Bebop 2 dynamics (App. A-4, Eq. A-6..A-10, Table A-3) and its RK4 discretisation.
+"""Bebop 2 dynamics (App. A-4, Eq. A-6..A-10, Table A-3), its attitude convention and its RK4 discretisation.
 
 State ``x = [p_W (3), v_W (3), phi, theta, psi]`` (m, m/s, rad) in the world frame W
 (z up); input ``u = [phi_d, theta_d, vz_d, wz_d]`` (rad, rad, m/s, rad/s).
@@ -18,23 +18,21 @@ Dynamics (drag acts in the yaw-aligned frame Y = Rz(psi)):
 ``dvz/dt = (K_vz vz_d - vz) / tau_vz``; ``dphi/dt = (K_phi phi_d - phi) / tau_phi``;
 ``dtheta/dt = (K_theta theta_d - theta) / tau_theta``; ``dpsi/dt = wz_d``.
 
-Bebop ``cmd_vel`` (geometry_msgs/Twist, normalised) from these inputs:
-``linear.x = theta_d / tilt_max`` (forward), ``linear.y = -phi_d / tilt_max`` (left),
-``linear.z = vz_d / vz_max``, ``angular.z = wz_d / wz_max``.
-
-The right-hand side is written once over scalar component operations so that the
-numpy path (vectorised over leading axes) and the casadi path (symbolic) are the same code.
+The right-hand side is written once over scalar component operations so that the numpy
+path (vectorised over leading axes), the one-state float path (:func:`rk4_scalar`) and the
+planner's symbolic casadi path (:mod:`mavtool.plan.casadi_model`) are the same code.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from mavtool.geometry import FloatArray
-from mavtool.plan.params import BebopParams
+from mavtool.vehicle.params import BebopParams
 
 NX = 9
 NU = 4
@@ -89,6 +87,20 @@ def rk4_step(x: FloatArray, u: FloatArray, dt: float, p: BebopParams = DEFAULT_P
     return np.asarray(x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
 
 
+def rk4_scalar(x: list[float], u: list[float], h: float, p: BebopParams = DEFAULT_PARAMS) -> list[float]:
+    """One RK4 step of ``h`` seconds of one state on Python floats (the right-hand side of
+    :func:`rk4_step`, about 20x faster than numpy for a single state)."""
+    def f(y: list[float]) -> list[float]:
+        out: list[float] = rhs_components(y, u, p, math.sin, math.cos, math.tan)
+        return out
+
+    k1 = f(x)
+    k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
+    k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
+    k4 = f([a + h * b for a, b in zip(x, k3, strict=True)])
+    return [a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+
+
 def rollout(x0: FloatArray, u_seq: FloatArray, dt: float, p: BebopParams = DEFAULT_PARAMS, substeps: int = 1) -> FloatArray:
     """States (n+1, 9) from ``x0`` under inputs (n, 4), each held for ``dt`` (RK4, ``substeps`` per dt)."""
     xs = np.empty((len(u_seq) + 1, NX))
@@ -100,24 +112,6 @@ def rollout(x0: FloatArray, u_seq: FloatArray, dt: float, p: BebopParams = DEFAU
             x = rk4_step(x, u, h, p)
         xs[k + 1] = x
     return xs
-
-
-def casadi_functions(p: BebopParams, dt: float) -> tuple[Any, Any, Any]:
-    """casadi Functions ``f(x, u) -> dx/dt``, ``F(x, u) -> x+`` (RK4 over dt) and ``dF/dx``."""
-    import casadi as ca
-
-    x = ca.SX.sym("x", NX)
-    u = ca.SX.sym("u", NU)
-    rhs = ca.vertcat(*rhs_components([x[i] for i in range(NX)], [u[i] for i in range(NU)], p, ca.sin, ca.cos, ca.tan))
-    f = ca.Function("f", [x, u], [rhs])
-    k1 = f(x, u)
-    k2 = f(x + 0.5 * dt * k1, u)
-    k3 = f(x + 0.5 * dt * k2, u)
-    k4 = f(x + dt * k3, u)
-    x_next = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    F = ca.Function("F", [x, u], [x_next])
-    J = ca.Function("dFdx", [x, u], [ca.jacobian(x_next, x)])
-    return f, F, J
 
 
 def attitude_matrix(phi: FloatArray | float, theta: FloatArray | float, psi: FloatArray | float) -> FloatArray:
@@ -134,7 +128,9 @@ def attitude_matrix(phi: FloatArray | float, theta: FloatArray | float, psi: Flo
     return np.asarray(Rz @ Rx @ Ry)
 
 
-def inputs_to_cmd_vel(u: FloatArray, u_max: Sequence[float]) -> FloatArray:
-    """Model inputs (..., 4) -> bebop_autonomy ``cmd_vel`` (linear.x, linear.y, linear.z, angular.z), normalised."""
-    u = np.asarray(u, dtype=np.float64)
-    return np.stack([u[..., 1] / u_max[1], -u[..., 0] / u_max[0], u[..., 2] / u_max[2], u[..., 3] / u_max[3]], axis=-1)
+def euler_from_matrix(R: FloatArray) -> FloatArray:
+    """(n, 3) (phi, theta, psi) of ``R = Rz(psi) Rx(phi) Ry(theta)`` (n, 3, 3); psi unwrapped."""
+    phi = np.arcsin(np.clip(R[:, 2, 1], -1.0, 1.0))
+    theta = np.arctan2(-R[:, 2, 0], R[:, 2, 2])
+    psi = np.unwrap(np.arctan2(-R[:, 0, 1], R[:, 1, 1]))
+    return np.stack([phi, theta, psi], axis=1)

@@ -1,4 +1,4 @@
-"""Simulated planning scenarios: ``forest``, ``two-humans``, ``corridor``.
+"""The worlds the planner flies in simulation (``mavtool plan sim`` scenarios): ``forest``, ``two-humans``, ``corridor``.
 
 Frame W: z up, metres; the MAV starts at rest at ``start`` heading +x and must reach ``goal``.
 Every obstacle is a yawed ellipsoid (the planner's and the metric's model) that either
