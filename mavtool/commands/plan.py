@@ -3,33 +3,16 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import click
 
 from mavtool.commands.options import InputPath
 
-if TYPE_CHECKING:
-    from mavtool.plan.params import PlanParams
-
 SCENARIO_NAMES = ("forest", "two-humans", "corridor")
-#: the files ``plan sim --out`` writes
-PLOT_NAMES = ("distance_time.png", "distance_hist.png", "solve_times.png", "top_view.png")
-#: runs of one ``plan sim`` and the samples they may hold together (about 0.5 kB each with --json)
+#: runs of one ``plan sim``
 MAX_RUNS = 1000
-MAX_BATCH_SAMPLES = 2_000_000
 #: the planner's workspace is |x|, |y| <= 1e4 m (:meth:`mavtool.plan.planner.CcMpcPlanner.workspace`)
 GOAL_LIMIT_M = 1e4
-
-
-def with_jit(params: PlanParams, jit: bool | None) -> PlanParams:
-    """``params`` with ``mpc.jit`` set: as asked, or (None) on when a C compiler is on PATH."""
-    import dataclasses
-    import shutil
-
-    if jit is None:
-        jit = shutil.which("gcc") is not None
-    return dataclasses.replace(params, mpc=dataclasses.replace(params.mpc, jit=jit)) if jit != params.mpc.jit else params
 
 
 def parse_goal(text: str) -> tuple[float, float, float]:
@@ -44,22 +27,6 @@ def parse_goal(text: str) -> tuple[float, float, float]:
         raise click.BadParameter(f"{text}: each coordinate must be within +-{GOAL_LIMIT_M:g} m (the planner's workspace)",
                                  param_hint="--goal")
     return vals[0], vals[1], vals[2]
-
-
-def check_batch_size(scenario: str, seed: int, runs: int, params: PlanParams) -> None:
-    """UsageError when ``runs`` runs of ``scenario`` would hold more samples than :data:`MAX_BATCH_SAMPLES`;
-    ParamError (from :meth:`SimParams.check_run_size`) when one run is too large."""
-    from mavtool.errors import UsageError
-    from mavtool.plan.worlds import make_scenario
-
-    sim = params.sim
-    limit = make_scenario(scenario, seed).time_limit
-    limit = min(limit, sim.time_limit) if sim.time_limit > 0 else limit
-    sim.check_run_size(limit, "sim.time_limit", sim.time_limit)
-    samples = sim.run_size(limit)[1]
-    if runs * samples > MAX_BATCH_SAMPLES:
-        raise UsageError(f"--runs {runs}: {runs} runs of {samples} samples ({limit:g} s of {scenario}) are more than "
-                         f"{MAX_BATCH_SAMPLES} samples in memory; use at most {MAX_BATCH_SAMPLES // samples} runs")
 
 
 @click.group("plan")
@@ -103,11 +70,12 @@ def sim(
     solver failures; then a summary. --out writes distance_time.png (Fig. 6a),
     distance_hist.png (Fig. 6b), solve_times.png (Fig. 6c) and top_view.png.
     """
-    from mavtool.errors import ParamError
-    from mavtool.io.output import Output, guard_outputs, make_dirs, write_json
-    from mavtool.plan.params import load_plan_params, plan_params_to_dict
-    from mavtool.plan.run_report import TABLE_HEADER, run_to_json, summary, table_rows
-    from mavtool.plan.simulate import run_batch
+    from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.plan.jit_cache import with_jit
+    from mavtool.plan.params import load_plan_params
+    from mavtool.plan.run_plots import PLOT_NAMES
+    from mavtool.plan.run_report import SUMMARY_HEADER, TABLE_HEADER, SimBatch, summary_row, table_rows
+    from mavtool.plan.simulate import check_batch_size, run_batch
     from mavtool.table import render_table
 
     guard_outputs(
@@ -119,70 +87,23 @@ def sim(
         ],
     )
     params = with_jit(load_plan_params(params_path), jit)
-    try:
-        check_batch_size(scenario, seed, runs, params)
-    except ParamError as exc:  # the values came from --params (or are the defaults)
-        raise exc.within(None, params_path) from None
+    check_batch_size(scenario, seed, runs, params, params_path)
     solver_name = solver or params.mpc.solver
-    results = run_batch(
-        scenario,
-        list(range(seed, seed + runs)),
-        params,
-        solver_name,
-        keep_plans=mcap_path is not None,
-        show_progress=True,
-        perception=perception,
-    )
-    summ = summary(results)
+    results = run_batch(scenario, list(range(seed, seed + runs)), params, solver_name,
+                        keep_plans=mcap_path is not None, show_progress=True, perception=perception)
+    batch = SimBatch(scenario, solver_name, perception, params, results)
     if json_path:
-        write_json(
-            json_path,
-            {
-                "scenario": scenario,
-                "solver": solver_name,
-                "perception": perception,
-                "params": plan_params_to_dict(params),
-                "summary": summ,
-                "runs": [run_to_json(r) for r in results],
-            },
-        )
+        write_json(json_path, batch.to_dict())
     if mcap_path:
         from mavtool.plan.mcap_out import write_runs_mcap
 
         write_runs_mcap(mcap_path, results, params.mpc.dt)
     if out_dir:
-        from mavtool.plan.run_plots import (
-            plot_distance_hist,
-            plot_distance_time,
-            plot_solve_times,
-            plot_top_view,
-        )
+        from mavtool.plan.run_plots import write_run_plots
 
-        out = make_dirs(out_dir)
-        time_png, hist_png, solve_png, top_png = (out / n for n in PLOT_NAMES)
-        plot_distance_time(results, time_png, params.mpc.r_mav)
-        plot_distance_hist(results, hist_png, params.mpc.r_mav)
-        import numpy as np
-
-        plot_solve_times({solver_name: np.concatenate([r.solve_ms for r in results])}, solve_png, params.mpc.dt * 1e3)
-        plot_top_view(results, top_png)
+        write_run_plots(results, out_dir, solver_name, params.mpc.r_mav, params.mpc.dt)
     click.echo(render_table(TABLE_HEADER, table_rows(results), f"plan sim {scenario} ({solver_name}, perception {perception})"))
-    sm = summ["solve_ms"]
-    click.echo(
-        render_table(
-            ["runs", "goal reached", "collisions", "min sep (m)", "max speed (m/s)", "solve med/p75/p95 (ms)", "failures"],
-            [[
-                summ["runs"],
-                f"{summ['successes']}/{summ['runs']}",
-                summ["collisions"],
-                round(summ["min_separation"], 3),
-                round(summ["max_speed"], 2),
-                f"{sm['median']:.1f}/{sm['p75']:.1f}/{sm['p95']:.1f}",
-                summ["solver_failures"],
-            ]],
-            "summary",
-        )
-    )
+    click.echo(render_table(SUMMARY_HEADER, [summary_row(batch.summary())], "summary"))
 
 
 @plan.command("replay")
@@ -217,6 +138,7 @@ def replay(log: str, goal: str | None, solver: str | None, jit: bool | None, par
     import numpy as np
 
     from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.plan.jit_cache import with_jit
     from mavtool.plan.params import load_plan_params
     from mavtool.plan.replay import replay_log, replay_to_json, write_replay_mcap
     from mavtool.progress import progress

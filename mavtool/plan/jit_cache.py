@@ -18,13 +18,22 @@ from pathlib import Path
 from typing import Any
 
 import mavtool.vehicle.dynamics
-from mavtool.plan.params import MpcParams
+from mavtool.plan.params import MpcParams, PlanParams
 from mavtool.plan.signals import held_signals, run_in_child
 from mavtool.vehicle.params import BebopParams
 
 _HERE = Path(__file__).resolve().parent
 #: the files whose source is part of the cache key: the NLP and the model it integrates
 _SOURCES = (_HERE / "mpc.py", _HERE / "casadi_model.py", Path(mavtool.vehicle.dynamics.__file__))
+
+
+def with_jit(params: PlanParams, jit: bool | None) -> PlanParams:
+    """``params`` with ``mpc.jit`` set: as asked, or (None) on when a C compiler (gcc) is on PATH."""
+    import shutil
+
+    if jit is None:
+        jit = shutil.which("gcc") is not None
+    return dataclasses.replace(params, mpc=dataclasses.replace(params.mpc, jit=jit)) if jit != params.mpc.jit else params
 
 
 def cache_dir() -> Path:

@@ -39,7 +39,13 @@ from mavtool.plan.signals import held_signals
 from mavtool.vehicle.dynamics import NX, attitude_matrix, rollout
 from mavtool.vehicle.params import BebopParams
 
+#: planned speed (m/s) below which the desired yaw points at the goal instead of along the velocity
 YAW_SPEED_MIN = 0.3
+#: process noise W of Eq. 17 on the three angles (rad^2 per step); positions and velocities from MpcParams
+W_PROCESS_ATT = 1e-5
+#: initial covariance Gamma_0 of Eq. 17 on velocities ((m/s)^2) and angles (rad^2); positions from MpcParams.sigma0_pos
+GAMMA0_VEL = 0.01
+GAMMA0_ATT = 1e-4
 
 
 @dataclass(frozen=True)
@@ -129,14 +135,16 @@ class CcMpcPlanner:
         return xs[1:, 8] + np.angle(np.exp(1j * (psi - xs[1:, 8])))
 
     def propagate_covariance(self, xs: FloatArray, us: FloatArray) -> FloatArray:
-        """MAV position covariances Sigma_k (N, 3, 3), k = 1..N, along (xs, us) (Eq. 17)."""
+        """MAV position covariances Sigma_k (N, 3, 3) (m^2), k = 1..N, along (xs, us) (Eq. 17):
+        ``Gamma_{k+1} = F_k Gamma_k F_k^T + W`` from ``Gamma_0`` (``sigma0``, else diagonal from
+        the parameters), ``F_k`` the Jacobian of the RK4 step at ``(xs[k], us[k])``."""
         prm = self.params
         N = prm.n_steps
         with held_signals():  # a signal inside a casadi call: raised, not a bogus argument error
             jac = self._jac(xs[:-1].T, us.T)
         Fk = np.asarray(jac).reshape(NX, N, NX).transpose(1, 0, 2)
-        W = np.diag([prm.w_process_pos] * 3 + [prm.w_process_vel] * 3 + [1e-5] * 3)
-        G = np.diag([prm.sigma0_pos**2] * 3 + [0.01] * 3 + [1e-4] * 3) if self.sigma0 is None else self.sigma0
+        W = np.diag([prm.w_process_pos] * 3 + [prm.w_process_vel] * 3 + [W_PROCESS_ATT] * 3)
+        G = np.diag([prm.sigma0_pos**2] * 3 + [GAMMA0_VEL] * 3 + [GAMMA0_ATT] * 3) if self.sigma0 is None else self.sigma0
         out = np.empty((N, 3, 3))
         for k in range(N):  # a recurrence over the horizon
             G = Fk[k] @ G @ Fk[k].T + W

@@ -1,4 +1,5 @@
-"""PNG plots of planning runs (paper Fig. 6): distance over time, its histogram, solve times, top view.
+"""PNG plots of planning runs (paper Fig. 6): distance over time, its histogram, solve times, top view
+(:func:`write_run_plots` writes all four).
 
 matplotlib is imported inside each function with the Agg backend.
 """
@@ -117,3 +118,22 @@ def _save(fig: Any, path: Path) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
     plt.close(fig)
+
+
+#: the files :func:`write_run_plots` writes
+PLOT_NAMES = ("distance_time.png", "distance_hist.png", "solve_times.png", "top_view.png")
+
+
+def write_run_plots(runs: list[RunResult], out_dir: str | Path, solver: str, r_mav: float, dt: float) -> list[Path]:
+    """The four plots of :data:`PLOT_NAMES` in ``out_dir`` (made when missing): distances to the MAV
+    sphere of radius ``r_mav`` (m), solve times of ``solver`` against the MPC step ``dt`` (s), top view."""
+    from mavtool.io.output import make_dirs
+
+    out = make_dirs(out_dir)
+    time_png, hist_png, solve_png, top_png = paths = [out / n for n in PLOT_NAMES]
+    plot_distance_time(runs, time_png, r_mav)
+    plot_distance_hist(runs, hist_png, r_mav)
+    plot_solve_times({solver: np.concatenate([r.solve_ms for r in runs])}, solve_png, dt * 1e3)
+    plot_top_view(runs, top_png)
+    return paths
+

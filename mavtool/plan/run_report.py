@@ -2,7 +2,7 @@
 
 JSON schema (``mavtool plan sim --json``)::
 
-    {"scenario", "solver", "params",
+    {"scenario", "solver", "perception", "params",
      "summary": {"runs", "successes", "success_rate", "collisions", "min_separation",
                  "max_speed", "solve_ms": {"median", "p75", "p95", "max"}, "solver_failures"},
      "runs": [{"seed", "success", "collisions", "min_separation", "max_speed",
@@ -18,11 +18,17 @@ ellipsoid-surface distance (m) at those times.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from mavtool.plan.params import PlanParams, plan_params_to_dict
 from mavtool.plan.simulate import RunResult
+from mavtool.stats import summary as stat_summary
+
+#: the statistics of the solve times (ms) in the summary
+SOLVE_STATS = ("median", "p75", "p95", "max")
 
 
 def run_to_json(run: RunResult) -> dict[str, Any]:
@@ -64,12 +70,7 @@ def summary(runs: list[RunResult]) -> dict[str, Any]:
         "collisions": sum(r.collisions for r in runs),
         "min_separation": min((r.min_separation for r in runs), default=float("nan")),
         "max_speed": max((r.max_speed for r in runs), default=float("nan")),
-        "solve_ms": {
-            "median": float(np.median(ms)) if ms.size else None,
-            "p75": float(np.percentile(ms, 75)) if ms.size else None,
-            "p95": float(np.percentile(ms, 95)) if ms.size else None,
-            "max": float(np.max(ms)) if ms.size else None,
-        },
+        "solve_ms": stat_summary(ms, SOLVE_STATS, empty=None),
         "solver_failures": sum(r.solver_failures for r in runs),
         "solves": int(ms.size),
     }
@@ -94,3 +95,47 @@ def table_rows(runs: list[RunResult]) -> list[list[object]]:
 
 
 TABLE_HEADER = ["seed", "goal", "collisions", "min sep (m)", "max speed (m/s)", "time (s)", "solve med (ms)", "solve p95 (ms)", "failures"]
+
+#: columns of the one-row summary table (:func:`summary_row`)
+SUMMARY_HEADER = ["runs", "goal reached", "collisions", "min sep (m)", "max speed (m/s)", "solve med/p75/p95 (ms)", "failures"]
+
+
+def summary_row(summ: dict[str, Any]) -> list[object]:
+    """The summary table's row from :func:`summary`'s aggregates."""
+    sm = summ["solve_ms"]
+    return [
+        summ["runs"],
+        f"{summ['successes']}/{summ['runs']}",
+        summ["collisions"],
+        round(summ["min_separation"], 3),
+        round(summ["max_speed"], 2),
+        f"{sm['median']:.1f}/{sm['p75']:.1f}/{sm['p95']:.1f}",
+        summ["solver_failures"],
+    ]
+
+
+@dataclass(frozen=True)
+class SimBatch:
+    """The runs of one ``mavtool plan sim``: scenario name, solver, perception, parameters, runs."""
+
+    scenario: str
+    solver: str
+    perception: str
+    params: PlanParams
+    runs: list[RunResult]
+
+    def summary(self) -> dict[str, Any]:
+        """Aggregates over all runs (:func:`summary`)."""
+        return summary(self.runs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``--json`` document (module docstring)."""
+        return {
+            "scenario": self.scenario,
+            "solver": self.solver,
+            "perception": self.perception,
+            "params": plan_params_to_dict(self.params),
+            "summary": self.summary(),
+            "runs": [run_to_json(r) for r in self.runs],
+        }
+

@@ -21,13 +21,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray
 from mavtool.plan.ellipsoid_distance import point_ellipsoid_distance
 from mavtool.plan.params import PlanParams
 from mavtool.plan.perception import make_perception
 from mavtool.plan.planner import CcMpcPlanner
-from mavtool.plan.worlds import Scenario
+from mavtool.plan.worlds import Scenario, make_scenario
 from mavtool.vehicle.dynamics import rk4_step
+
+#: samples the runs of one batch may hold together (about 0.5 kB each in a JSON document)
+MAX_BATCH_SAMPLES = 2_000_000
+
+
+def check_batch_size(scenario: str, seed: int, runs: int, params: PlanParams, source: str | None = None) -> None:
+    """ParamError when one run of ``scenario`` is too large to hold (:meth:`SimParams.check_run_size`, naming
+    ``source``, the file the parameters came from) or when ``runs`` runs would hold more than
+    :data:`MAX_BATCH_SAMPLES` samples (on ``runs``)."""
+    sim = params.sim
+    limit = make_scenario(scenario, seed).time_limit
+    limit = min(limit, sim.time_limit) if sim.time_limit > 0 else limit
+    try:
+        sim.check_run_size(limit, "sim.time_limit", sim.time_limit)
+    except ParamError as exc:
+        raise exc.within(None, source) from exc
+    samples = sim.run_size(limit)[1]
+    if runs * samples > MAX_BATCH_SAMPLES:
+        raise ParamError("runs", runs, f"{runs} runs of {samples} samples ({limit:g} s of {scenario}) are more than "
+                                       f"{MAX_BATCH_SAMPLES} samples in memory; use at most {MAX_BATCH_SAMPLES // samples} runs")
 
 
 @dataclass(frozen=True)
@@ -184,7 +205,6 @@ def run_batch(
     perception: str = "truth",
 ) -> list[RunResult]:
     """``simulate_run`` for each seed of scenario ``scenario_name`` with one planner."""
-    from mavtool.plan.worlds import make_scenario
     from mavtool.progress import progress
 
     planner = CcMpcPlanner(params.mpc, params.model, solver)

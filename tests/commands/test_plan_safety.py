@@ -148,7 +148,7 @@ def test_sim_refuses_more_runs_than_memory_holds(work: Path) -> None:
     params.write_text("sim:\n  time_limit: 60\n")  # 60 s at 15 Hz x 4 substeps: 3601 samples a run
     msg = _assert_refused(["plan", "sim", "corridor", "--no-jit", "--params", str(params), "--runs", "1000"],
                           EXIT_USAGE, work, [params])
-    assert "--runs 1000" in msg and f"at most {2_000_000 // 3601} runs" in msg
+    assert "runs = 1000" in msg and f"at most {2_000_000 // 3601} runs" in msg
 
 
 @pytest.mark.parametrize("goal", ["nan,0,1", "inf,0,1", "1,2", "1,2,3,4", "a,b,c", "1e300,0,1", "0,-20000,1", ""])
@@ -194,7 +194,7 @@ def test_replay_outputs_never_replace_inputs(work: Path, logs: dict[str, Path]) 
 
 
 def test_sim_writes_every_output_when_all_is_well(work: Path) -> None:
-    from mavtool.commands.plan import PLOT_NAMES
+    from mavtool.plan.run_plots import PLOT_NAMES
 
     params = work / "plan.yaml"
     before = _digest([params])
@@ -401,7 +401,7 @@ def test_ordinary_solver_output_still_reaches_stderr(planner: Any, capsys: pytes
 
 
 def test_an_interrupted_jit_cache_write_leaves_no_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from mavtool.plan.mpc import save_cache_entry
+    from mavtool.plan.jit_cache import save_cache_entry
 
     class Fn:
         def __init__(self, error: BaseException | None) -> None:

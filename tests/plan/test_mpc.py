@@ -6,19 +6,19 @@ import dataclasses
 import json
 from pathlib import Path
 
+import casadi  # noqa: F401  (a hard dependency: a broken install fails here instead of skipping)
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from mavtool.plan.model import rollout
 
+from mavtool.cli import cli
 from mavtool.plan.chance import chance_margin
 from mavtool.plan.obstacles import ObstacleEstimate
 from mavtool.plan.params import MpcParams, PlanParams, SimParams
 from mavtool.plan.planner import CcMpcPlanner, brake_command
 from mavtool.plan.simulate import simulate_run
 from mavtool.plan.worlds import Scenario, TrueObstacle
-
-pytest.importorskip("casadi")
+from mavtool.vehicle.dynamics import rollout
 
 
 def _hover(z: float = 1.0) -> np.ndarray:
@@ -94,14 +94,11 @@ def test_short_closed_loop_reaches_goal_without_collision() -> None:
     assert run.solver_failures == 0 and len(run.solve_ms) > 10
 
 
-def test_cli_sim_json_schema_and_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from mavtool import cli as cli_mod
-    from mavtool.commands.plan import plan
-
+def test_cli_sim_json_schema_and_errors(tmp_path: Path) -> None:
     params = tmp_path / "p.yaml"
     params.write_text("sim:\n  time_limit: 0.7\n")
     out = tmp_path / "r.json"
-    r = CliRunner().invoke(plan, ["sim", "two-humans", "--no-jit", "--runs", "2", "--seed", "4", "--params", str(params), "--json", str(out),
+    r = CliRunner().invoke(cli, ["plan", "sim", "two-humans", "--no-jit", "--runs", "2", "--seed", "4", "--params", str(params), "--json", str(out),
                                   "--out", str(tmp_path / "plots")])
     assert r.exit_code == 0, r.output
     assert "summary" in r.output and "min sep" in r.output
@@ -115,15 +112,14 @@ def test_cli_sim_json_schema_and_errors(tmp_path: Path, monkeypatch: pytest.Monk
     assert not run["success"]  # 0.7 s is not enough to cross 8 m
     assert (tmp_path / "plots" / "distance_hist.png").stat().st_size > 1000
     # usage errors: exit 2
-    r = CliRunner().invoke(plan, ["sim", "forest", "--perception", "lidar"])
+    r = CliRunner().invoke(cli, ["plan", "sim", "forest", "--perception", "lidar"])
     assert r.exit_code == 2
-    r = CliRunner().invoke(plan, ["sim", "nowhere"])
+    r = CliRunner().invoke(cli, ["plan", "sim", "nowhere"])
     assert r.exit_code == 2
     # bad parameters file: a usage error (exit 2) with one line naming the file and the key
     bad = tmp_path / "bad.yaml"
     bad.write_text("mpc:\n  no_such_weight: 1\n")
-    monkeypatch.setitem(cli_mod.COMMANDS, "plan", "mavtool.commands.plan:plan")
-    r = CliRunner().invoke(cli_mod.cli, ["plan", "sim", "forest", "--params", str(bad)])
+    r = CliRunner().invoke(cli, ["plan", "sim", "forest", "--params", str(bad)])
     assert r.exit_code == 2
     assert "bad.yaml" in r.output and "no_such_weight" in r.output
 
@@ -141,7 +137,6 @@ def test_depth_perception_in_the_loop_sees_the_obstacle() -> None:
 
 
 def test_replay_on_a_synthetic_log(tmp_path: Path) -> None:
-    from mavtool.commands.plan import plan
     from mavtool.sim.generate import SynthOptions, synthesize
     from mavtool.sim.scenarios import get_scenario
 
@@ -149,7 +144,7 @@ def test_replay_on_a_synthetic_log(tmp_path: Path) -> None:
     synthesize(get_scenario("pedestrians"), log, SynthOptions(duration_s=0.8, depth_rate_hz=15, show_progress=False))
     out = tmp_path / "replay.json"
     mc = tmp_path / "plans.mcap"
-    r = CliRunner().invoke(plan, ["replay", str(log), "--no-jit", "--goal", "3,0,1.2", "--json", str(out), "--mcap-out", str(mc)])
+    r = CliRunner().invoke(cli, ["plan", "replay", str(log), "--no-jit", "--goal", "3,0,1.2", "--json", str(out), "--mcap-out", str(mc)])
     assert r.exit_code == 0, r.output
     doc = json.loads(out.read_text())
     steps = doc["steps"]
@@ -169,5 +164,5 @@ def test_replay_on_a_synthetic_log(tmp_path: Path) -> None:
     assert summary is not None
     counts = {c.topic: summary.statistics.channel_message_counts[c.id] for c in summary.channels.values()}
     assert counts["/mpc/plan"] == len(steps)
-    r = CliRunner().invoke(plan, ["replay", str(log), "--goal", "3,0"])
+    r = CliRunner().invoke(cli, ["plan", "replay", str(log), "--goal", "3,0"])
     assert r.exit_code == 2
