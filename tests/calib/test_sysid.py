@@ -93,3 +93,36 @@ def test_commands_without_motion_exit_3(tmp_path: Path) -> None:
     assert res.exit_code == 3, res.output
     lines: Any = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and "commands without motion" in lines[0] and str(log) in lines[0]
+
+
+def _pose_only_log(path: Path, extra_twists: tuple[str, ...] = ()) -> Path:
+    from mavtool.io.writer import TYPESTORE, LogWriter
+    from mavtool.sim import truth as tr
+
+    T = TYPESTORE.types
+    n = 200
+    t_ns = 10**18 + np.arange(n, dtype=np.int64) * 6_666_667
+    with LogWriter(path) as w:
+        w.add_topic("/vrpn_client_node/bebop/pose", "geometry_msgs/msg/PoseStamped")
+        w.write_fixed_batch("/vrpn_client_node/bebop/pose", t_ns, t_ns, "world", tr.pose_values(np.broadcast_to(np.eye(4), (n, 4, 4)).copy()))
+        v = T["geometry_msgs/msg/Vector3"]
+        for topic in extra_twists:
+            w.add_topic(topic, "geometry_msgs/msg/Twist")
+            w.write(topic, int(t_ns[0]), T["geometry_msgs/msg/Twist"](linear=v(x=0.0, y=0.0, z=0.0), angular=v(x=0.0, y=0.0, z=0.0)))
+    return path
+
+
+def test_missing_or_ambiguous_command_topic_hints_at_the_parameter(tmp_path: Path) -> None:
+    """The library names its parameter (cmd_topic=); the command line spells it as its option (--cmd-topic)."""
+    from mavtool.calib.sysid_read import read_sysid_inputs
+    from mavtool.errors import BadInput
+
+    none = _pose_only_log(tmp_path / "none.mcap")
+    with pytest.raises(BadInput) as err:
+        read_sysid_inputs(none)
+    assert err.value.hint == "give {cmd_topic}" and "cmd_topic=" in str(err.value) and "--" not in str(err.value)
+    res = CliRunner().invoke(cli, ["sysid", str(none)])
+    assert res.exit_code == 3 and "give --cmd-topic" in res.output, res.output
+    two = _pose_only_log(tmp_path / "two.mcap", ("/a/cmd_vel", "/b/cmd_vel"))
+    res = CliRunner().invoke(cli, ["sysid", str(two)])
+    assert res.exit_code == 3 and "/a/cmd_vel" in res.output and "choose one with --cmd-topic" in res.output, res.output
