@@ -11,7 +11,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -55,9 +54,8 @@ def read_sysid_inputs(path: str | Path, cmd_topic: str | None = None, body: str 
 
     p = Path(path)
     with open_log(p) as log:
-        index: Any = log  # pick_topic's protocol declares `topics` settable, which Log's dict does not match for mypy
-        cmd_topic = pick_topic(index, "cmd_vel", cmd_topic, param="cmd_topic", what="cmd_vel", types=TWIST_TYPES)
-        body = pick_topic(index, "mocap_pose", body, param="body", what="mocap pose")
+        cmd_topic = pick_topic(log, "cmd_vel", cmd_topic, param="cmd_topic", what="cmd_vel", types=TWIST_TYPES)
+        body = pick_topic(log, "mocap_pose", body, param="body", what="mocap pose")
         t_ns, vals = [], []
         for m in log.messages([cmd_topic]):
             msg = m.decode()

@@ -74,8 +74,11 @@ def topic_role(topic: str, msgtype: str) -> str | None:
 class _TopicIndex(Protocol):
     """What :func:`pick_topic` needs of a log (:class:`mavtool.io.log.Log` has it)."""
 
-    path: Any
-    topics: Mapping[str, Any]
+    @property
+    def path(self) -> Any: ...
+
+    @property
+    def topics(self) -> Mapping[str, Any]: ...
 
     def topics_by_role(self, role: str) -> list[str]: ...
 

@@ -28,10 +28,10 @@ from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray
 from mavtool.plan.ellipsoid_distance import point_ellipsoid_distance
 from mavtool.plan.fov import camera_pose_W
-from mavtool.plan.model import attitude_matrix
 from mavtool.plan.obstacles import ObstacleEstimate, ObstaclePrediction
 from mavtool.plan.params import PlanParams
-from mavtool.plan.scenarios import Scenario
+from mavtool.plan.worlds import Scenario
+from mavtool.vehicle.dynamics import attitude_matrix
 
 NORM_MEAN_3D = math.sqrt(8.0 / math.pi)
 SQRT3_2 = math.sqrt(3.0) / 2.0

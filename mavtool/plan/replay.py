@@ -22,11 +22,11 @@ import numpy as np
 from mavtool.camera import R_B_C
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
-from mavtool.plan.model import inputs_to_cmd_vel
 from mavtool.plan.obstacles import ObstaclePrediction
 from mavtool.plan.params import PlanParams
 from mavtool.plan.perception import tracks_to_predictions
 from mavtool.plan.planner import CcMpcPlanner
+from mavtool.vehicle.cmd_vel import inputs_to_cmd_vel
 
 
 def euler_zxy(R_W_B: FloatArray) -> FloatArray:
