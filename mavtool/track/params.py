@@ -52,11 +52,10 @@ class TrackParams(Params):
             found again after coasting longer than this has its velocity covariance reset.
         imm: estimate (p, v, s) with the two-model IMM of :mod:`mavtool.track.velocity`
             (quiet and manoeuvring CV models) instead of the single CV filter with
-            ``accel_psd``; F and H are SPEC §5's in both models. Off by default: on the
-            synthetic pedestrians logs (seeds 0-4) it did not lower the velocity error (walker 1
-            0.38-0.41 m/s against 0.36-0.38 with the CV filter and the earlier detector; seed 0
-            with the current detector 0.25 against 0.22): at 60 Hz one frame's innovation hardly
-            tells the models apart, so the manoeuvre model rarely takes over at a turnaround.
+            ``accel_psd``; F and H are SPEC §5's in both models. Off by default: it does
+            not lower the walkers' velocity error on the synthetic pedestrians logs (seed 0:
+            0.25 m/s against 0.22 m/s with the CV filter): at 60 Hz one frame's innovation
+            hardly tells the models apart, so the manoeuvre model rarely takes over at a turn.
         imm_q_low: white-acceleration density of the quiet model, m^2/s^3 (walking straight).
         imm_q_high: density of the manoeuvre model, m^2/s^3 (a walker reversing 2.4 m/s within
             ~0.4 s: q ~ Delta v^2 / T ~ 15).
