@@ -769,7 +769,7 @@ def check_trajectory(traj: Any) -> None:
 def _log_records() -> list[tuple[str, str, int, Any]]:
     """Small content of every kind the readers decode: IMU, poses, TF, raw / compressed / depth images, a string."""
     from mavtool.io.images import encode_compressed, encode_image
-    from mavtool.io.writer import TYPESTORE
+    from mavtool.io.serialize import TYPESTORE
 
     T = TYPESTORE.types
     t0 = 1_000_000_000_000
@@ -841,7 +841,7 @@ def _write_with_logwriter(path: Path, fmt: str, compression: str | None, chunk_s
 def _write_with_mcap_library(path: Path, variant: str) -> None:
     from mcap.writer import CompressionType, IndexType, Writer
 
-    from mavtool.io.writer import _TS1, TYPESTORE, to_ros1
+    from mavtool.io.serialize import ROS1_TYPESTORE, TYPESTORE, to_ros1
 
     ros1 = variant == "ros1"
     recs = sorted(_log_records(), key=lambda r: r[2])
@@ -857,13 +857,13 @@ def _write_with_mcap_library(path: Path, variant: str) -> None:
         ids: dict[str, int] = {}
         for topic, msgtype, _t, _m in recs:
             if topic not in ids:
-                store = _TS1 if ros1 else TYPESTORE
+                store = ROS1_TYPESTORE if ros1 else TYPESTORE
                 text = store.generate_msgdef(msgtype, ros_version=1 if ros1 else 2)[0]
                 sid = w.register_schema(msgtype.replace("/msg/", "/") if ros1 else msgtype,
                                         "ros1msg" if ros1 else "ros2msg", text.encode())
                 ids[topic] = w.register_channel(topic, "ros1" if ros1 else "cdr", sid)
         for i, (topic, msgtype, t, msg) in enumerate(recs):
-            raw = _TS1.serialize_ros1(to_ros1(msg), msgtype) if ros1 else TYPESTORE.serialize_cdr(msg, msgtype)
+            raw = ROS1_TYPESTORE.serialize_ros1(to_ros1(msg), msgtype) if ros1 else TYPESTORE.serialize_cdr(msg, msgtype)
             w.add_message(ids[topic], log_time=t, data=bytes(raw), publish_time=t, sequence=i)
         w.add_metadata("fuzz", {"seed": "1"})
         w.finish()
@@ -873,7 +873,7 @@ def _write_sqlite_bag(folder: Path) -> None:
     from rosbags.rosbag2 import StoragePlugin
     from rosbags.rosbag2 import Writer as Writer2
 
-    from mavtool.io.writer import TYPESTORE
+    from mavtool.io.serialize import TYPESTORE
 
     recs = sorted(_log_records(), key=lambda r: r[2])
     with Writer2(folder, version=9, storage_plugin=StoragePlugin.SQLITE3) as w:

@@ -9,7 +9,9 @@ import pytest
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from mavtool.io.writer import TYPESTORE, LogWriter, _sorted_records
+from mavtool.io.mcap_records import sorted_records
+from mavtool.io.serialize import TYPESTORE
+from mavtool.io.writer import LogWriter
 
 T = TYPESTORE.types
 
@@ -25,7 +27,7 @@ def test_sorted_records_matches_python_reference() -> None:
         recs = [bytes(r) for p in pieces for r in p]
         order = rng.permutation(len(recs))
         ref = b"".join(recs[i] for i in order)
-        assert _sorted_records(pieces, order, lengths).tobytes() == ref, trial
+        assert sorted_records(pieces, order, lengths).tobytes() == ref, trial
 
 
 def _accel(i: int) -> object:
