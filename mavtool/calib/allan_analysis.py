@@ -24,20 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.calib.allan import default_taus, overlapping_adev_segments
+from mavtool.calib.allan_checks import check_stamps, check_varies
 from mavtool.calib.allan_ci import AdevInterval, adev_interval
 from mavtool.calib.allan_fit import AxisReading, FitParams, local_slopes, read_axis
-from mavtool.calib.imu_stream import (
-    ImuSeries,
-    ImuStreams,
-    StampReport,
-    check_finite,
-    check_magnitude,
-    check_stamps,
-    check_varies,
-    remove_duplicates,
-)
 from mavtool.diagnostics import collect_numeric_warnings
 from mavtool.errors import BadInput
+from mavtool.io.imu import ImuSeries, ImuStreams
+from mavtool.io.imu_checks import StampReport, check_finite, check_magnitude, remove_duplicates
 from mavtool.params import Params, load_yaml, params_from_document, params_from_mapping
 
 FloatArray = NDArray[np.float64]
@@ -326,7 +319,7 @@ def allan_from_path(
     show_progress: bool = False,
 ) -> AllanResult:
     """Read IMU samples from a log / csv / npz and analyse them (see :func:`analyse_streams`)."""
-    from mavtool.calib.imu_stream import read_imu
+    from mavtool.io.imu import read_imu
 
     streams = read_imu(path, accel_topic, gyro_topic, imu_topic, show_progress)
     return analyse_streams(streams, params)

@@ -8,7 +8,6 @@ trajectory (beyond ``tolerance``) have no pose.
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from os import PathLike
@@ -147,28 +146,3 @@ def read_camera_extrinsic(path: str | PathLike[str]) -> FloatArray:
     """The camera extrinsic (e.g. T_M_C from ``mavtool calib-mocap``) in a YAML or JSON file."""
     return read_transform(path, TRANSFORM_KEYS)
 
-
-POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-_STAMP = struct.Struct("<iII")  # header.stamp sec, nanosec; frame_id length (with its NUL)
-_POSE = struct.Struct("<7d")  # position x, y, z; orientation x, y, z, w
-
-
-def pose_stamped_cdr(raw: bytes) -> tuple[int, int, float, float, float, float, float, float, float] | None:
-    """(sec, nanosec, x, y, z, qw, qx, qy, qz) of a little-endian CDR geometry_msgs/PoseStamped
-    payload, read straight from the bytes (like :func:`mavtool.io.poses.pose_sample` of the
-    decoded message, without the generic decoder's cost per message and per log).
-
-    None when the payload is not such a message filling its bytes exactly (up to 3 bytes of
-    final padding): the caller then decodes it generically.
-    """
-    if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
-        return None
-    sec, nsec, n = _STAMP.unpack_from(raw, 4)
-    end_id = 16 + n
-    if n < 1 or end_id > len(raw) or raw[end_id - 1] != 0:
-        return None
-    pos = end_id + (-(end_id - 4) % 8)  # doubles align to 8 from the start of the CDR data
-    if not 0 <= len(raw) - (pos + _POSE.size) <= 3 or any(raw[pos + _POSE.size :]):
-        return None
-    x, y, z, qx, qy, qz, qw = _POSE.unpack_from(raw, pos)
-    return sec, nsec, x, y, z, qw, qx, qy, qz

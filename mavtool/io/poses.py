@@ -18,10 +18,11 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, matrix_to_quat_wxyz, quat_wxyz_to_matrix, se3, se3_inverse
+from mavtool.io.bounds import MAX_ABS_POSITION_M
 from mavtool.io.log import Log, is_log_path, open_log
 from mavtool.io.roles import TF_TYPES
 from mavtool.io.stamps import check_increasing
-from mavtool.io.trajfile import MAX_ABS_POSITION_M, MIN_QUATERNION_NORM
+from mavtool.io.trajfile import MIN_QUATERNION_NORM
 from mavtool.trajectory import Trajectory
 
 #: what a decoded message of the wrong shape raises when its fields are read

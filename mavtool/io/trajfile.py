@@ -32,6 +32,7 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
+from mavtool.io.bounds import MAX_ABS_POSITION_M, MAX_ABS_STAMP_S
 from mavtool.io.output import atomic_write
 from mavtool.trajectory import Trajectory
 
@@ -40,10 +41,6 @@ FORMATS: tuple[str, ...] = ("tum", "euroc", "kitti")
 
 _SEP = re.compile(r"[,\s]+")
 
-#: stamps must fit int64 nanoseconds (the unit of logs and EuRoC files): |t| < 2^63 ns, seconds
-MAX_ABS_STAMP_S = 9.2e9
-#: a position farther from the origin than this is not a trajectory in metres (the Moon is at 3.8e8 m)
-MAX_ABS_POSITION_M = 1e9
 #: largest entry of |R^T R - I| of a KITTI rotation block (files printed with 6 digits are near 1e-6)
 ROTATION_TOLERANCE = 1e-2
 #: a quaternion shorter than this is no rotation (unit quaternions are stored; normalised where used)

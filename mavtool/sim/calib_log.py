@@ -39,14 +39,15 @@ from numpy.typing import NDArray
 
 from mavtool.camera import PinholeCamera
 from mavtool.geometry import FloatArray, se3, se3_inverse
-from mavtool.io.output import to_jsonable, write_json
+from mavtool.io import rosmsg as rm
+from mavtool.io import truth as tr
+from mavtool.io.output import to_jsonable
 from mavtool.io.writer import LogWriter
 from mavtool.lie import so3_exp
 from mavtool.params import Params
 from mavtool.sim import mocap as mocap_model
-from mavtool.sim import truth as tr
 from mavtool.sim.depth_sensor import depth_from_render
-from mavtool.sim.generate import EPOCH_NS, WrittenLog, camera_info_message, image_message, written_log
+from mavtool.sim.generate import EPOCH_NS, WrittenLog, written_log
 from mavtool.sim.render import render, shade_infrared
 from mavtool.sim.shapes import Box, Primitive, Room
 
@@ -269,13 +270,13 @@ def generate_calib_mocap_log(
                              (DEPTH_INFO, "sensor_msgs/msg/CameraInfo"), (MAV, "geometry_msgs/msg/PoseStamped"),
                              *[(m, "geometry_msgs/msg/PoseStamped") for m in MARKERS]]:
             writer.add_topic(topic, mtype)
-        writer.add_metadata("mavtool.truth", {"json": json.dumps(truth_json, sort_keys=True)})
+        tr.write_metadata(writer, truth_json)
         writer.add_metadata("mavtool.calib_target", {"json": json.dumps(to_jsonable(meta), sort_keys=True)})
         tn = ns(t_moc)
-        writer.write_fixed_batch(MAV, tn, tn, tr.WORLD, tr.pose_values(mocap_model.noisy_poses(T_W_M_moc, mp, rng_mocap)))
+        writer.write_fixed_batch(MAV, tn, tn, rm.WORLD, rm.pose_values(mocap_model.noisy_poses(T_W_M_moc, mp, rng_mocap)))
         for k, topic in enumerate(MARKERS):
             pos = markers_W[k] + rng_mocap.normal(scale=mp.position_noise_m, size=(len(t_moc), 3))
-            writer.write_fixed_batch(topic, tn, tn, tr.WORLD, tr.pose_values(se3(np.broadcast_to(np.eye(3), (len(t_moc), 3, 3)), pos)))
+            writer.write_fixed_batch(topic, tn, tn, rm.WORLD, rm.pose_values(se3(np.broadcast_to(np.eye(3), (len(t_moc), 3, 3)), pos)))
         blurred_set = set(blurred)
         for i in progress(range(len(t_img)), len(t_img), "synth calib-mocap", enabled=show_progress):
             T_W_C = T_W_C_img[i]
@@ -285,13 +286,13 @@ def generate_calib_mocap_log(
             ir = board_image(ir, (rr.hit_id == 1) & (rr.normal_W[..., 0] < -0.5), T_W_C, cam, p, rng_ir)
             if i in blurred_set:
                 ir = _blur(ir, p.blur_px)
-            writer.write(IMAGE, stamp, image_message(stamp, tr.INFRA1_FRAME, ir, "mono8"))
-            writer.write(INFO, stamp, camera_info_message(stamp, tr.INFRA1_FRAME, cam))
+            writer.write(IMAGE, stamp, rm.image_message(stamp, rm.INFRA1_FRAME, ir, "mono8"))
+            writer.write(INFO, stamp, rm.camera_info_message(stamp, rm.INFRA1_FRAME, cam.camera_info_fields()))
             if p.depth_every and i % p.depth_every == 0:
                 depth = depth_from_render(rr, prims, T_W_C, cam, rng_depth)
-                writer.write(DEPTH, stamp, image_message(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
-                writer.write(DEPTH_INFO, stamp, camera_info_message(stamp, tr.DEPTH_FRAME, cam))
+                writer.write(DEPTH, stamp, rm.image_message(stamp, rm.DEPTH_FRAME, depth, "16UC1"))
+                writer.write(DEPTH_INFO, stamp, rm.camera_info_message(stamp, rm.DEPTH_FRAME, cam.camera_info_fields()))
     log = written_log(writer)
-    write_json(Path(str(out) + ".truth.json"), truth_json)
+    tr.write_sidecar(out, truth_json)
     out_truth: dict[str, Any] = truth_json
     return out_truth, log

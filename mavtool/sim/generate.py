@@ -18,7 +18,7 @@ Streams (topics and types as realsense-ros and vrpn_client_ros publish them):
 - ``/tf_static`` tf2_msgs/TFMessage once: mav_marker -> camera_imu_frame (T_M_I),
   camera_imu_frame -> camera_infra1_optical_frame (T_I_C), infra1 -> infra2 (baseline),
   infra1 -> camera_depth_optical_frame (identity).
-- Truth topics and static truth: :mod:`mavtool.sim.truth`.
+- Truth topics and static truth: :mod:`mavtool.io.truth`.
 
 Time: IMU and mocap stamps are true time. A camera image exposed at true time t is
 stamped ``t - shift`` (Kalibr's ``t_imu = t_cam + timeshift_cam_imu``, shift = 6.81776 ms,
@@ -28,7 +28,6 @@ the header stamp. Same seed and options: byte-identical message payloads.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Mapping
@@ -41,13 +40,13 @@ from numpy.typing import NDArray
 
 from mavtool import __version__
 from mavtool.camera import D435I_BASELINE_M, T_C1_C2, PinholeCamera
-from mavtool.io.output import write_json
+from mavtool.io import rosmsg as rm
+from mavtool.io import truth as tr
 from mavtool.io.writer import Format, LogWriter
 from mavtool.params import Params
 from mavtool.progress import progress
 from mavtool.sim import imu as imu_model
 from mavtool.sim import mocap as mocap_model
-from mavtool.sim import truth as tr
 from mavtool.sim.depth_sensor import DepthNoise, depth_from_render
 from mavtool.sim.render import render, render_infrared, shade_infrared
 from mavtool.sim.scene import Scene
@@ -56,9 +55,6 @@ FloatArray = NDArray[np.float64]
 EPOCH_NS = 1_700_000_000 * 1_000_000_000
 CAMERA_PHASE_S = 0.010
 """True time of the first camera exposure (s), after the shift so that stamps stay >= 0."""
-
-T_ = tr.T
-
 
 SEED_LIMIT = "[0, 4294967296)"
 """Seeds: the 32-bit unsigned integers (numpy's SeedSequence takes any non-negative integer)."""
@@ -173,18 +169,13 @@ def static_truth(scene: Scene, opts: SynthOptions, duration_s: float, b0: tuple[
             "T_A_B": "pose of frame B in frame A (4x4, maps points from B to A)",
             "frames": {
                 "W": "world (mocap), z up",
-                "I": f"IMU = body frame, FLU ({tr.IMU_FRAME})",
-                "C": f"left infrared camera, optical x right y down z forward ({tr.INFRA1_FRAME})",
-                "C2": f"right infrared camera ({tr.INFRA2_FRAME})",
-                "M": f"mocap marker frame of the MAV ({tr.MARKER_FRAME}, vrpn body 'mav')",
+                "I": f"IMU = body frame, FLU ({rm.IMU_FRAME})",
+                "C": f"left infrared camera, optical x right y down z forward ({rm.INFRA1_FRAME})",
+                "C2": f"right infrared camera ({rm.INFRA2_FRAME})",
+                "M": f"mocap marker frame of the MAV ({rm.MARKER_FRAME}, vrpn body 'mav')",
             },
             "time": "IMU and mocap stamps = true time; image stamp = exposure time - timeshift_cam_imu_s",
-            "truth_topics": {
-                "/truth/camera_pose": "PoseStamped T_W_C at every image stamp",
-                "/truth/imu_state": "Odometry: pose T_W_I, twist.linear v in W, twist.angular omega in I",
-                "/truth/imu_bias": "AccelStamped: accel.linear accel bias (m/s^2), accel.angular gyro bias (rad/s)",
-                "/truth/obstacles": "MarkerArray of CUBE markers (id, centre, yaw, size) at every depth stamp",
-            },
+            "truth_topics": dict(tr.TOPICS),
         },
         "cameras": {
             "infra1": cam1.to_dict(),
@@ -228,44 +219,14 @@ class _Topics:
     GYRO = "/camera/gyro/sample"
     IMU = "/camera/imu"
     TF_STATIC = "/tf_static"
-    CAM_POSE = "/truth/camera_pose"
-    IMU_STATE = "/truth/imu_state"
-    IMU_BIAS = "/truth/imu_bias"
-    OBSTACLES = "/truth/obstacles"
+    CAM_POSE = tr.CAMERA_POSE
+    IMU_STATE = tr.IMU_STATE
+    IMU_BIAS = tr.IMU_BIAS
+    OBSTACLES = tr.OBSTACLES
 
     @staticmethod
     def vrpn(body: str) -> str:
         return f"/vrpn_client_node/{body}/pose"
-
-
-def image_message(stamp_ns: int, frame: str, img: NDArray[Any], encoding: str) -> Any:
-    h, w = img.shape
-    return T_["sensor_msgs/msg/Image"](
-        header=tr.header(stamp_ns, frame),
-        height=h,
-        width=w,
-        encoding=encoding,
-        is_bigendian=0,
-        step=w * img.dtype.itemsize,
-        data=np.ascontiguousarray(img).view(np.uint8).reshape(-1),
-    )
-
-
-def camera_info_message(stamp_ns: int, frame: str, cam: PinholeCamera, baseline_m: float = 0.0) -> Any:
-    f = cam.camera_info_fields(baseline_m)
-    return T_["sensor_msgs/msg/CameraInfo"](
-        header=tr.header(stamp_ns, frame),
-        height=f["height"],
-        width=f["width"],
-        distortion_model=f["distortion_model"],
-        d=np.asarray(f["d"], dtype=np.float64),
-        k=np.asarray(f["k"], dtype=np.float64),
-        r=np.asarray(f["r"], dtype=np.float64),
-        p=np.asarray(f["p"], dtype=np.float64),
-        binning_x=0,
-        binning_y=0,
-        roi=T_["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
-    )
 
 
 def _imu_values(n: int, gyro: FloatArray | None, accel: FloatArray | None, var_g: float, var_a: float) -> FloatArray:
@@ -312,7 +273,6 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
     T_I_C = rig.T_I_C
     T_C_M = rig.mocap.T_C_M() if rig.mocap is not None else None
     truth = static_truth(scene, replace(opts, depth_rate_hz=depth_rate), duration, b0)
-    truth_json = json.dumps(truth_json_ready(truth), sort_keys=True)
 
     window = 1.0 if frames_ns.size else 30.0
     n_windows = max(math.ceil(duration / window), 1)
@@ -344,16 +304,16 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
             bodies = ["mav", *[ob.name for ob in scene.obstacles]]
             for b in bodies:
                 writer.add_topic(tp.vrpn(b), "geometry_msgs/msg/PoseStamped")
-        writer.add_metadata("mavtool.truth", {"json": truth_json})
+        tr.write_metadata(writer, truth)
 
         # ---- static transforms
         T_M_I = np.linalg.inv(T_C_M) @ np.linalg.inv(T_I_C) if T_C_M is not None else None
-        tfs = [tr.transform_stamped(EPOCH_NS, tr.IMU_FRAME, tr.INFRA1_FRAME, T_I_C)]
-        tfs.append(tr.transform_stamped(EPOCH_NS, tr.INFRA1_FRAME, tr.INFRA2_FRAME, T_C1_C2))
-        tfs.append(tr.transform_stamped(EPOCH_NS, tr.INFRA1_FRAME, tr.DEPTH_FRAME, np.eye(4)))
+        tfs = [rm.transform_stamped(EPOCH_NS, rm.IMU_FRAME, rm.INFRA1_FRAME, T_I_C)]
+        tfs.append(rm.transform_stamped(EPOCH_NS, rm.INFRA1_FRAME, rm.INFRA2_FRAME, T_C1_C2))
+        tfs.append(rm.transform_stamped(EPOCH_NS, rm.INFRA1_FRAME, rm.DEPTH_FRAME, np.eye(4)))
         if T_M_I is not None:
-            tfs.insert(0, tr.transform_stamped(EPOCH_NS, tr.MARKER_FRAME, tr.IMU_FRAME, T_M_I))
-        writer.write(tp.TF_STATIC, EPOCH_NS, T_["tf2_msgs/msg/TFMessage"](transforms=tfs))
+            tfs.insert(0, rm.transform_stamped(EPOCH_NS, rm.MARKER_FRAME, rm.IMU_FRAME, T_M_I))
+        writer.write(tp.TF_STATIC, EPOCH_NS, rm.tf_message(tfs))
 
         var_a = imu.noise.accel_white**2 * imu.accel_clock.rate_hz
         var_g = imu.noise.gyro_white**2 * imu.gyro_clock.rate_hz
@@ -369,8 +329,8 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
             ta, tg, acc, gyr, bias = iw.t_accel, iw.t_gyro, iw.accel, iw.gyro, iw.bias
             if ta.size or tg.size:
                 if rig.imu_mode == "separate":
-                    writer.write_fixed_batch(tp.ACCEL, _ns(ta), _ns(ta), tr.IMU_FRAME, _imu_values(len(ta), None, acc, var_g, var_a))
-                    writer.write_fixed_batch(tp.GYRO, _ns(tg), _ns(tg), tr.IMU_FRAME, _imu_values(len(tg), gyr, None, var_g, var_a))
+                    writer.write_fixed_batch(tp.ACCEL, _ns(ta), _ns(ta), rm.IMU_FRAME, _imu_values(len(ta), None, acc, var_g, var_a))
+                    writer.write_fixed_batch(tp.GYRO, _ns(tg), _ns(tg), rm.IMU_FRAME, _imu_values(len(tg), gyr, None, var_g, var_a))
                 else:
                     tx, ax = ta, acc
                     if last_accel is not None:
@@ -378,7 +338,7 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                         ax = np.concatenate([last_accel[1][None, :], acc])
                     if tx.size:
                         acc_g = np.stack([np.interp(tg, tx, ax[:, i]) for i in range(3)], axis=-1)
-                        writer.write_fixed_batch(tp.IMU, _ns(tg), _ns(tg), tr.IMU_FRAME, _imu_values(len(tg), gyr, acc_g, var_g, var_a))
+                        writer.write_fixed_batch(tp.IMU, _ns(tg), _ns(tg), rm.IMU_FRAME, _imu_values(len(tg), gyr, acc_g, var_g, var_a))
                     if ta.size:
                         last_accel = (float(ta[-1]), acc[-1])
                 # truth on the merged grid, decimated
@@ -390,10 +350,10 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                 st = scene.mav.state(tt)
                 tns = _ns(tt)
                 writer.write_fixed_batch(
-                    tp.IMU_STATE, tns, tns, tr.WORLD, tr.odometry_values(st.T_W_X, st.v_W, st.omega_X), tr.IMU_FRAME
+                    tp.IMU_STATE, tns, tns, rm.WORLD, rm.odometry_values(st.T_W_X, st.v_W, st.omega_X), rm.IMU_FRAME
                 )
                 writer.write_fixed_batch(
-                    tp.IMU_BIAS, tns, tns, tr.IMU_FRAME, np.concatenate([bias.b_a[keep], bias.b_g[keep]], axis=1)
+                    tp.IMU_BIAS, tns, tns, rm.IMU_FRAME, np.concatenate([bias.b_a[keep], bias.b_g[keep]], axis=1)
                 )
             # ---- mocap
             if rig.mocap is not None and T_C_M is not None:
@@ -402,7 +362,7 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                     tns = _ns(tm)
                     T_W_M = scene.mav.state(tm).T_W_X @ T_I_C @ T_C_M
                     meas = mocap_model.noisy_poses(T_W_M, rig.mocap, r_mocap)
-                    writer.write_fixed_batch(tp.vrpn("mav"), tns, tns, tr.WORLD, tr.pose_values(meas))
+                    writer.write_fixed_batch(tp.vrpn("mav"), tns, tns, rm.WORLD, rm.pose_values(meas))
                     for ob in scene.obstacles:
                         c, _, yaw = ob.motion.centre_yaw(tm)
                         T_W_O = np.zeros((len(tm), 4, 4))
@@ -411,7 +371,7 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                         T_W_O[:, 2, 2] = T_W_O[:, 3, 3] = 1.0
                         T_W_O[:, :3, 3] = c
                         meas = mocap_model.noisy_poses(T_W_O, rig.mocap, r_mocap)
-                        writer.write_fixed_batch(tp.vrpn(ob.name), tns, tns, tr.WORLD, tr.pose_values(meas))
+                        writer.write_fixed_batch(tp.vrpn(ob.name), tns, tns, rm.WORLD, rm.pose_values(meas))
             # ---- camera frames whose stamp lies in the window
             lo = np.rint((w0 + shift) * 1e9)
             hi = np.rint((w1 + shift) * 1e9)
@@ -420,7 +380,7 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                 t_sel = sel * 1e-9
                 T_W_C_all = scene.mav.state(t_sel).T_W_X @ T_I_C
                 cam_stamps = _ns(t_sel - shift)
-                writer.write_fixed_batch(tp.CAM_POSE, cam_stamps, cam_stamps, tr.WORLD, tr.pose_values(T_W_C_all))
+                writer.write_fixed_batch(tp.CAM_POSE, cam_stamps, cam_stamps, rm.WORLD, rm.pose_values(T_W_C_all))
                 for k, t_key in enumerate(sel.tolist()):
                     t_true = float(t_sel[k])
                     stamp = int(cam_stamps[k])
@@ -429,32 +389,25 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                     rr = render(prims, T_W_C, cam1)
                     if t_key in depth_ns:
                         depth = depth_from_render(rr, prims, T_W_C, cam1, r_depth, opts.depth_noise)
-                        writer.write(tp.DEPTH, stamp, image_message(stamp, tr.DEPTH_FRAME, depth, "16UC1"))
-                        writer.write(tp.INFOD, stamp, camera_info_message(stamp, tr.DEPTH_FRAME, cam1))
+                        writer.write(tp.DEPTH, stamp, rm.image_message(stamp, rm.DEPTH_FRAME, depth, "16UC1"))
+                        writer.write(tp.INFOD, stamp, rm.camera_info_message(stamp, rm.DEPTH_FRAME, cam1.camera_info_fields()))
                         if scene.obstacles:
                             states = scene.obstacle_states(t_true)
                             centres = np.array([s[1] for s in states])
                             yaws = np.array([s[2] for s in states])
                             writer.write(
-                                tp.OBSTACLES, stamp, tr.obstacle_markers(stamp, obstacle_ids, centres, yaws, obstacle_sizes)
+                                tp.OBSTACLES, stamp, rm.obstacle_markers(stamp, obstacle_ids, centres, yaws, obstacle_sizes)
                             )
                     if t_key in ir_ns:
                         ir1 = shade_infrared(rr, prims, T_W_C, cam1, r_ir, exposure_noise_std=rig.exposure_noise_std)
                         ir2 = render_infrared(prims, T_W_C @ T_C1_C2, cam2, r_ir, exposure_noise_std=rig.exposure_noise_std)
-                        writer.write(tp.INFRA1, stamp, image_message(stamp, tr.INFRA1_FRAME, ir1, "mono8"))
-                        writer.write(tp.INFRA2, stamp, image_message(stamp, tr.INFRA2_FRAME, ir2, "mono8"))
-                        writer.write(tp.INFO1, stamp, camera_info_message(stamp, tr.INFRA1_FRAME, cam1))
-                        writer.write(tp.INFO2, stamp, camera_info_message(stamp, tr.INFRA2_FRAME, cam2, D435I_BASELINE_M))
+                        writer.write(tp.INFRA1, stamp, rm.image_message(stamp, rm.INFRA1_FRAME, ir1, "mono8"))
+                        writer.write(tp.INFRA2, stamp, rm.image_message(stamp, rm.INFRA2_FRAME, ir2, "mono8"))
+                        writer.write(tp.INFO1, stamp, rm.camera_info_message(stamp, rm.INFRA1_FRAME, cam1.camera_info_fields()))
+                        writer.write(tp.INFO2, stamp, rm.camera_info_message(stamp, rm.INFRA2_FRAME, cam2.camera_info_fields(D435I_BASELINE_M)))
             writer.flush()
     log = written_log(writer)
-    truth_path = Path(str(out) + ".truth.json")
-    write_json(truth_path, truth)
+    truth_path = tr.write_sidecar(out, truth)
     wall = time.perf_counter() - wall0
     return SynthSummary(str(out), str(truth_path), scene.name, opts.fmt, opts.seed, duration, wall, log.topics, log.size_bytes)
 
-
-def truth_json_ready(obj: Any) -> Any:
-    """The static truth with numpy values turned into JSON types (as written to the sidecar)."""
-    from mavtool.io.output import to_jsonable
-
-    return to_jsonable(obj)

@@ -10,10 +10,11 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from mavtool.calib import imu_stream
-from mavtool.calib.imu_stream import ImuSeries, check_stamps, read_imu, remove_duplicates
+from mavtool.calib.allan_checks import check_stamps
 from mavtool.cli import cli
 from mavtool.errors import BadInput
+from mavtool.io.imu import ImuSeries, ImuStreams, read_imu, read_imu_log
+from mavtool.io.imu_checks import remove_duplicates
 
 T0 = 1_700_000_000_000_000_000
 KALIBR_KEYS = {
@@ -137,15 +138,14 @@ def _write_log(path: Path, fmt: str, united: bool, n_a: int = 3000, n_g: int = 4
 
 
 @pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2"])
-def test_log_fast_path_equals_generic_decode(tmp_path: Path, fmt: str, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_log_fast_path_equals_generic_decode(tmp_path: Path, fmt: str) -> None:
     path = tmp_path / ("imu.bag" if fmt == "ros1" else "imu.mcap" if fmt == "mcap" else "imu_bag")
     ta, va, tg, vg = _write_log(path, fmt, united=False)
     fast = read_imu(path)
     assert fast.accel.topic == "/camera/accel/sample" and fast.gyro.topic == "/camera/gyro/sample"
     assert np.array_equal(fast.accel.t_ns, ta) and np.array_equal(fast.accel.values, va)
     assert np.array_equal(fast.gyro.t_ns, tg) and np.array_equal(fast.gyro.values, vg)
-    monkeypatch.setattr(imu_stream, "layout_candidates", lambda raw: [])  # force Message.decode()
-    slow = read_imu(path)
+    slow = read_imu_log(path, fast=False)  # every message through Message.decode()
     for a, b in ((fast.accel, slow.accel), (fast.gyro, slow.gyro)):
         assert np.array_equal(a.t_ns, b.t_ns) and np.array_equal(a.values, b.values)
 
@@ -229,7 +229,6 @@ def test_euroc_csv(shared_data: Path) -> None:
 def test_quantised_sensor_topic_keeps_its_repeats() -> None:
     """Exact repeats on a sensor's own topic are real (coarse quantisation), never 'held' copies."""
     from mavtool.calib.allan_analysis import analyse_streams
-    from mavtool.calib.imu_stream import ImuStreams
 
     rng = np.random.default_rng(2)
     n = 20_000

@@ -18,7 +18,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mavtool.errors import BadInput
-from mavtool.io.trajfile import MAX_ABS_POSITION_M, MAX_ABS_STAMP_S, read_trajectory
+from mavtool.io.bounds import MAX_ABS_POSITION_M, MAX_ABS_STAMP_S
+from mavtool.io.trajfile import read_trajectory
 from tests.io import fuzzing
 
 FUZZ = settings(max_examples=600, derandomize=True, database=None, deadline=None,
