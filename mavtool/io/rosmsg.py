@@ -3,8 +3,9 @@
 Units and frames: stamps int ns (header ``stamp`` = sec, nanosec); positions and scales m;
 yaws rad about z of the message's frame; quaternions (w, x, y, z) where given as arrays.
 Marker arrays: the obstacle truth of synthetic logs (:func:`obstacle_markers`, CUBE per
-obstacle), and the detections and tracks of a detection run (:func:`detection_markers`,
-from plain arrays: :class:`MarkedBoxes`, :class:`MarkedTracks`). Fixed-layout value rows
+obstacle), the detections and tracks of a detection run (:func:`detection_markers`, from
+plain arrays: :class:`MarkedBoxes`, :class:`MarkedTracks`) and the obstacle ellipsoids of
+planning runs (:func:`ellipsoid_marker`, with plans as :func:`yaw_path`). Fixed-layout value rows
 (:func:`pose_values`, :func:`odometry_values`) feed
 :func:`mavtool.io.serialize.fixed_layout_payloads`.
 """
@@ -121,6 +122,21 @@ def marker(
         mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
         mesh_use_embedded_materials=False,
     )
+
+
+def yaw_path(stamp_ns: int, p: FloatArray, yaw: FloatArray, dt: float, frame_id: str = WORLD) -> Any:
+    """nav_msgs/Path of poses p (n, 3) m with yaws (n,) rad about z, pose k stamped
+    ``stamp_ns + round(k dt 1e9)`` (dt in s)."""
+    poses = [pose_stamped(stamp_ns + round(k * dt * 1e9), frame_id, p[k], float(yaw[k])) for k in range(len(p))]
+    return path(stamp_ns, frame_id, poses)
+
+
+def ellipsoid_marker(stamp_ns: int, oid: int, p: FloatArray, semi_axes: FloatArray | Sequence[float], yaw: float) -> Any:
+    """SPHERE marker (ns ``obstacles``, id ``oid``, yellow, frame ``world``, lifetime 0.2 s) of
+    an ellipsoid with centre p (m), semi-axes (3,) m and yaw (rad): scale = 2 x semi-axes."""
+    scale = [2 * float(a) for a in semi_axes[:3]]
+    return marker(stamp_ns, "obstacles", oid, SPHERE, p, yaw, scale, (1.0, 0.8, 0.0, 0.6),
+                  lifetime_ns=200_000_000, texture_header=(stamp_ns, WORLD))
 
 
 def marker_array(markers: Sequence[Any]) -> Any:
