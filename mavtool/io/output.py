@@ -29,9 +29,10 @@ from typing import IO, Any, Literal
 import numpy as np
 
 from mavtool.errors import BadInput, UsageError
+from mavtool.io.truth import SIDECAR_SUFFIX
 
 #: file names that belong to an input log of the same name (``LOG`` + suffix)
-SIDECAR_SUFFIXES: tuple[str, ...] = (".truth.json",)
+SIDECAR_SUFFIXES: tuple[str, ...] = (SIDECAR_SUFFIX,)
 
 OutputKind = Literal["file", "dir", "log"]
 

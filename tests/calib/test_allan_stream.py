@@ -82,8 +82,9 @@ def test_stamp_checks() -> None:
     assert rep.n_gaps == 1 and rep.dropped_samples == 3
     assert rep.segments == ((0, 400), (400, 997))
     assert rep.largest_gap_s == pytest.approx(0.016)
-    with pytest.raises(BadInput, match=r"1 gap\(s\).*refusing"):
+    with pytest.raises(BadInput, match=r"1 gap\(s\).*refusing") as exc:
         check_stamps(gap, "f", "/imu", gaps="refuse")
+    assert str(exc.value).endswith("; use gaps= split to pool the gap-free segments")
     with pytest.raises(BadInput, match="too short"):
         check_stamps(t[:2], "f", "/imu")
 
@@ -196,7 +197,7 @@ def test_cli_bad_inputs(tmp_path: Path, table_data: tuple) -> None:
     gap = np.concatenate([t[:30_000], t[30_000:] + 2_000_000_000])
     write_table(tmp_path / "gap.npz", gap, a, g)
     res = runner.invoke(cli, ["allan", str(tmp_path / "gap.npz"), "--gaps", "refuse"])
-    assert res.exit_code == 3 and "refusing" in res.output
+    assert res.exit_code == 3 and "refusing to average over them; use --gaps split" in res.output
     res = runner.invoke(cli, ["allan", str(tmp_path / "gap.npz"), "--json", str(tmp_path / "g.json")])
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "g.json").read_text())["accel"]["stamp_checks"]["n_segments"] == 2
