@@ -44,7 +44,7 @@ class MarkerLog:
 
     def add(self, stamp_ns: int, depth: np.ndarray, T_W_C: FloatArray | None, boxes: MarkedBoxes, tracks: MarkedTracks) -> None:
         """One frame: the depth image (uint16 mm or float32 m), T_W_C (4x4) or None, what to draw."""
-        from mavtool.io.images import encode_image
+        from mavtool.io.image_encode import encode_image
 
         enc = "16UC1" if depth.dtype == np.uint16 else "32FC1"
         self.writer.write(DEPTH_TOPIC, stamp_ns, encode_image(depth, enc, stamp_ns=stamp_ns, frame_id=DEPTH_FRAME))

@@ -1,4 +1,4 @@
-"""Decoding and encoding ROS images: sensor_msgs Image and CompressedImage (jpeg, png, compressedDepth).
+"""Decoding ROS images: sensor_msgs Image and CompressedImage (jpeg, png, compressedDepth).
 
 Raw encodings: mono8 / 8UC1, mono16 / 16UC1, 32FC1, rgb8, bgr8, rgba8, bgra8 (also 8UC3 /
 8UC4), with the big-endian flag and row padding (``step``). Arrays come back as
@@ -12,7 +12,7 @@ inf = no data; :func:`depth_to_metres` turns either into float32 metres with NaN
 invalid pixels. compressedDepth payloads are the 12-byte ROS header (int32 format,
 float32 depthQuantA, float32 depthQuantB, little-endian) followed by a PNG: 16UC1 as is,
 32FC1 as inverse depth quantised ``q = A / d + B`` (0 = invalid), decoded as
-``d = A / (q - B)``.
+``d = A / (q - B)``. Encoding: :mod:`mavtool.io.image_encode`.
 
 Compressed payloads must be PNG or JPEG. Their structure is checked before OpenCV sees them
 (chunk and segment lengths against the payload size, PNG CRCs, the end chunk / marker), and
@@ -414,106 +414,3 @@ def depth_to_metres(
         out[~(np.isfinite(out) & (out > 0))] = np.nan
         return out
     raise _bad(f"encoding {encoding!r} is not a depth encoding (16UC1 millimetres or 32FC1 metres)", path, topic)
-
-
-# ------------------------------------------------------------------------------ encode
-
-
-def _header(stamp_ns: int, frame_id: str) -> Any:
-    from mavtool.io.log_decode import default_typestore
-
-    types = default_typestore("ros2").types
-    stamp = types["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-    return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
-
-
-def encode_image(
-    arr: np.ndarray, encoding: str, *, stamp_ns: int = 0, frame_id: str = "", bigendian: bool = False, pad: int = 0
-) -> Any:
-    """A sensor_msgs/msg/Image (rosbags ROS 2 class) holding ``arr`` in ``encoding``.
-
-    ``pad`` extra bytes end each row (step = width * bytes per pixel + pad).
-    """
-    if encoding not in ENCODINGS:
-        raise ValueError(f"unsupported image encoding {encoding!r}")
-    kind, ch = ENCODINGS[encoding]
-    a = np.asarray(arr)
-    h, w = a.shape[:2]
-    if (a.ndim == 2 and ch != 1) or (a.ndim == 3 and a.shape[2] != ch) or a.ndim not in (2, 3):
-        raise ValueError(f"array of shape {a.shape} does not fit encoding {encoding}")
-    dtype = np.dtype(kind).newbyteorder(">" if bigendian else "<")
-    rows = a.astype(dtype).reshape(h, -1).view(np.uint8)
-    step = rows.shape[1] + pad
-    buf = np.zeros((h, step), dtype=np.uint8)
-    buf[:, : rows.shape[1]] = rows
-    from mavtool.io.log_decode import default_typestore
-
-    image = default_typestore("ros2").types["sensor_msgs/msg/Image"]
-    return image(
-        header=_header(stamp_ns, frame_id), height=h, width=w, encoding=encoding,
-        is_bigendian=int(bigendian), step=step, data=buf.reshape(-1),
-    )
-
-
-def encode_compressed(
-    arr: np.ndarray,
-    fmt: str = "png",
-    *,
-    encoding: str | None = None,
-    stamp_ns: int = 0,
-    frame_id: str = "",
-    jpeg_quality: int = 95,
-    depth_max_m: float = DEPTH_MAX_M,
-    depth_quantization: float = DEPTH_QUANTIZATION,
-) -> Any:
-    """A sensor_msgs/msg/CompressedImage of ``arr``.
-
-    ``fmt`` 'png' or 'jpeg' (colour arrays are taken in the order of ``encoding``, BGR by
-    default), or 'compressedDepth' with ``encoding`` '16UC1' (uint16 millimetres) or
-    '32FC1' (float32 metres, quantised as inverse depth with ``depth_quantization``
-    and ``depth_max_m`` as compressed_depth_image_transport does).
-    """
-    import cv2
-
-    a = np.asarray(arr)
-    if fmt == "compressedDepth":
-        enc = encoding or ("32FC1" if a.dtype.kind == "f" else "16UC1")
-        if enc == "16UC1":
-            header = struct.pack("<iff", 0, 0.0, 0.0)
-            img = a.astype(np.uint16)
-        elif enc == "32FC1":
-            quant_a = np.float32(depth_quantization * (depth_quantization + 1.0))
-            quant_b = np.float32(1.0 - quant_a / depth_max_m)
-            d = a.astype(np.float32)
-            valid = np.isfinite(d) & (d > 0) & (d < depth_max_m)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                q = np.where(valid, quant_a / d + quant_b, 0.0)
-            img = np.clip(np.rint(q), 0, 65535).astype(np.uint16)
-            header = struct.pack("<iff", 0, float(quant_a), float(quant_b))
-        else:
-            raise ValueError(f"compressedDepth needs encoding 16UC1 or 32FC1, got {enc!r}")
-        ok, png = cv2.imencode(".png", img)
-        if not ok:
-            raise ValueError("PNG encoding failed")
-        data = np.frombuffer(header + png.tobytes(), dtype=np.uint8)
-        text = f"{enc}; compressedDepth png"
-    elif fmt in ("png", "jpeg"):
-        enc = encoding or ("mono8" if a.ndim == 2 else "bgr8")
-        img = a
-        if a.ndim == 3 and enc == "rgb8":
-            img = a[:, :, ::-1]
-        elif a.ndim == 3 and enc == "rgba8":
-            img = a[:, :, [2, 1, 0, 3]]
-        params = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality] if fmt == "jpeg" else []
-        ok, buf = cv2.imencode(".jpg" if fmt == "jpeg" else ".png", np.ascontiguousarray(img), params)
-        if not ok:
-            raise ValueError(f"{fmt} encoding failed")
-        data = buf.reshape(-1)
-        target = "bgr8" if a.ndim == 3 else enc
-        text = f"{enc}; {fmt} compressed {target}"
-    else:
-        raise ValueError(f"unsupported compressed format {fmt!r}")
-    from mavtool.io.log_decode import default_typestore
-
-    compressed = default_typestore("ros2").types["sensor_msgs/msg/CompressedImage"]
-    return compressed(header=_header(stamp_ns, frame_id), format=text, data=data)

@@ -28,12 +28,12 @@ from mavtool.errors import BadInput
 from mavtool.io.log_base import Backend, Message, TopicInfo
 from mavtool.io.log_mcap import McapBackend, merge_messages
 from mavtool.io.log_rosbags import RosbagsBackend, describe_error, rosbags_problem, storage_stats
+from mavtool.io.mcap_records import MAGIC as MCAP_MAGIC
 from mavtool.io.stamps import stamp_ns
 
 __all__ = ["Log", "Message", "TopicInfo", "is_log_path", "open_log", "stamp_ns"]
 
 ROS1_MAGIC = b"#ROSBAG V2.0"
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 STORAGE_SUFFIXES = (".db3", ".mcap")
 

@@ -20,7 +20,8 @@ from urllib.parse import quote
 from mavtool.errors import BadInput
 from mavtool.io.log_base import Decoder, Message, TopicInfo
 from mavtool.io.log_decode import connection_typestore, default_typestore, make_decoder
-from mavtool.io.log_mcap import MAX_LOG_TIME_NS, McapBackend, mcap_topic_stats
+from mavtool.io.log_mcap import McapBackend, mcap_topic_stats
+from mavtool.io.mcap_checks import MAX_LOG_TIME_NS
 from mavtool.io.roles import normalize_msgtype, topic_role
 
 Stats = dict[str, tuple[int, int | None, int | None]]
@@ -48,12 +49,12 @@ _LZ4_MAGIC = b"\x04\x22\x4d\x18"
 
 def _check_lz4_frame(raw: bytes, chunk_pos: int) -> None:
     """ValueError when an lz4 chunk's frame declares more bytes than its data can hold (the
-    decompressor would allocate them first); see :data:`mavtool.io.log_mcap.MAX_RATIO`."""
+    decompressor would allocate them first); see :data:`mavtool.io.mcap_checks.MAX_RATIO`."""
     if not raw.startswith(_LZ4_MAGIC):
         return
     import lz4.frame
 
-    from mavtool.io.log_mcap import MAX_RATIO, RATIO_SLACK
+    from mavtool.io.mcap_checks import MAX_RATIO, RATIO_SLACK
 
     content = int(lz4.frame.get_frame_info(raw[:32]).get("content_size", 0))
     if content > MAX_RATIO["lz4"] * len(raw) + RATIO_SLACK:

@@ -768,7 +768,7 @@ def check_trajectory(traj: Any) -> None:
 # ------------------------------------------------------------------------------ logs
 def _log_records() -> list[tuple[str, str, int, Any]]:
     """Small content of every kind the readers decode: IMU, poses, TF, raw / compressed / depth images, a string."""
-    from mavtool.io.images import encode_compressed, encode_image
+    from mavtool.io.image_encode import encode_compressed, encode_image
     from mavtool.io.serialize import TYPESTORE
 
     T = TYPESTORE.types
@@ -1058,8 +1058,8 @@ IMAGE_FORMATS = (
 
 def image_seeds() -> list[Seed]:
     """Raw images of every encoding (padded rows, big-endian), PNG / JPEG, and compressedDepth 16UC1 / 32FC1."""
+    from mavtool.io.image_encode import encode_compressed, encode_image
     from mavtool.io.images import ENCODINGS as IMG_ENCODINGS
-    from mavtool.io.images import encode_compressed, encode_image
 
     y, x = np.mgrid[0:5, 0:7]
     seeds: list[Seed] = []

@@ -20,7 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mavtool.errors import BadInput
-from mavtool.io.images import decode_image, encode_compressed, encode_image
+from mavtool.io.image_encode import encode_compressed, encode_image
+from mavtool.io.images import decode_image
 from tests.io import fuzzing
 
 FUZZ = settings(max_examples=800, derandomize=True, database=None, deadline=None,

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from mavtool.errors import BadInput
-from mavtool.io.images import ENCODINGS, decode_image, depth_to_metres, encode_compressed, encode_image
+from mavtool.io.image_encode import encode_compressed, encode_image
+from mavtool.io.images import ENCODINGS, decode_image, depth_to_metres
 from mavtool.io.log_decode import default_typestore
 
 RNG = np.random.default_rng(7)
