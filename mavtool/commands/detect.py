@@ -130,6 +130,19 @@ def gate_value(ctx: click.Context, param: click.Parameter, value: float | None) 
     return value
 
 
+
+def marked(cubes: Any, tracks: Any) -> tuple[Any, Any]:
+    """(MarkedBoxes, MarkedTracks) of a frame's cubes and tracks (h2/perception owns this conversion)."""
+    import numpy as np
+
+    from mavtool.detect.ellipsoid import SQRT3_2
+    from mavtool.io.rosmsg import MarkedBoxes, MarkedTracks
+
+    x = np.array([tk.x for tk in tracks], dtype=np.float64).reshape(-1, 9)
+    yaw = np.array([tk.yaw for tk in tracks], dtype=np.float64)
+    return (MarkedBoxes(cubes.p_W, cubes.yaw, cubes.size),
+            MarkedTracks([tk.id for tk in tracks], x[:, :3], x[:, 3:6], yaw, x[:, 6:], 2.0 * SQRT3_2 * x[:, 6:]))
+
 @click.command("detect")
 @click.option("--bag", "log_path", required=True, type=click.Path(path_type=Path),
               help="Log: ROS 1 bag, ROS 2 bag or MCAP.")
@@ -202,13 +215,13 @@ def detect(
 
     writer = None
     if mcap_out is not None:
-        from mavtool.detect.markers import MarkerLog
+        from mavtool.io.detection_log import MarkerLog
 
         writer = MarkerLog(mcap_out)
 
     def on_frame(frame: Any, img: Any) -> None:
         if writer is not None:
-            writer.add(frame.stamp_ns, img, frame.T_W_C, frame.cubes, frame.tracks)
+            writer.add(frame.stamp_ns, img, frame.T_W_C, *marked(frame.cubes, frame.tracks))
 
     def bar(items: Any, n: int) -> Any:
         return progress(items, length=n, label="detect", enabled=not quiet)

@@ -153,11 +153,12 @@ def _guard(out: Path, fmt: str, config_path: Path | None, json_path: Path | None
     """Outputs against inputs and writable (exit 2 / 3), and ``--out`` a log of this kind (exit 2)."""
     from mavtool.errors import UsageError
     from mavtool.io.output import Output, guard_outputs
+    from mavtool.io.truth import SIDECAR_SUFFIX
     from mavtool.io.writer import check_output_path
 
     guard_outputs(
         [config_path],
-        [Output("--out", out, kind="log", sidecars=(".truth.json",), folder=fmt == "ros2"), Output("--json", json_path)],
+        [Output("--out", out, kind="log", sidecars=(SIDECAR_SUFFIX,), folder=fmt == "ros2"), Output("--json", json_path)],
     )
     try:
         check_output_path(out, fmt)  # type: ignore[arg-type]
@@ -171,6 +172,7 @@ def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | Non
     import time
 
     from mavtool.io.output import write_json
+    from mavtool.io.truth import sidecar_path
     from mavtool.sim.generate import SynthSummary
     from mavtool.sim.log_budget import calib_need, check_need, sysid_need
     from mavtool.table import render_table
@@ -195,7 +197,7 @@ def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | Non
     with _disk_full(out):
         _, log = getattr(mod, func)(out, opts.fmt, opts.seed, duration_s, **kwargs)
     wall = time.perf_counter() - t0
-    summary = SynthSummary(str(out), f"{out}.truth.json", scenario, opts.fmt, opts.seed, duration_s, wall, dict(log.topics), log.size_bytes)
+    summary = SynthSummary(str(out), str(sidecar_path(out)), scenario, opts.fmt, opts.seed, duration_s, wall, dict(log.topics), log.size_bytes)
     rows = [[n, t, c] for n, (t, c) in summary.topics.items()]
     click.echo(render_table(["topic", "type", "messages"], rows, title=f"{out} ({opts.fmt})"))
     click.echo(render_table(["scenario", "seed", "log s", "wall s", "real-time factor"], [[scenario, opts.seed, duration_s, wall, summary.realtime_factor]]))

@@ -20,13 +20,12 @@ Per-frame overhead: frames whose pose is settled are processed in batches of
 ``BATCH_FRAMES`` (one pose interpolation and one batched detection per batch, the same
 poses and detections as one by one; the tracker then steps through them in order); the
 truth MarkerArrays and PoseStamped camera poses of ROS 2 logs are read straight from their
-CDR payloads (:func:`mavtool.detect.markers.cube_rows_cdr`,
-:func:`mavtool.detect.poses.pose_stamped_cdr`), with the generic decoder for anything else.
+CDR payloads (:func:`mavtool.io.cdr.cube_rows_cdr`,
+:func:`mavtool.io.cdr.pose_stamped_cdr`), with the generic decoder for anything else.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from collections import deque
 from collections.abc import Callable, Generator, Iterable, Iterator
@@ -43,24 +42,20 @@ from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, FrameDetections, check_depth, detect_maps
 from mavtool.detect.evaluate import FacadeErrors, TrackingErrors, TruthBoxes, evaluate_tracking
 from mavtool.detect.params import ObstacleParams
-from mavtool.detect.poses import (
-    POSE_STAMPED,
-    CameraPoses,
-    StreamingCameraPoses,
-    pose_stamped_cdr,
-    read_camera_extrinsic,
-)
+from mavtool.detect.poses import CameraPoses, StreamingCameraPoses, read_camera_extrinsic
 from mavtool.detect.udepth import UDepth, udepth_map
 from mavtool.errors import BadInput, UsageError
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, yaw_matrix
+from mavtool.io import truth as io_truth
+from mavtool.io.bounds import MAX_ABS_POSITION_M
+from mavtool.io.cdr import POSE_STAMPED, cube_rows_cdr, pose_stamped_cdr
 from mavtool.io.extrinsics import parse_transform
 from mavtool.io.forkread import fork_available, forked
 from mavtool.io.prefetch import AHEAD as PREFETCH_AHEAD
 from mavtool.io.prefetch import prefetched
-from mavtool.metrics.checks import MAX_ABS_POSITION_M
 from mavtool.track.tracker import Track, Tracker
 
-TRUTH_OBSTACLES = "/truth/obstacles"
+TRUTH_OBSTACLES = io_truth.OBSTACLES
 #: depth frames held back at most while waiting for a later pose (2 s at 60 Hz)
 MAX_PENDING_FRAMES = 120
 #: frames whose poses are interpolated together (the per-call cost of the interpolation dominates)
@@ -68,7 +63,7 @@ BATCH_FRAMES = 32
 #: shared slots of the forked reader: two batches and some lead (frames held back longer for a
 #: late pose come over whole through the pipe)
 READER_SLOTS = 2 * BATCH_FRAMES + 32
-TRUTH_CAMERA = "/truth/camera_pose"
+TRUTH_CAMERA = io_truth.CAMERA_POSE
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
 MAV_HINTS = ("mav", "bebop", "drone", "quad", "uav", "robot", "camera")
 #: largest obstacle edge of ``--obstacle-sizes``, m (a building; beyond the camera's range anyway)
@@ -138,21 +133,7 @@ def runtime_stats(x: FloatArray) -> dict[str, float]:
 
 def truth_metadata(log: Any, path: Path) -> dict[str, Any] | None:
     """The synthetic generator's static truth (MCAP metadata or the sidecar JSON), if any."""
-    meta = log.metadata().get("mavtool.truth")
-    if meta and "json" in meta:
-        try:
-            data: dict[str, Any] = json.loads(meta["json"])
-            return data
-        except json.JSONDecodeError:
-            pass
-    side = Path(str(path) + ".truth.json")
-    if side.is_file():
-        try:
-            data = json.loads(side.read_text())
-            return data
-        except (OSError, json.JSONDecodeError):
-            return None
-    return None
+    return io_truth.read_truth(log, path)
 
 
 def image_topics(log: Any) -> list[str]:
@@ -335,8 +316,7 @@ def cube_rows(msg: Any) -> CubeRows:
 def _truth_message(m: Any, cdr: bool) -> tuple[int, CubeRows]:
     """Stamp (ns: the earliest marker stamp, else the log time) and :func:`cube_rows` of one
     ``/truth/obstacles`` message; read straight from the payload when ``cdr`` and it has a
-    known layout (:func:`mavtool.detect.markers.cube_rows_cdr`), else decoded."""
-    from mavtool.detect.markers import cube_rows_cdr
+    known layout (:func:`mavtool.io.cdr.cube_rows_cdr`), else decoded."""
     from mavtool.io.log import stamp_ns
 
     fast = cube_rows_cdr(m.raw) if cdr else None

@@ -47,19 +47,13 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
+from mavtool.io.bounds import MAX_ABS_POSITION_M, MAX_ABS_STAMP_S
 from mavtool.metrics.align import Alignment
 from mavtool.metrics.scale import ScaleError
 from mavtool.trajectory import Trajectory
 
 Side = Literal["ref", "est"]
 
-# The bounds the trajectory file reader (mavtool.io.trajfile) applies, here for every source
-# (logs, library callers):
-#: positions beyond this [m] (beyond the Moon's orbit) are corrupt, not a trajectory; their
-#: squares would also overflow the closed-form alignment near 1e154 m
-MAX_ABS_POSITION_M = 1e9
-#: stamps beyond this [s] do not fit int64 nanoseconds: not seconds (nanoseconds in a TUM file, say)
-MAX_ABS_STAMP_S = 9.2e9
 #: a rotation part with an entry of |R^T R - I| above this is not a rotation
 ROTATION_ORTHONORMAL_TOL = 1e-2
 #: a spread below this [m] is no motion at all

@@ -174,17 +174,16 @@ def replay_to_json(r: ReplayResult) -> dict[str, Any]:
 
 def write_replay_mcap(path: str | PathLike[str], r: ReplayResult, dt: float) -> None:
     """MAV poses, plans (nav_msgs/Path) and the obstacles fed to the MPC (MarkerArray) at the log's times."""
+    from mavtool.io import rosmsg as rm
     from mavtool.io.writer import LogWriter
-    from mavtool.plan.mcap_out import Msgs
 
-    m = Msgs()
     with LogWriter(path, "mcap") as w:
         w.add_topic("/mav/pose", "geometry_msgs/msg/PoseStamped")
         w.add_topic("/mpc/plan", "nav_msgs/msg/Path")
         w.add_topic("/mpc/obstacles", "visualization_msgs/msg/MarkerArray")
         for k in range(len(r.t)):
             t_ns = round(float(r.t[k]) * 1e9)
-            w.write("/mav/pose", t_ns, m.pose_stamped(t_ns, r.states[k, :3], float(r.states[k, 8])))
-            w.write("/mpc/plan", t_ns, m.path(t_ns, r.plans[k], dt))
-            markers = [m.ellipsoid(t_ns, q.obstacle_id, q.p[0], q.semi_axes, q.yaw) for q in r.obstacles[k]]
-            w.write("/mpc/obstacles", t_ns, m.T["visualization_msgs/msg/MarkerArray"](markers=markers))
+            w.write("/mav/pose", t_ns, rm.pose_stamped(t_ns, rm.WORLD, r.states[k, :3], float(r.states[k, 8])))
+            w.write("/mpc/plan", t_ns, rm.yaw_path(t_ns, r.plans[k][:, :3], r.plans[k][:, 8], dt))
+            markers = [rm.ellipsoid_marker(t_ns, q.obstacle_id, q.p[0], q.semi_axes, q.yaw) for q in r.obstacles[k]]
+            w.write("/mpc/obstacles", t_ns, rm.marker_array(markers))

@@ -23,7 +23,6 @@ noise levels, seed.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -34,11 +33,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.geometry import FloatArray, se3
-from mavtool.io.output import to_jsonable, write_json
-from mavtool.io.writer import TYPESTORE, LogWriter
+from mavtool.io import rosmsg as rm
+from mavtool.io import truth as tr
+from mavtool.io.output import to_jsonable
+from mavtool.io.serialize import TYPESTORE
+from mavtool.io.writer import LogWriter
 from mavtool.params import Params
 from mavtool.sim import mocap as mocap_model
-from mavtool.sim import truth as tr
 from mavtool.sim.generate import EPOCH_NS, WrittenLog, written_log
 from mavtool.vehicle.cmd_vel import CMD_CONVENTION, inputs_to_cmd_vel
 from mavtool.vehicle.dynamics import attitude_matrix, rk4_scalar
@@ -191,13 +192,13 @@ def generate_sysid_log(
     with LogWriter(out, fmt) as writer:  # type: ignore[arg-type]
         writer.add_topic(CMD, "geometry_msgs/msg/Twist")
         writer.add_topic(BODY, "geometry_msgs/msg/PoseStamped")
-        writer.add_metadata("mavtool.truth", {"json": json.dumps(truth_json, sort_keys=True)})
+        tr.write_metadata(writer, truth_json)
         tn = ns(t_m)
-        writer.write_fixed_batch(BODY, tn, tn, tr.WORLD, tr.pose_values(meas))
+        writer.write_fixed_batch(BODY, tn, tn, rm.WORLD, rm.pose_values(meas))
         for t_ns, c in zip(ns(sim["t_cmd"]).tolist(), cmd.tolist(), strict=True):  # one message object each
             msg = Twist(linear=Vector3(x=c[0], y=c[1], z=c[2]), angular=Vector3(x=0.0, y=0.0, z=c[3]))
             writer.write(CMD, int(t_ns), msg)
     log = written_log(writer)
-    write_json(Path(str(out) + ".truth.json"), truth_json)
+    tr.write_sidecar(out, truth_json)
     out_truth: dict[str, Any] = truth_json
     return out_truth, log

@@ -7,7 +7,7 @@ import pytest
 
 from mavtool.calib.allan_analysis import AllanParams, analyse_sensor, analyse_streams
 from mavtool.calib.allan_fit import FitParams
-from mavtool.calib.imu_stream import ImuSeries, ImuStreams
+from mavtool.io.imu import ImuSeries, ImuStreams
 from tests.calib.test_allan_numerics import edf_table5
 
 # Table A-1: accel white m/s^2/sqrt(Hz), accel walk m/s^3/sqrt(Hz), gyro white rad/s/sqrt(Hz), gyro walk rad/s^2/sqrt(Hz)

@@ -72,8 +72,9 @@ def test_cli_recovers_parameters_within_3_percent(tmp_path: Path, seed: int) -> 
 
 
 def test_commands_without_motion_exit_3(tmp_path: Path) -> None:
-    from mavtool.io.writer import TYPESTORE, LogWriter
-    from mavtool.sim import truth as tr
+    from mavtool.io import rosmsg as tr
+    from mavtool.io.serialize import TYPESTORE
+    from mavtool.io.writer import LogWriter
 
     log = tmp_path / "still.mcap"
     T = TYPESTORE.types
@@ -96,8 +97,9 @@ def test_commands_without_motion_exit_3(tmp_path: Path) -> None:
 
 
 def _pose_only_log(path: Path, extra_twists: tuple[str, ...] = ()) -> Path:
-    from mavtool.io.writer import TYPESTORE, LogWriter
-    from mavtool.sim import truth as tr
+    from mavtool.io import rosmsg as tr
+    from mavtool.io.serialize import TYPESTORE
+    from mavtool.io.writer import LogWriter
 
     T = TYPESTORE.types
     n = 200

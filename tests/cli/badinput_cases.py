@@ -96,7 +96,7 @@ def _synth(scenario: str, out: Path, fmt: str, duration: float, depth_rate: floa
 
 
 def _stamp(ns: int) -> Any:
-    from mavtool.io.writer import TYPESTORE
+    from mavtool.io.serialize import TYPESTORE
 
     Time = TYPESTORE.types["builtin_interfaces/msg/Time"]
     return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))

@@ -455,8 +455,9 @@ def test_calib_mocap_few_frames_is_a_warning(tmp_path: Path, calib_log: Path) ->
 
 def _sysid_log(path: Path, cmd: Any, z: Any) -> Path:
     """A 20 s log: poses at 150 Hz with height z(t), cmd_vel at ~19 Hz from cmd(t) -> (x, y, z, wz)."""
-    from mavtool.io.writer import TYPESTORE, LogWriter
-    from mavtool.sim import truth as tr
+    from mavtool.io import rosmsg as tr
+    from mavtool.io.serialize import TYPESTORE
+    from mavtool.io.writer import LogWriter
 
     T = TYPESTORE.types
     n = 3000

@@ -81,8 +81,9 @@ def test_missing_topic_and_bad_override(static_log: Path) -> None:
 
 def write_log(path: Path, frames: list[tuple[int, np.ndarray, str]], info_size: tuple[int, int] = (424, 240)) -> Path:
     """A minimal MCAP with a depth topic, its camera_info and nothing else."""
-    from mavtool.io.images import encode_image
-    from mavtool.io.writer import TYPESTORE, LogWriter
+    from mavtool.io.image_encode import encode_image
+    from mavtool.io.serialize import TYPESTORE
+    from mavtool.io.writer import LogWriter
 
     T = TYPESTORE.types
     with LogWriter(path, "mcap") as w:

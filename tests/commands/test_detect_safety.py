@@ -101,8 +101,9 @@ def write_log(path: Path, images: list[Any] | None = None, k: tuple[float, float
               info_size: tuple[int, int] = (424, 240), stamps_s: tuple[float, ...] = (1.0, 1.1, 1.2, 1.3)) -> Path:
     """An MCAP with a depth topic (``images``, or box frames at ``stamps_s``), its camera_info
     with intrinsics ``k``, an IMU topic and a mocap pose topic without messages."""
-    from mavtool.io.images import encode_image
-    from mavtool.io.writer import TYPESTORE, LogWriter
+    from mavtool.io.image_encode import encode_image
+    from mavtool.io.serialize import TYPESTORE
+    from mavtool.io.writer import LogWriter
 
     T = TYPESTORE.types
     if images is None:
@@ -316,8 +317,8 @@ def test_pose_trajectory_that_covers_part_of_the_log(small: tuple[Path, Path], t
 
 
 def test_empty_images_and_sizes_that_differ_from_camera_info(tmp_path: Path) -> None:
-    from mavtool.io.images import encode_image
-    from mavtool.io.writer import TYPESTORE
+    from mavtool.io.image_encode import encode_image
+    from mavtool.io.serialize import TYPESTORE
 
     T = TYPESTORE.types
     pose = pose_file(tmp_path / "pose.tum", 0.0, 2.0)
@@ -356,7 +357,7 @@ def test_unusable_camera_info(tmp_path: Path, k: tuple[float, float, float, floa
 def test_nan_in_32fc1_depth_is_no_depth(tmp_path: Path) -> None:
     """NaN is ROS's 'no depth' in 32FC1: the frame with the box at 2.02 m gives the same detection
     as in 16UC1, the all-NaN frame is flagged empty; no warning."""
-    from mavtool.io.images import encode_image
+    from mavtool.io.image_encode import encode_image
 
     img = np.full((240, 424), np.nan, np.float32)
     img[60:200, 150:250] = 2.02

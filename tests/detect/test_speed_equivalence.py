@@ -29,8 +29,6 @@ from scipy.optimize import linear_sum_assignment
 from mavtool.camera import PinholeCamera
 from mavtool.detect import D435I_DEPTH, DetectParams, detect_frame, detect_frames
 from mavtool.detect import evaluate as evaluate_mod
-from mavtool.detect import markers as markers_mod
-from mavtool.detect import poses as poses_mod
 from mavtool.detect import run as run_mod
 from mavtool.detect.cubes import inflate_truncated, truncated_edges
 from mavtool.detect.detector import DepthError
@@ -41,6 +39,7 @@ from mavtool.detect.segments import Segments, UBoxes, poi_mask, poi_runs, segmen
 from mavtool.detect.stages import DetectKernels
 from mavtool.detect.udepth import UDepth, udepth_map, units_per_bin
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, se3
+from mavtool.io import cdr as cdr_mod
 from mavtool.track.params import TrackParams
 from mavtool.track.tracker import Tracker
 from tests.track.test_speed import REF_KERNELS as REF_TRACK_KERNELS
@@ -889,15 +888,15 @@ def test_truth_markers_read_like_the_decoder(store_name: str) -> None:
 
     store = get_typestore(getattr(Stores, store_name))
     for raw, stamps, ids, rows in marker_arrays(store, seed=len(store_name)):
-        got = markers_mod.cube_rows_cdr(raw)
+        got = cdr_mod.cube_rows_cdr(raw)
         assert got is not None
         assert got[0] == stamps and got[1] == ids and got[2] == rows
         msg = store.deserialize_cdr(raw, "visualization_msgs/msg/MarkerArray")
         assert run_mod.cube_rows(msg) == (got[1], got[2])
         for cut in (1, 5, len(raw) // 2):  # damaged payloads are left to the generic decoder
             if len(raw) - cut > 8:
-                assert markers_mod.cube_rows_cdr(raw[:-cut]) is None
-        assert markers_mod.cube_rows_cdr(b"\x00\x00" + raw[2:]) is None  # big-endian CDR
+                assert cdr_mod.cube_rows_cdr(raw[:-cut]) is None
+        assert cdr_mod.cube_rows_cdr(b"\x00\x00" + raw[2:]) is None  # big-endian CDR
 
 
 def test_pose_stamped_read_like_the_decoder() -> None:
@@ -919,7 +918,7 @@ def test_pose_stamped_read_like_the_decoder() -> None:
                 orientation=T["geometry_msgs/msg/Quaternion"](x=q[1], y=q[2], z=q[3], w=q[0])))
         raw = bytes(store.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
         decoded = store.deserialize_cdr(raw, "geometry_msgs/msg/PoseStamped")
-        assert poses_mod.pose_stamped_cdr(raw) == pose_sample(decoded, "pose")
-        assert poses_mod.pose_stamped_cdr(raw[:-4]) is None
-        assert poses_mod.pose_stamped_cdr(raw + bytes(8)) is None
-        assert poses_mod.pose_stamped_cdr(b"\x00\x00" + raw[2:]) is None
+        assert cdr_mod.pose_stamped_cdr(raw) == pose_sample(decoded, "pose")
+        assert cdr_mod.pose_stamped_cdr(raw[:-4]) is None
+        assert cdr_mod.pose_stamped_cdr(raw + bytes(8)) is None
+        assert cdr_mod.pose_stamped_cdr(b"\x00\x00" + raw[2:]) is None

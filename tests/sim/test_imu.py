@@ -11,7 +11,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from mavtool.io.log import open_log
-from mavtool.io.writer import _TS1, TYPESTORE, fixed_layout_payloads
+from mavtool.io.serialize import ROS1_TYPESTORE, TYPESTORE, fixed_layout_payloads
 from mavtool.sim.generate import EPOCH_NS, SynthOptions, synthesize
 from mavtool.sim.imu import ImuNoise, ImuSimulator
 from mavtool.sim.scenarios import get_scenario
@@ -76,7 +76,7 @@ def test_fixed_layout_is_byte_identical_to_rosbags(msgtype: str, frame: str) -> 
         assert cdr[i].tobytes() == ref
         # ROS 1: decode with the Noetic typestore and compare the fields
         assert ros1[i].tobytes() == bytes(TYPESTORE.cdr_to_ros1(ref, msgtype))
-        back = _TS1.deserialize_ros1(ros1[i].tobytes(), msgtype)
+        back = ROS1_TYPESTORE.deserialize_ros1(ros1[i].tobytes(), msgtype)
         assert back.header.stamp.sec == stamps[i] // 10**9 and back.header.frame_id == frame
 
 
