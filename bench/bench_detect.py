@@ -122,7 +122,7 @@ def bench_frame() -> None:
           f"{t_umap32 / t_read32:.1f}x the 32 reads")
     print(f"   U-depth map alone (fused bincount): {t_umap / t_read:.1f}x; per-column np.histogram loop: "
           f"{t_loop / t_read:.0f}x")
-    print(f"   SPEC §4 boxes literally (no range window, bin depths, no occlusion term): {t_lit * 1e3:.3f} ms "
+    print(f"   docs/methods.md §4 boxes literally (no range window, bin depths, no occlusion term): {t_lit * 1e3:.3f} ms "
           f"= {t_lit / t_read:.1f}x")
 
 

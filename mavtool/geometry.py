@@ -1,6 +1,6 @@
 """Rigid-body geometry on stacks of poses (numpy arrays).
 
-Conventions (SPEC.md): ``T_A_B`` is the pose of frame B in frame A, a 4x4 homogeneous
+Conventions (docs/methods.md §0): ``T_A_B`` is the pose of frame B in frame A, a 4x4 homogeneous
 matrix mapping points from B to A. Quaternions are Hamilton, stored (w, x, y, z) here.
 
 The quaternion conversions are written out in numpy rather than taken from

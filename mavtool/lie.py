@@ -5,7 +5,7 @@ Conventions: rotations are (..., 3, 3) matrices, rotation vectors (..., 3) in ra
 are ordered ``xi = (rho, phi)``: translation part first (metres), rotation part last (rad),
 with ``Exp(xi) = [[Exp_SO3(phi), V(phi) rho], [0, 1]]``.
 
-Averaging (:func:`so3_mean`, :func:`se3_mean`) uses the "split" metric that SPEC §8 asks
+Averaging (:func:`so3_mean`, :func:`se3_mean`) uses the "split" metric that docs/methods.md §8 asks
 for: the rotation is the (weighted, optionally Huber-robust) Karcher mean on SO(3) and the
 translation the (weighted) arithmetic mean, so the result is always a rigid transform;
 a blend of matrices like Eq. A-5 of the thesis would not be. :func:`blend` is the online

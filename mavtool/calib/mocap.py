@@ -1,4 +1,4 @@
-"""Camera-mocap calibration (App. A-3, SPEC §8): its parameters and the reading of a calibration log.
+"""Camera-mocap calibration (App. A-3, docs/methods.md §8): its parameters and the reading of a calibration log.
 
 The calibration estimates T_M_C, the camera C in the MAV's marker frame M.
 Pipeline (:func:`mavtool.calib.mocap_calibrate.calibrate_mocap`): the calibration pattern is found in every image of the

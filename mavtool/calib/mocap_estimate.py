@@ -1,5 +1,5 @@
 """T_M_C from per-frame measurements: mocap interpolation, Eq. A-3/A-4 per frame, the online
-estimate of Eq. A-5 on SE(3) and the robust batch mean (App. A-3, SPEC §8).
+estimate of Eq. A-5 on SE(3) and the robust batch mean (App. A-3, docs/methods.md §8).
 
 Frames: W mocap world, M the MAV's marker frame, C the camera (optical), L the landmark,
 P the pattern. Per frame ``T_M_C = (T_W_M)^-1 T_W_L T_L_P (T_C_P)^-1``.

@@ -1,4 +1,4 @@
-"""Platform identification of the Bebop 2 model (App. A-4, SPEC §2, Table A-3).
+"""Platform identification of the Bebop 2 model (App. A-4, docs/methods.md §2, Table A-3).
 
 From logged velocity commands (converted to model inputs with the input limits ``u_max``,
 :mod:`mavtool.vehicle.cmd_vel`) and mocap poses of the body (marker frame taken as the

@@ -4,7 +4,7 @@ Frames (see :mod:`mavtool.camera`): C optical, B camera-centred FLU body frame
 (x forward), W world (mocap, z up). H is the heading frame of a cube: gravity-aligned,
 yawed like the camera's forward axis; a cube's size (l, w, h) is along H's axes.
 
-Pixel geometry (SPEC §4.3-4.4, pinhole with principal point): pixel centres sit at
+Pixel geometry (docs/methods.md §4.3-4.4, pinhole with principal point): pixel centres sit at
 integer coordinates, so a run of columns c0..c1 spans u_l = c0 - 1/2 .. u_r = c1 + 1/2
 and rows r0..r1 span h_t = r0 - 1/2 .. h_b = r1 + 1/2. With d_t = k_near b and
 d_b = (k_far + 1) b the bin edges of the cluster:
@@ -16,7 +16,7 @@ d_b = (k_far + 1) b the bin edges of the cluster:
 ``length_model = 'width'`` the unseen depth is taken from the width instead:
 l = max(2 (d_b - d_t), w), x_B = d_t + l/2 (lateral quantities unchanged).
 
-The image rows r0..r1 of each box (its height, SPEC §4.4, with the floor removed) come
+The image rows r0..r1 of each box (its height, docs/methods.md §4.4, with the floor removed) come
 from :mod:`mavtool.detect.heights`.
 """
 
@@ -120,7 +120,7 @@ def body_cubes(
 def body_covariances(
     p_B: FloatArray, size: FloatArray, camera: PinholeCamera, params: DetectParams
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Position, size and position-size covariances in B, growing with depth^2 (SPEC §4.5).
+    """Position, size and position-size covariances in B, growing with depth^2 (docs/methods.md §4.5).
 
     sigma_q = d^2 sigma_disp / (f b) is the stereo depth error at the cube depth d. The
     near edge d_t has variance sigma_t^2 = s0^2 + sigma_q^2; the far edge d_b, which also
@@ -162,7 +162,7 @@ def to_world(
     p_B: FloatArray, cov_p_B: FloatArray, cov_s: FloatArray, cov_ps_B: FloatArray, T_W_C: FloatArray,
     params: DetectParams,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """SPEC §4.6: p_W = R_W_B p_B + p_W_B, Sigma_W = R Sigma_B R^T + Sigma_MAV.
+    """docs/methods.md §4.6: p_W = R_W_B p_B + p_W_B, Sigma_W = R Sigma_B R^T + Sigma_MAV.
 
     ``T_W_C``: one 4x4 camera pose for all n cubes, or (n, 4, 4) the pose of each cube's frame.
     Returns p_W (n, 3), Sigma_W (n, 3, 3), the size covariance rotated into the heading
@@ -258,7 +258,7 @@ def inflate_truncated(
     """Covariances (in B; sizes along B's axes) of boxes with truncated edges (:func:`truncated_edges`).
 
     A truncated edge only bounds the obstacle: it may extend a hidden length a beyond it,
-    modelled as zero-mean with std ``edge_sigma`` (SPEC §4.5 has no model for partial
+    modelled as zero-mean with std ``edge_sigma`` (docs/methods.md §4.5 has no model for partial
     visibility). Hidden behind the left edge (image left = body +y): y = y_vis + a/2 and
     w = w_vis + a, so var y += e^2/4, var w += e^2 and cov(y, w) += e^2/2; behind the right
     edge the covariance term is -e^2/2; top (+z) and bottom likewise for z and h. The

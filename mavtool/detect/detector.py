@@ -1,4 +1,4 @@
-"""Depth frames -> obstacle cubes in the world: the whole detection of SPEC §4.
+"""Depth frames -> obstacle cubes in the world: the whole detection of docs/methods.md §4.
 
 :func:`detect_frames` runs every stage once for a whole batch of frames (the per-call cost
 of numpy, not the pixels, dominates a 424x240 frame): the U-maps are stacked, their POI
@@ -87,11 +87,11 @@ def uboxes_fixed_bins(
     with their frames, in frame order and within a frame in the order of one map (all found
     on one stacked map, :func:`~mavtool.detect.segments.stacked_runs`).
 
-    Deviation from SPEC §4.2 (with ``seed_span``, the default): a cluster of POI runs that
+    Deviation from docs/methods.md §4.2 (with ``seed_span``, the default): a cluster of POI runs that
     holds no line segment is still an obstacle when its column span exceeds
     T_LINE = f T_w / d at its nearest bin. A box seen corner-on (a walker walking
     diagonally to the view) leaves a diagonal streak in the U-map, a few columns per
-    depth bin, that no single bin row makes longer than T_LINE: SPEC's rule loses it
+    depth bin, that no single bin row makes longer than T_LINE: the thesis's rule (docs/methods.md §4.2) loses it
     for seconds while it is in full view. The near edge d_t is then the nearest run of
     the streak (its corner).
     """

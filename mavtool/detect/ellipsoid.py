@@ -1,4 +1,4 @@
-"""Cube -> bounding ellipsoid for the planner (paper Eq. 5, SPEC §4.7).
+"""Cube -> bounding ellipsoid for the planner (paper Eq. 5, docs/methods.md §4.7).
 
 The ellipsoid through the eight corners of a cube with the same axis ratios has
 semi-axes (a, b, c) = sqrt(3)/2 (l, w, h); its orientation is the cube's yaw in W.

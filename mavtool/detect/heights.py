@@ -1,11 +1,11 @@
-"""Image rows of the U-map boxes: the height of each obstacle from the depth image (SPEC §4.4).
+"""Image rows of the U-map boxes: the height of each obstacle from the depth image (docs/methods.md §4.4).
 
 For box i the pixels of its columns [c_left, c_right] whose depth bin lies in
 [k_near, k_near + 2 (k_far + 1 - k_near)), i.e. depth in [d_t, d_t + l), are its band;
 the rows holding enough band pixels give h_t = r0 - 1/2 and h_b = r1 + 1/2
 (:mod:`mavtool.detect.cubes`). Frames: C optical (x right, y down, z forward), W world (z up).
 
-Floor handling (SPEC §4.4, Fig. 5-7b): with a camera pose, the depth-band pixels whose
+Floor handling (docs/methods.md §4.4, Fig. 5-7b): with a camera pose, the depth-band pixels whose
 world height is below ``floor_z + floor_margin`` are dropped before the rows are taken,
 so floor seen between or beside the obstacle cannot drag the bottom facade down. Rows
 with fewer band pixels than ``row_min_fraction`` of the box width are ignored (flying

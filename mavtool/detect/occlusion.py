@@ -3,7 +3,7 @@
 :func:`~mavtool.detect.cubes.inflate_truncated` models the unseen lateral extent of a box
 cut by a nearer obstacle. Its depth is just as unsure: of a walker seen corner-on, the
 visible part behind the edge of the occluder often lacks its nearest corner, so its near
-edge d_t is too far and the length l = 2 (d_b - d_t) of SPEC §4.3 shrinks, down to a few
+edge d_t is too far and the length l = 2 (d_b - d_t) of docs/methods.md §4.3 shrinks, down to a few
 cm, while x_B = d_b (the depth of its widest, still visible corner) stays right. With
 the x-l correlation of :func:`~mavtool.detect.cubes.body_covariances` (both from d_b) a
 tracker reads that short l as a far edge error and drags x_B away (on the synthetic

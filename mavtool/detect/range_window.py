@@ -1,6 +1,6 @@
-"""Range-dependent depth window for the POI test (SPEC §4.2 with the depth noise of §4.5).
+"""Range-dependent depth window for the POI test (docs/methods.md §4.2 with the depth noise of §4.5).
 
-The stereo depth error grows as sigma_q(d) = d^2 sigma_disp / (f_x b_stereo) (SPEC §4.5):
+The stereo depth error grows as sigma_q(d) = d^2 sigma_disp / (f_x b_stereo) (docs/methods.md §4.5):
 with the D435i at 424 px width it is ~0.03 m at 2 m but ~0.15 m (3 bins of 5 cm) at
 4.5 m. A surface at 4.5 m then spreads its pixels of one image column over several depth
 bins, so no single bin holds the f T_h / d pixels of T_POI and a far obstacle fragments
@@ -237,10 +237,10 @@ def column_depths(
     of a bin: the mean of some m' pixels instead of one 5 cm bin. Of the columns whose
     windowed count at k passes T_POI (the obstacle's own columns) the nearest and farthest
     centroids give d_t = kappa_min b and d_b = (kappa_max + 1) b: the bin edges
-    k_near b, (k_far + 1) b of SPEC §4.3 / :func:`~mavtool.detect.cubes.body_cubes` with the
+    k_near b, (k_far + 1) b of docs/methods.md §4.3 / :func:`~mavtool.detect.cubes.body_cubes` with the
     bins replaced by the centroids. Boxes without such a column keep those bin edges.
 
-    Why: the box depth of SPEC §4.3 moves in whole bins (5 cm), by 1-3 bins from frame to
+    Why: the box depth of docs/methods.md §4.3 moves in whole bins (5 cm), by 1-3 bins from frame to
     frame at 3-5 m where the stereo noise spreads a surface over several bins; differentiated
     by the tracker at 60 Hz that step noise is most of the velocity error of a walker
     turning round.

@@ -1,4 +1,4 @@
-"""Points of interest, line segments and U-map boxes (SPEC §4.2).
+"""Points of interest, line segments and U-map boxes (docs/methods.md §4.2).
 
 A bin (k, u) of the U-depth map is a point of interest (POI) when its count exceeds
 T_POI = f T_h / d_k, the pixel height of an obstacle T_h tall at the bin's centre depth
@@ -44,7 +44,7 @@ class UBoxes:
     """U-map boxes as index ranges (all inclusive), one entry per cluster.
 
     ``k_near``/``k_far`` are the nearest/farthest depth bins, ``c_left``/``c_right``
-    the first/last image columns. In metres and pixels (SPEC §4.2 corners):
+    the first/last image columns. In metres and pixels (docs/methods.md §4.2 corners):
     d_t = k_near b, d_b = (k_far + 1) b, u_l = c_left - 1/2, u_r = c_right + 1/2.
     ``frame``: for boxes of a batch of frames, the frame (index into the batch) of each
     box, non-decreasing; None for the boxes of one frame (all frame 0).
@@ -302,7 +302,7 @@ def ubox_from_counts(counts: NDArray[np.integer], fx: float, params: DetectParam
     short runs in the U-map (few columns per depth bin) that no single bin row makes
     longer than T_LINE. A cluster still needs one segment longer than T_LINE, and its
     near edge d_t is the nearest of its segments (not of the added runs).
-    Without it, only the segments longer than T_LINE are grouped (SPEC §4.2 literally).
+    Without it, only the segments longer than T_LINE are grouped (docs/methods.md §4.2 literally).
     """
     poi = poi_mask(counts, fx, params)
     runs = poi_runs(poi, params)

@@ -1,6 +1,6 @@
 """The replaceable stages of detection, passed to :func:`~mavtool.detect.detector.detect_frames`.
 
-:class:`DetectKernels` holds the functions the detector calls for each stage of SPEC §4
+:class:`DetectKernels` holds the functions the detector calls for each stage of docs/methods.md §4
 whose fast form is not the obvious one (U-depth map, POI mask and runs, clusters, depth
 modes and centroids, rows, cube geometry, covariances, truncation and world frame); the
 default is the shipped fast set. A caller (a test) passes another set, e.g. straightforward

@@ -1,4 +1,4 @@
-"""The U-depth map: per-column histograms of depth (SPEC §4.1).
+"""The U-depth map: per-column histograms of depth (docs/methods.md §4.1).
 
 Rows of the map are depth bins (bin k covers [k b, (k+1) b) metres, b = bin size),
 columns are image columns. The whole map is one ``np.bincount`` over the fused index

@@ -117,7 +117,7 @@ class EstimateResult:
         return len(self.pairs.est)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``--json`` entry of this estimate (schema of issue 2, plus ``warnings``: a list, empty when the result is sound)."""
+        """The ``--json`` entry of this estimate (the README's schema, with ``warnings``: a list, empty when the result is sound)."""
         delta, unit, all_pairs = self.rpe_params
         out: dict[str, Any] = {
             "label": self.label,

@@ -1,10 +1,10 @@
-"""Linearised collision chance constraints (paper Eq. 13-14, SPEC §6).
+"""Linearised collision chance constraints (paper Eq. 13-14, docs/methods.md §6).
 
 MAV sphere (radius r) at ``p ~ N(p_hat, Sigma)``, obstacle ellipsoid at ``p_o ~ N(p_o_hat, Sigma_o)``
 with semi-axes (a, b, c) and orientation ``R_o`` (``R_W_O``, world <- obstacle frame).
 Collision region ``(p - p_o)^T Omega (p - p_o) <= 1`` with
 ``Omega = R_o diag(1/(a+r)^2, 1/(b+r)^2, 1/(c+r)^2) R_o^T`` (in world coordinates; the
-SPEC's ``R_o^T diag R_o`` is the same matrix written with ``R_o = R_O_W``).
+the paper's ``R_o^T diag R_o`` (docs/methods.md §6.3) is the same matrix written with ``R_o = R_O_W``).
 
 ``Pr(collision) <= delta`` is replaced by the deterministic constraint
 ``n^T Omega^(1/2) (p - p_o) - 1 >= erfinv(1 - 2 delta) sqrt(2 n^T Omega^(1/2) (Sigma + Sigma_o) Omega^(1/2) n)``,

@@ -50,7 +50,7 @@ class ObstaclePrediction:
 def predict_constant_velocity(obs: ObstacleEstimate, n_steps: int, dt: float, growth: str = "spec") -> ObstaclePrediction:
     """Centres ``p_k = p + v k dt`` and covariances for k = 1..n_steps (Eq. 5-16..5-19).
 
-    ``growth`` 'spec': the recurrence of SPEC §5, ``Sigma_{k+1} = Sigma_k + Sigma_v dt^2``,
+    ``growth`` 'spec': the recurrence of docs/methods.md §5, ``Sigma_{k+1} = Sigma_k + Sigma_v dt^2``,
     i.e. ``Sigma_k = Sigma_p + k dt^2 Sigma_v``; 'exact': the variance of ``p + v t`` with an
     uncertain v, ``Sigma_k = Sigma_p + (k dt)^2 Sigma_v`` (more conservative).
     """

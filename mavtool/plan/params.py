@@ -57,7 +57,7 @@ class MpcParams(Params):
         yaw       q_yaw * (psi_k - psi_bar_k)^2, psi_bar_k from the previous solution
         slack     w_slack_obs * s_obs + w_slack_fov * s_fov (L1, s >= 0)
 
-    ``obstacle_cov_growth``: 'spec' predicts obstacle covariances with SPEC §5's recurrence
+    ``obstacle_cov_growth``: 'spec' predicts obstacle covariances with docs/methods.md §5's recurrence
     Sigma_{k+1} = Sigma_k + Sigma_v dt^2; 'exact' with (k dt)^2 Sigma_v.
     ``jit``: compile the NLP functions to machine code (gcc, cached on disk; ~2.5x faster
     solves, the first build of a parameter set takes tens of seconds).

@@ -19,7 +19,7 @@ left view (:func:`mavtool.sim.render.render`):
 4. Noise: ``z_meas = z + sigma_z * N(0, 1)`` i.i.d. per pixel
    (:func:`mavtool.sim.raster.standard_normal16`) with
    ``sigma_z = z^2 sigma_d / (f_x b)`` (first-order propagation of a disparity error
-   ``sigma_d``, SPEC section 1 / issue). ``sigma_d`` = 0.08 px, the typical subpixel RMS
+   ``sigma_d``, docs/methods.md §10). ``sigma_d`` = 0.08 px, the typical subpixel RMS
    that Intel's D400 depth-RMS formula ``RMS = z^2 subpixel / (f b)`` uses (white paper
    "Tuning depth cameras for best performance"); at 2 m that is 30 mm.
 5. Quantisation: ``round(1000 z_meas)`` mm as uint16 (clipped to 1..65535); 0 = no data.

@@ -1,6 +1,6 @@
 """D435i IMU model (BMI055): specific force and angular rate with white noise and bias random walk.
 
-Model (SPEC §1, thesis App. A-1, Kalibr's discrete-time convention), per axis:
+Model (docs/methods.md §1, thesis App. A-1, Kalibr's discrete-time convention), per axis:
 
     a_meas[k] = f_I(t_k) + b_a(t_k) + n_a[k],   f_I = R_W_I^T (a_W - g_W),  g_W = (0, 0, -9.81)
     w_meas[k] = omega_I(t_k) + b_g(t_k) + n_g[k]

@@ -1,6 +1,6 @@
 """Synthetic platform-identification log (``mavtool synth sysid``), App. A-4.
 
-The Bebop 2 model of SPEC §2 (:mod:`mavtool.vehicle.dynamics`, Table A-3 parameters by default)
+The Bebop 2 model of docs/methods.md §2 (:mod:`mavtool.vehicle.dynamics`, Table A-3 parameters by default)
 is flown with excitation commands (random steps and chirps on each of roll, pitch,
 vertical speed and yaw rate) plus a weak position hold that keeps it inside a mocap
 volume, integrated by the model's RK4 step at ``sim_rate_hz``. Process noise: white

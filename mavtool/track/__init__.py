@@ -1,4 +1,4 @@
-"""Obstacle tracking: constant-velocity Kalman filter with global association (SPEC §5)."""
+"""Obstacle tracking: constant-velocity Kalman filter with global association (docs/methods.md §5)."""
 
 from mavtool.track.tracker import Track, Tracker, bounded, predict
 

@@ -1,4 +1,4 @@
-"""Global data association: gated Gaussian likelihood + Hungarian assignment (SPEC §5).
+"""Global data association: gated Gaussian likelihood + Hungarian assignment (docs/methods.md §5).
 
 The thesis associates a detection with a prediction when the Gaussian likelihood
 p_G(x_m | x_pred, P_pred) exceeds a threshold. Its negative logarithm is

@@ -3,7 +3,7 @@
 A track's footprint is the disc of radius min(l, w) / 2 (half its smaller horizontal size)
 around its horizontal centre, in the world frame W, m. Two obstacles never stand that close
 unless they overlap in space, so a detection inside a footprint is a piece of that obstacle
-and a track inside another's is a duplicate (SPEC §5 has no rule for either).
+and a track inside another's is a duplicate (docs/methods.md §5 has no rule for either).
 """
 
 from __future__ import annotations

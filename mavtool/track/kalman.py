@@ -1,4 +1,4 @@
-"""Constant-velocity Kalman filter on the 9-D obstacle state (p, v, s) in W (SPEC §5).
+"""Constant-velocity Kalman filter on the 9-D obstacle state (p, v, s) in W (docs/methods.md §5).
 
 State x = [p (3), v (3), s (3)], metres and m/s; F = [[I, dt I, 0], [0, I, 0], [0, 0, I]];
 measurement z = [p, s] with H = [[I, 0, 0], [0, 0, I]]. Process noise: white

@@ -18,7 +18,7 @@ MAX_SPEED_M_S = 100.0
 
 @dataclass(frozen=True)
 class TrackParams(Params):
-    """Constant-velocity Kalman tracker (SPEC §5).
+    """Constant-velocity Kalman tracker (docs/methods.md §5).
 
     Checked where built (``LIMITS``): the noise densities and the new-track velocity std that
     make the filter's covariances are positive (``size_psd`` may be 0: a constant size), the
@@ -52,7 +52,7 @@ class TrackParams(Params):
             found again after coasting longer than this has its velocity covariance reset.
         imm: estimate (p, v, s) with the two-model IMM of :mod:`mavtool.track.velocity`
             (quiet and manoeuvring CV models) instead of the single CV filter with
-            ``accel_psd``; F and H are SPEC §5's in both models. Off by default: it does
+            ``accel_psd``; F and H are docs/methods.md §5's in both models. Off by default: it does
             not lower the walkers' velocity error on the synthetic pedestrians logs (seed 0:
             0.25 m/s against 0.22 m/s with the CV filter): at 60 Hz one frame's innovation
             hardly tells the models apart, so the manoeuvre model rarely takes over at a turn.

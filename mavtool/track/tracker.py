@@ -1,9 +1,9 @@
-"""Multi-obstacle tracker: predict, associate, update, spawn, coast, delete (SPEC §5).
+"""Multi-obstacle tracker: predict, associate, update, spawn, coast, delete (docs/methods.md §5).
 
 All quantities in the world frame W: positions m, velocities m/s, sizes m (l, w, h
 along the obstacle's heading frame), times s.
 
-Beyond SPEC §5 (which gives the filter, the association and coasting), for partly hidden
+Beyond docs/methods.md §5 (which gives the filter, the association and coasting), for partly hidden
 and fragmented obstacles (two walkers crossing, a far walker broken up by depth noise):
 
 * fragments: an unassociated detection does not start a track when it lies inside an
@@ -91,7 +91,7 @@ def bounded(cov: FloatArray, sigma_max: float) -> FloatArray:
 def predict(
     track: Track, horizon: float, dt: float = 0.06, sigma_v_max: float = TrackParams.sigma_v_max
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Future positions and covariances for the planner (Eq. 5-16..5-19, SPEC §5).
+    """Future positions and covariances for the planner (Eq. 5-16..5-19, docs/methods.md §5).
 
     Defaults: the paper's MPC step dt = 60 ms and the tracker's velocity bound.
 

@@ -1,12 +1,12 @@
 """Interacting-multiple-model (IMM) velocity estimation for the obstacle tracks.
 
-The tracker's filter of SPEC §5 is a constant-velocity (CV) Kalman filter on the 9-D state
+The tracker's filter of docs/methods.md §5 is a constant-velocity (CV) Kalman filter on the 9-D state
 (p, v, s) in W (m, m/s, m). One white-acceleration level cannot serve a walker both on the
 straight part of its path (a low level averages the detector's position noise) and at a
 turnaround (the velocity reverses by ~2.4 m/s within ~0.4 s: a low level lags by a second).
 The IMM (Blom & Bar-Shalom 1988; Bar-Shalom, Li & Kirubarajan, *Estimation with
 Applications to Tracking and Navigation*, 2001, Sec. 11.6) runs r CV filters with the same
-F and H (SPEC §5) but different process-noise densities q_j (m^2/s^3), and a Markov chain on
+F and H (docs/methods.md §5) but different process-noise densities q_j (m^2/s^3), and a Markov chain on
 the active model with switching rates lambda_ij (1/s). One cycle per frame:
 
 1. mixing: predicted model probabilities c_j = sum_i Pi_ij mu_i with Pi = expm(Lambda dt);

@@ -82,7 +82,7 @@ class InputLimits:
     """What a normalised bebop_autonomy command of 1 means, and the bounds the planner keeps to:
     tilt (deg) on roll and pitch, vertical speed (m/s), yaw rate (deg/s).
 
-    The defaults are those of the public CC-MPC code (SPEC §6): tilt 12 deg, |vz| 1 m/s,
+    The defaults are those of the public CC-MPC code (docs/methods.md §6): tilt 12 deg, |vz| 1 m/s,
     yaw rate 90 deg/s.
     """
 

@@ -39,7 +39,7 @@ def face_pixels(z: float, y0: float, y1: float, h0: float, h1: float) -> tuple[i
 
 
 def expected_cube(z: float, c0: int, c1: int, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
-    """SPEC §4.3-4.4 closed form for a one-bin face covering columns c0..c1, rows r0..r1."""
+    """docs/methods.md §4.3-4.4 closed form for a one-bin face covering columns c0..c1, rows r0..r1."""
     k = math.floor(z / P.bin_size)
     d_t, d_b = k * P.bin_size, (k + 1) * P.bin_size
     u_l, u_r, h_t, h_b = c0 - 0.5, c1 + 0.5, r0 - 0.5, r1 + 0.5

@@ -1,7 +1,7 @@
 """The fast detection path gives the results of straightforward references written here.
 
 The references are the slow, obvious forms of each stage, written in this file from the
-method (SPEC §4 and the module docstrings: bins, thresholds, windows and frames), without the
+method (docs/methods.md §4 and the module docstrings: bins, thresholds, windows and frames), without the
 shipped helpers: a U-map by ``np.add.at`` over exact integer (16UC1) or float32 bins,
 ``scipy.ndimage.label`` on the painted segment map, an int8 difference for the POI runs, one
 loop per box over full-height slices for the rows (floor tested per pixel), a full-grid search
@@ -215,7 +215,7 @@ def ref_body_cubes(
     boxes: UBoxes, r_first: NDArray[np.int64], r_last: NDArray[np.int64], camera: PinholeCamera, params: DetectParams,
     depths: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[NDArray[np.float64], ...]:
-    """SPEC §4.3-4.4 with pixel edges half a pixel outside the first/last pixel centres."""
+    """docs/methods.md §4.3-4.4 with pixel edges half a pixel outside the first/last pixel centres."""
     b = params.bin_size
     d_t, d_b = (boxes.k_near * b, (boxes.k_far + 1) * b) if depths is None else depths
     u_l, u_r, h_t, h_b = boxes.c_left - 0.5, boxes.c_right + 0.5, r_first - 0.5, r_last + 0.5
@@ -251,7 +251,7 @@ def ref_to_world(
     p_B: NDArray[np.float64], cov_p_B: NDArray[np.float64], cov_s: NDArray[np.float64],
     cov_ps_B: NDArray[np.float64], T_W_C: NDArray[np.float64], params: DetectParams,
 ) -> tuple[NDArray[np.float64], ...]:
-    """SPEC §4.6 one cube at a time (a pose per cube, or one for all); H yawed like body x."""
+    """docs/methods.md §4.6 one cube at a time (a pose per cube, or one for all); H yawed like body x."""
     n = len(p_B)
     out = [np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros(n)]
     for i in range(n):

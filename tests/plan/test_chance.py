@@ -1,4 +1,4 @@
-"""The linearised collision chance constraint (SPEC §6, Eq. 14) by Monte Carlo, and the MAV
+"""The linearised collision chance constraint (docs/methods.md §6, Eq. 14) by Monte Carlo, and the MAV
 covariance propagation of Eq. 17 against closed forms.
 
 Chance constraint, from the method: with ``z = Omega^(1/2) (p - p_o)`` the collision region
@@ -85,7 +85,7 @@ def test_collision_probability_on_the_constraint_boundary_is_at_most_delta() -> 
     axes = np.array([1.2, 0.3, 0.6])  # an elongated obstacle: Omega far from isotropic
     R_o = _rot(0.5, 0.3)
     Oh = omega_sqrt(axes, R_MAV, R_o)
-    # Omega^(1/2) is the symmetric root of Omega = R diag(1/(a+r)^2) R^T (SPEC §6)
+    # Omega^(1/2) is the symmetric root of Omega = R diag(1/(a+r)^2) R^T (docs/methods.md §6)
     Omega = R_o @ np.diag(1.0 / (axes + R_MAV) ** 2) @ R_o.T
     np.testing.assert_allclose(Oh, np.real(sqrtm(Omega)), atol=1e-12)
     R_s = _rot(-0.9, 0.7)

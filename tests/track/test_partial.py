@@ -77,7 +77,7 @@ def test_corner_on_streak_is_kept_by_its_span() -> None:
     b = uboxes(counts, D435I_DEPTH.fx, par)
     assert len(b) == 1
     assert (int(b.k_near[0]), int(b.k_far[0]), int(b.c_left[0]), int(b.c_right[0])) == (40, 50, 150, 193)
-    # SPEC's rule alone (a run longer than T_LINE ~ 21 columns) finds nothing
+    # the thesis's rule alone (a run longer than T_LINE ~ 21 columns) finds nothing
     assert len(uboxes(counts, D435I_DEPTH.fx, DetectParams(seed_span=False))) == 0
     # a streak narrower than T_LINE in total is still noise
     small = np.zeros_like(counts)

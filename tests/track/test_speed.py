@@ -1,6 +1,6 @@
 """The tracker's fast numeric steps give exactly the tracks of straightforward ones.
 
-The references are written here from the filter's equations (SPEC §5 and the model of
+The references are written here from the filter's equations (docs/methods.md §5 and the model of
 :mod:`mavtool.track.kalman`), not from the shipped helpers: the matrices F, Q and H built in
 this file, H P, H P^T and x H^T as matrix products, Mahalanobis distances by ``solve`` and
 ``slogdet``, ``np.linalg.norm`` distances, ``scipy``'s chi-square quantile for every gate, the
@@ -37,7 +37,7 @@ H[3:, 6:] = np.eye(3)
 
 
 def cv_transition(dt: float) -> FloatArray:
-    """F = [[I, dt I, 0], [0, I, 0], [0, 0, I]] (SPEC §5)."""
+    """F = [[I, dt I, 0], [0, I, 0], [0, 0, I]] (docs/methods.md §5)."""
     F = np.eye(9)
     for i in range(3):
         F[i, 3 + i] = dt

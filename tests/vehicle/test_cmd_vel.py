@@ -24,6 +24,6 @@ def test_round_trip_with_the_vehicle_limits() -> None:
 
 
 def test_input_limits_in_model_units() -> None:
-    """Tilt 12 deg, |vz| 1 m/s, yaw rate 90 deg/s (SPEC §6) as rad, rad, m/s, rad/s."""
+    """Tilt 12 deg, |vz| 1 m/s, yaw rate 90 deg/s (docs/methods.md §6) as rad, rad, m/s, rad/s."""
     np.testing.assert_allclose(BEBOP_LIMITS.u_max, (12 * math.pi / 180, 12 * math.pi / 180, 1.0, math.pi / 2), rtol=1e-15)
     np.testing.assert_allclose(InputLimits(30.0, 2.0, 45.0).u_max, (math.pi / 6, math.pi / 6, 2.0, math.pi / 4), rtol=1e-15)

@@ -1,4 +1,4 @@
-"""Bebop 2 model (SPEC §2, Table A-3): equilibrium, closed-form responses of RK4 and rollout, sign conventions."""
+"""Bebop 2 model (docs/methods.md §2, Table A-3): equilibrium, closed-form responses of RK4 and rollout, sign conventions."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def test_table_a3_values() -> None:
     assert (P.k_vz, P.k_phi, P.k_theta) == (1.2270, 1.0181, 1.0167)
     assert (P.tau_vz, P.tau_phi, P.tau_theta) == (0.3367, 0.2386, 0.2386)
     assert (P.a_x, P.a_y) == (0.1840, 0.2007)
-    # the table's own names, in its order (SPEC §2)
+    # the table's own names, in its order (docs/methods.md §2)
     assert P.table_a3() == {"K_vz": 1.2270, "K_phi": 1.0181, "K_theta": 1.0167, "tau_vz": 0.3367,
                             "tau_phi": 0.2386, "tau_theta": 0.2386, "A_x": 0.1840, "A_y": 0.2007}
     assert list(P.table_a3()) == ["K_vz", "K_phi", "K_theta", "tau_vz", "tau_phi", "tau_theta", "A_x", "A_y"]
