@@ -3,63 +3,21 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import click
 
 from mavtool.commands.messages import echo_warnings
-from mavtool.errors import BadInput, GateFailed
+from mavtool.errors import BadInput
+
+if TYPE_CHECKING:
+    from mavtool.perception.run import DetectionRun
 
 #: the plots ``--out`` writes besides ``facades_<id>.png`` per true obstacle
 PLOT_NAMES = ("topview.png", "runtime.png")
 
 
-def frames_json(run: Any) -> list[dict[str, Any]]:
-    out = []
-    for f in run.frames:
-        c = f.cubes
-        out.append(
-            {
-                "t": f.t,
-                "empty": f.empty,
-                "no_pose": f.no_pose,
-                "detections": [
-                    {"p_W": c.p_W[i], "size": c.size[i], "cov_p": c.cov_p_W[i], "yaw": c.yaw[i]} for i in range(len(c))
-                ],
-                "tracks": [{"id": tk.id, "p_W": tk.p, "v_W": tk.v, "size": tk.size} for tk in f.tracks],
-            }
-        )
-    return out
-
-
-def result_json(run: Any) -> dict[str, Any]:
-    """The ``--json`` document of a :class:`~mavtool.detect.run.DetectionRun`."""
-    import dataclasses
-
-    ev = None
-    if run.has_truth:
-        ev = {
-            "facades": run.facades.summary() if run.facades else {},
-            "tracking": run.tracking.summary() if run.tracking else {},
-            "facade_convention": "heading frame of the camera: front x-l/2, back x+l/2, left y+w/2, right y-w/2, "
-            "top z+h/2, bottom z-h/2; errors = detected - true, m",
-        }
-    return {
-        "log": run.log,
-        "depth_topic": run.depth_topic,
-        "camera": dataclasses.asdict(run.camera),
-        "camera_source": run.camera_source,
-        "pose_source": run.pose_source,
-        "truth_source": run.truth_source,
-        "params": run.params.to_dict(),
-        "warnings": list(run.warnings),
-        "frames": frames_json(run),
-        "eval": ev,
-        "runtime_ms": run.runtime_ms(),
-    }
-
-
-def print_tables(run: Any) -> None:
+def print_tables(run: DetectionRun) -> None:
     from mavtool.table import render_table
 
     n = len(run.frames)
@@ -85,7 +43,7 @@ def print_tables(run: Any) -> None:
         trows: list[list[object]] = [
             [oid, s["position_error"], s["velocity_error"], s["frames"], s["position_error_seen"],
              s["velocity_error_seen"], s["frames_seen"], s["tracked_fraction"], s["misses"], s["id_switches"],
-             " ".join(map(str, s["track_ids"]))]
+             " ".join(map(str, cast("list[int]", s["track_ids"])))]
             for oid, s in run.tracking.summary().items()
         ]
         click.echo()
@@ -99,26 +57,6 @@ def print_tables(run: Any) -> None:
     ]
     click.echo()
     click.echo(render_table(["step", "mean ms", "median ms", "p75 ms", "p95 ms", "max ms"], rrows, title="runtime per frame"))
-
-
-def check_gates(run: Any, max_facade: float | None, max_position: float | None, max_velocity: float | None) -> None:
-    bad = []
-    if max_facade is not None and run.facades is not None:
-        for oid, s in run.facades.summary().items():
-            for name in ("front", "left", "right", "top"):
-                if not s[name]["mean_abs"] <= max_facade:
-                    bad.append(f"obstacle {oid} {name} facade {s[name]['mean_abs']:.3f} m > {max_facade} m")
-    if run.tracking is not None:
-        for oid, s in run.tracking.summary().items():
-            # 'not <=' also fails a NaN error: an obstacle that was never tracked
-            if max_position is not None and not s["position_error"] <= max_position:
-                bad.append(f"obstacle {oid} position error {s['position_error']:.3f} m > {max_position} m")
-            if max_velocity is not None and not s["velocity_error"] <= max_velocity:
-                bad.append(f"obstacle {oid} velocity error {s['velocity_error']:.3f} m/s > {max_velocity} m/s")
-    if (max_facade is not None or max_position is not None or max_velocity is not None) and not run.has_truth:
-        bad.append("no obstacle ground truth in the log to check the gates against")
-    if bad:
-        raise GateFailed("; ".join(bad))
 
 
 def gate_value(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
@@ -179,10 +117,11 @@ def detect(
 ) -> None:
     """Detect obstacles as cubes in the depth images of LOG (U-depth map), track them with a
     Kalman filter, and evaluate against obstacle ground truth when the log has it."""
-    from mavtool.detect.params import ObstacleParams
-    from mavtool.detect.run import run_detection
     from mavtool.io.output import Output, guard_outputs, make_dirs, write_json
     from mavtool.params import params_from_yaml, with_overrides
+    from mavtool.perception.gates import check_gates
+    from mavtool.perception.params import ObstacleParams
+    from mavtool.perception.run import run_detection
     from mavtool.progress import progress
 
     guard_outputs(
@@ -202,7 +141,7 @@ def detect(
 
     writer = None
     if mcap_out is not None:
-        from mavtool.detect.markers import MarkerLog
+        from mavtool.perception.marker_log import MarkerLog
 
         writer = MarkerLog(mcap_out)
 
@@ -224,9 +163,9 @@ def detect(
     if writer is not None:
         writer.close()
     if json_path is not None:
-        write_json(json_path, result_json(run))
+        write_json(json_path, run.to_dict())
     if out_dir is not None:
-        from mavtool.detect.plots import plot_facades, plot_runtime, plot_topview
+        from mavtool.perception.plots import plot_facades, plot_runtime, plot_topview
 
         make_dirs(out_dir)
         plot_facades(run, out_dir)

@@ -4,14 +4,14 @@
 a batch of frames at once, each stage called once per batch, the same results): U-depth map
 (:mod:`.udepth`), points of interest, segments and boxes (:mod:`.segments`), heights,
 body-frame cubes, covariances and world frame (:mod:`.cubes`), and
-:func:`.ellipsoid.cube_to_ellipsoid` gives the planner's ellipsoids.
+:func:`.ellipsoid.cube_to_ellipsoid` gives the planner's ellipsoids. Tracking the cubes over
+frames, and running both over a log, is :mod:`mavtool.perception`.
 """
 
 from mavtool.camera import D435I_DEPTH, R_B_C, PinholeCamera
 from mavtool.detect.cubes import Cubes
 from mavtool.detect.detector import DepthError, FrameDetections, detect_frame, detect_frames
-from mavtool.detect.params import DetectParams, ObstacleParams
-from mavtool.track.params import TrackParams
+from mavtool.detect.params import DetectParams
 
 __all__ = [
     "D435I_DEPTH",
@@ -20,9 +20,7 @@ __all__ = [
     "DepthError",
     "DetectParams",
     "FrameDetections",
-    "ObstacleParams",
     "PinholeCamera",
-    "TrackParams",
     "detect_frame",
     "detect_frames",
 ]

@@ -1,30 +1,21 @@
-"""Parameters of the obstacle sensing module (detection + tracking), with their defaults.
+"""Parameters of the U-depth obstacle detection, with their defaults.
 
 The thesis (Ch. 5) names the thresholds but prints no values for most of them; the
 defaults below are the values stated in the thesis where it gives one (5 cm bins to
 5 m, Sec. 5-1-3; D435i intrinsics, Table A-2) and otherwise engineering choices that
 are documented next to each field. All lengths are metres, times seconds.
 
-``ObstacleParams`` is the one parameter object the command uses; it nests the
-detection and the tracking parameters and loads from YAML::
-
-    detect: {t_h: 0.3, t_w: 0.2}
-    track: {gate_prob: 0.999}
-
-and from ``key=value`` overrides such as ``detect.t_h=0.4``.
+Detection and tracking parameters together (the parameters of ``mavtool detect``) are
+:class:`mavtool.perception.params.ObstacleParams`.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
-from os import PathLike
-from typing import Any, ClassVar, Literal
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import ClassVar, Literal
 
-from mavtool.params import Params, params_from_document, params_from_mapping, params_from_yaml
-from mavtool.params import with_overrides as apply_overrides
-from mavtool.track.params import TrackParams
+from mavtool.params import Params
 
 #: farthest depth the U-depth map may reach, m. The D435i measures to ~10 m with useful
 #: accuracy (its depth error grows with d^2: ~0.5 m at 10 m) and reports depth to 65.535 m,
@@ -197,38 +188,3 @@ def first_bin(min_depth: float, bin_size: float) -> int:
     import math
 
     return max(1, math.floor(min_depth / bin_size + 1e-9))
-
-
-@dataclass(frozen=True)
-class ObstacleParams(Params):
-    """All parameters of ``mavtool detect``: detection and tracking, from YAML::
-
-        detect: {t_h: 0.3, t_w: 0.2}
-        track: {gate_prob: 0.999}
-
-    (missing keys keep their defaults, unknown keys and bad values are
-    :class:`~mavtool.errors.ParamError` naming the dotted key, ``detect.t_h``) and from
-    ``section.name=value`` overrides (``detect.t_h=0.4``).
-    """
-
-    detect: DetectParams = field(default_factory=DetectParams)
-    track: TrackParams = field(default_factory=TrackParams)
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any] | None, source: str | None = None) -> ObstacleParams:
-        """Build from ``{"detect": {...}, "track": {...}}``; ParamError for unknown keys or bad values."""
-        if source is None:
-            return params_from_mapping(cls, data)
-        return params_from_document(cls, data, source)
-
-    @classmethod
-    def from_yaml(cls, path: str | PathLike[str]) -> ObstacleParams:
-        """Load from a YAML file (missing keys keep their defaults); BadInput when it cannot be read."""
-        return params_from_yaml(cls, path)
-
-    def with_overrides(self, items: Iterable[str], source: str = "--set") -> ObstacleParams:
-        """Apply ``section.name=value`` overrides (values parsed as YAML scalars)."""
-        return apply_overrides(self, items, source)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"detect": dataclasses.asdict(self.detect), "track": dataclasses.asdict(self.track)}

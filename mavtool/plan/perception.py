@@ -5,15 +5,15 @@
   error norms of Table 5-1 via ``E|e| = sigma sqrt(8/pi)``) for obstacles whose surface is
   within ``sense_range`` of the MAV; Sigma_o = sigma_p^2 I, Sigma_v = min(sigma_v, sigma_v_max)^2 I.
 - :class:`DepthPerception`: renders the D435i depth image of the scene at the true camera
-  pose (:func:`mavtool.sim.depth_sensor.measure_depth`), runs the U-depth detector
-  (:func:`mavtool.detect.detector.detect_frame`) with the *estimated* camera pose and the
-  tracker (:class:`mavtool.track.tracker.Tracker`), and hands the planner the tracker's
+  pose (:func:`mavtool.sim.depth_sensor.measure_depth`), runs the detect -> track step of
+  ``mavtool detect`` (:class:`mavtool.perception.step.ObstaclePerception`: the U-depth
+  detector with the *estimated* camera pose, then the tracker), and hands the planner the tracker's
   predictions (:func:`mavtool.track.tracker.predict`, Eq. 5-16..5-19) of the confirmed
   tracks, closest first, as ellipsoids with semi-axes sqrt(3)/2 (l, w, h). It runs once
   per control step (15 Hz), not at the camera's 60 Hz. Tracks of obstacles that left the
   field of view coast at constant velocity for ``sim.depth_max_coast`` seconds (default
-  1 s, the detector's; 3 s was tried and made things worse: coasting tracks with poor
-  velocity estimates sent the MAV on evasive manoeuvres up to 3 m/s).
+  1 s, the detector's; longer coasting of tracks with poor velocity estimates sends the MAV
+  on needless evasive manoeuvres).
 """
 
 from __future__ import annotations
@@ -89,20 +89,18 @@ class DepthPerception:
     """Rendered depth -> U-depth detector -> tracker -> predictions (see the module docstring)."""
 
     def __init__(self, scenario: Scenario, params: PlanParams, rng: np.random.Generator) -> None:
-        from mavtool.camera import PinholeCamera as SimCamera
-        from mavtool.detect.params import ObstacleParams
-        from mavtool.track.tracker import Tracker
+        from mavtool.camera import PinholeCamera
+        from mavtool.perception.params import ObstacleParams
+        from mavtool.perception.step import ObstaclePerception
 
         self.scenario = scenario
         self.params = params
         self.rng = rng
-        self.cam_sim = SimCamera.d435i_infra1()
-        self.cam_det = self.cam_sim  # one pinhole model for rendering and detection
+        self.camera = PinholeCamera.d435i_infra1()  # one pinhole model for rendering and detection
         base = ObstacleParams()
         track = dataclasses.replace(base.track, max_coast=params.sim.depth_max_coast)
         self.obstacle_params = dataclasses.replace(base, track=track)
-        self.tracker = Tracker(self.obstacle_params.track)
-        self.n_tracks_seen = 0
+        self.step = ObstaclePerception(self.camera, self.obstacle_params)
 
     def _prims(self, t: float) -> list[Any]:
         from mavtool.sim.shapes import Cylinder, Ellipsoid, Room
@@ -118,16 +116,12 @@ class DepthPerception:
         return prims
 
     def observe(self, t: float, x_true: FloatArray, x_hat: FloatArray) -> list[ObstacleEstimate | ObstaclePrediction]:
-        from mavtool.detect.detector import detect_frame
         from mavtool.sim.depth_sensor import measure_depth
 
         T_true = camera_pose_W(x_true[:3], attitude_matrix(x_true[6], x_true[7], x_true[8]))
         T_est = camera_pose_W(x_hat[:3], attitude_matrix(x_hat[6], x_hat[7], x_hat[8]))
-        depth = measure_depth(self._prims(t), T_true, self.cam_sim, self.rng)
-        det = detect_frame(depth, self.cam_det, self.obstacle_params.detect, T_est)
-        c = det.cubes
-        self.tracker.advance(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_est[:3, 3], cov_ps=c.cov_ps)
-        tracks = self.tracker.tracks(confirmed_only=True)
+        depth = measure_depth(self._prims(t), T_true, self.camera, self.rng)
+        tracks = self.step.frame(depth, t, T_est).tracks
         mpc = self.params.mpc
         return list(tracks_to_predictions(tracks, x_hat[:3], mpc.n_steps, mpc.dt, self.obstacle_params.track.sigma_v_max))
 

@@ -1,7 +1,7 @@
 """Offline re-planning over a recorded log (``mavtool plan replay``).
 
 The log's depth frames go through the detector and tracker
-(:func:`mavtool.detect.run.run_detection`, camera poses from the log as there). At the
+(:func:`mavtool.perception.run.run_detection`, camera poses from the log as there). At the
 control rate (15 Hz, the on-board MPC rate) the MAV state is taken from the camera pose
 (the camera is treated as sitting at the body origin, looking along body x):
 position, attitude ``R_W_B = R_W_C R_B_C^T`` converted to the model's Z-X-Y Euler angles,
@@ -27,6 +27,7 @@ from mavtool.plan.obstacles import ObstaclePrediction
 from mavtool.plan.params import PlanParams
 from mavtool.plan.perception import tracks_to_predictions
 from mavtool.plan.planner import CcMpcPlanner
+from mavtool.stats import summary
 
 
 def euler_zxy(R_W_B: FloatArray) -> FloatArray:
@@ -85,11 +86,11 @@ def replay_log(
     (both get (iterable, length), e.g. a progress bar).
 
     ``depth_topic``, ``pose`` and ``camera_in_marker`` choose the depth frames and the camera
-    poses as in :func:`mavtool.detect.run.run_detection` (``plan replay --depth-topic``,
+    poses as in :func:`mavtool.perception.run.run_detection` (``plan replay --depth-topic``,
     ``--pose``, ``--camera-in-marker``); the obstacle ground truth is not read.
     """
-    from mavtool.detect.params import ObstacleParams
-    from mavtool.detect.run import run_detection
+    from mavtool.perception.params import ObstacleParams
+    from mavtool.perception.run import run_detection
 
     params = params or PlanParams()
     obs_params = ObstacleParams()
@@ -150,8 +151,7 @@ def replay_to_json(r: ReplayResult) -> dict[str, Any]:
         "summary": {
             "steps": len(r.t),
             "solver_failures": r.solver_failures,
-            "solve_ms": {"median": float(np.median(ms)), "p75": float(np.percentile(ms, 75)),
-                         "p95": float(np.percentile(ms, 95)), "max": float(np.max(ms))},
+            "solve_ms": summary(ms, ("median", "p75", "p95", "max")),
             "max_collision_prob": float(np.nanmax(r.collision_prob)) if np.any(np.isfinite(r.collision_prob)) else None,
             "steps_with_obstacles": int(np.sum(np.any(r.obstacle_ids >= 0, axis=1))),
         },

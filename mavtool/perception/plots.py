@@ -8,9 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from mavtool.detect.evaluate import FACADES
-from mavtool.detect.run import DetectionRun
 from mavtool.io.output import atomic_path
+from mavtool.perception.facade_errors import FACADES
+from mavtool.perception.run import DetectionRun
 
 
 def _plt() -> Any:
