@@ -127,7 +127,7 @@ def bench_frame() -> None:
 
 
 def bench_log(log: Path | None, seconds: float, rounds: int = 5) -> None:
-    from mavtool.detect.run import run_detection
+    from mavtool.perception.run import run_detection
     from mavtool.io.images import decode_image
     from mavtool.io.log import open_log
 

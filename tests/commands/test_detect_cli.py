@@ -11,13 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from mavtool.camera import R_B_C
-from mavtool.cli import COMMANDS, cli
-
-
-@pytest.fixture(autouse=True)
-def detect_command(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Register the command as the lead will in cli.py (exit codes come from the group)."""
-    monkeypatch.setitem(COMMANDS, "detect", "mavtool.commands.detect:detect")
+from mavtool.cli import cli
 
 
 @pytest.fixture(scope="module")
@@ -50,9 +44,12 @@ def test_detect_static_obstacles_end_to_end(static_log: Path, tmp_path: Path) ->
     assert set(f["detections"][0]) >= {"p_W", "size", "cov_p"} and set(f["tracks"][0]) >= {"id", "p_W", "v_W", "size"}
     fac = doc["eval"]["facades"]
     assert set(fac) == {"1", "2"}
-    for s in fac.values():
-        for name in ("front", "left", "right", "top"):
-            assert s[name]["mean_abs"] <= 0.10, (name, s[name])
+    seen = [s[name]["mean_abs"] for s in fac.values() for name in ("front", "left", "right", "top")]
+    # regression guards at 1.2x today's values on this log (the goal is 0.10 m): the worst mean
+    # |error| of the seen facades is 0.0422 m (obstacle 2 top), their mean 0.0196 m; measured
+    # with `mavtool synth` as in static_log and `mavtool detect --json`, eval.facades
+    assert max(seen) <= 0.051, fac
+    assert np.mean(seen) <= 0.0235, fac
     assert set(doc["runtime_ms"]) == {"detect", "track"} and doc["runtime_ms"]["detect"]["n"] == 30
     assert {p.name for p in plots.iterdir()} >= {"facades_1.png", "facades_2.png", "topview.png", "runtime.png"}
     from mavtool.io.log import open_log

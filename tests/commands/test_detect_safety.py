@@ -257,7 +257,7 @@ def test_imu_topic_as_depth_topic(small: tuple[Path, Path]) -> None:
                           EXIT_BAD_INPUT)
     assert line.startswith(f"mavtool: error: {log}: {IMU}: ")
     assert "sensor_msgs/msg/Imu" in line and "sensor_msgs/msg/Image" in line and "sensor_msgs/msg/CompressedImage" in line
-    assert f"depth topics in the log: {DEPTH}" in line
+    assert f"depth image topics in the log: {DEPTH}" in line and line.endswith("; give --depth-topic")
     assert digest([log, pose]) == before
     # a topic that is not there at all names the depth topics too
     line = one_line_error(*run_detect(["--bag", str(log), "--pose", str(pose), "--depth-topic", "/nope", "--quiet"])[::2],
@@ -276,7 +276,7 @@ def test_topics_without_messages(tmp_path: Path) -> None:
     pose = pose_file(tmp_path / "pose.tum", 0.0, 2.0)
     log = write_log(tmp_path / "empty.mcap", images=[])
     line = one_line_error(*run_detect(["--bag", str(log), "--pose", str(pose), "--quiet"])[::2], EXIT_BAD_INPUT)
-    assert line == f"mavtool: error: {log}: {DEPTH}: depth topic has no messages"
+    assert line == f"mavtool: error: {log}: {DEPTH}: depth image topic has no messages"
     log = write_log(tmp_path / "small.mcap")
     extr = tmp_path / "T_M_C.yaml"
     extr.write_text("T_M_C: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n")

@@ -13,7 +13,6 @@ from click.testing import CliRunner
 from mavtool.cli import cli
 from mavtool.io.log import Log
 from mavtool.io.log_info import log_summary
-
 from tests.io.test_log_synthetic import KINDS, _records, write_log
 
 

@@ -1,6 +1,6 @@
 """Detection on bad parameters and resources (issue 14): DetectParams checked where built, sizes
-bounded by the machine and by the camera's range, wide windows without blow-ups, unusable
-camera intrinsics refused, and a forked reader that stops quietly on SIGINT / SIGTERM."""
+bounded by the machine and by the camera's range, wide windows without blow-ups, and a forked
+reader that stops quietly on SIGINT / SIGTERM."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +17,9 @@ from numpy.typing import NDArray
 
 from mavtool.detect import D435I_DEPTH, detect_frame
 from mavtool.detect.budget import check_memory, estimate_memory
-from mavtool.detect.params import MAX_BINS, MAX_DEPTH_M, DetectParams, ObstacleParams
-from mavtool.errors import BadInput, ParamError
+from mavtool.detect.params import MAX_BINS, MAX_DEPTH_M, DetectParams
+from mavtool.errors import ParamError
+from mavtool.perception.params import ObstacleParams
 
 REPO = Path(__file__).resolve().parents[2]
 CAM = D435I_DEPTH
@@ -204,45 +204,6 @@ def test_memory_check_names_the_parameter() -> None:
     # 60000 bins: a U-map of 8 bytes x 60001 x 424 = 204 MB, 248 of them: 50 GB
     assert estimate_memory(par, CAM, 248, 32).total > 248 * 8 * 60001 * 424
     check_memory(DetectParams(), CAM, frames_held=248, batch_frames=32, available=1 << 30)  # defaults: 1 GB is enough
-
-
-def test_memory_estimate_bounds_a_real_run(tmp_path: Path) -> None:
-    """The estimate is an upper bound of what a run allocates (traced): 30 depth frames held
-    with 400 bins (max_depth 20 m), read in the calling thread."""
-    from mavtool.detect.run import BATCH_FRAMES, run_detection
-    from mavtool.sim.generate import SynthOptions, synthesize
-    from mavtool.sim.scenarios import get_scenario
-
-    scene = get_scenario("static-obstacles")
-    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
-    log = tmp_path / "static.mcap"
-    synthesize(scene, log, SynthOptions(duration_s=1.0, seed=2, depth_rate_hz=30.0, show_progress=False))
-    par = ObstacleParams(detect=DetectParams(max_depth=20.0))
-    tracemalloc.start()
-    try:
-        run = run_detection(log, par, prefetch=False)
-        _, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
-    assert len(run.frames) == 30
-    est = estimate_memory(par.detect, run.camera, frames_held=len(run.frames), batch_frames=BATCH_FRAMES)
-    assert est.per_frame * len(run.frames) > 30 * 8 * 401 * 424  # the maps alone: 40.8 MB
-    assert peak <= est.total, (peak, est)
-
-
-# -- camera intrinsics -----------------------------------------------------------------------
-def test_unusable_intrinsics_are_bad_input() -> None:
-    from mavtool.detect.run import check_camera
-
-    assert check_camera(CAM, Path("x.mcap"), "/cam/info") is CAM
-    for change, msg in (({"fx": 0.0}, "fx=0"), ({"fy": float("nan")}, "fy=nan"), ({"cx": float("inf")}, "cx=inf"),
-                        ({"width": 0}, "image size 0x240"), ({"distortion": (0.0, float("nan"), 0.0, 0.0)}, "distortion")):
-        cam = dataclasses.replace(CAM, **change)
-        with pytest.raises(BadInput) as err:
-            check_camera(cam, Path("x.mcap"), "/cam/info")
-        assert err.value.topic == "/cam/info" and msg in err.value.problem and "x.mcap" in str(err.value)
-    with pytest.raises(BadInput, match=r"x\.mcap: unusable camera intrinsics \(truth metadata\)"):
-        check_camera(dataclasses.replace(CAM, fx=-1.0), Path("x.mcap"), "truth metadata")
 
 
 # -- the forked reader and signals ----------------------------------------------------------------

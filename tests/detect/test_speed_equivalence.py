@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mavtool.detect.run import DetectionRun
 from numpy.typing import NDArray
 from scipy import ndimage
 from scipy.stats import chi2
@@ -28,7 +29,6 @@ from mavtool.detect import detector as detector_mod
 from mavtool.detect import segments as segments_mod
 from mavtool.detect.cubes import main_row_runs
 from mavtool.detect.range_window import erode_depth, window_radius
-from mavtool.detect.run import DetectionRun
 from mavtool.detect.segments import Segments, UBoxes, bin_centres, poi_mask, segment_mask
 from mavtool.detect.udepth import UDepth, depth_scaled, k_min, udepth_map, units_per_bin
 from mavtool.geometry import FloatArray, se3, yaw_matrix
@@ -526,6 +526,7 @@ def test_tracker_equals_reference(monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.mark.parametrize("scenario", ["static-obstacles", "pedestrians"])
 def test_run_detection_equals_reference(scenario: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from mavtool.detect.run import run_detection
+
     from mavtool.sim.generate import SynthOptions, synthesize
     from mavtool.sim.scenarios import get_scenario
 
@@ -570,6 +571,7 @@ def test_reading_ahead_in_a_process_a_thread_or_not_gives_the_same_run(fmt: str,
     reading ahead: the same frames, cubes, tracks and evaluation, bit for bit, from an MCAP
     file, a ROS 1 bag and a ROS 2 bag."""
     from mavtool.detect.run import run_detection
+
     from mavtool.io.forkread import fork_available
     from mavtool.sim.generate import SynthOptions, synthesize
     from mavtool.sim.scenarios import get_scenario
@@ -592,6 +594,7 @@ def test_reading_ahead_with_poses_arriving_late(tmp_path: Path) -> None:
     import shutil
 
     from mavtool.detect.run import MAX_PENDING_FRAMES, TRUTH_CAMERA, run_detection
+
     from mavtool.io.forkread import fork_available
     from mavtool.io.log import open_log
     from mavtool.io.writer import LogWriter

@@ -1,0 +1,95 @@
+"""End to end: ``mavtool synth pedestrians`` (8 s, seed 3) -> detection -> tracking -> evaluation.
+
+The goals (average position error <= 0.15 m and velocity error <= 0.25 m/s per walker) are
+far above what the pipeline reaches on this log, so they would let a 2x regression pass;
+the bounds below are regression guards at 1.2x today's values, measured with
+
+    PYTHONPATH=. python -c "from tests.perception.test_pedestrians import achieved; print(achieved())"
+
+(position error 0.0517 m and 0.0521 m, velocity error 0.244 m/s and 0.201 m/s, tracked
+fraction 0.979 and 0.981 for walkers 1 and 2; the tracked fraction is guarded at 0.97). Each walker keeps one track id from just
+before to just after the moment their bearings from the camera cross (the near walker hides
+the far one).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mavtool.perception.run import DetectionRun, run_detection
+from mavtool.perception.track_errors import evaluate_tracking
+from mavtool.sim.generate import SynthOptions, synthesize
+from mavtool.sim.scenarios import get_scenario
+
+#: regression guards, 1.2x the values measured on this log (see the module docstring)
+MAX_POSITION_ERROR_M = 0.0625  # measured 0.0517, 0.0521 m
+#: walker 1: the goal 0.25 m/s (tighter than 1.2x its 0.244 m/s); walker 2: 1.2x its 0.201 m/s
+MAX_VELOCITY_ERROR_MS = {"1": 0.25, "2": 0.241}
+#: measured 0.979, 0.981: at most ~1.5x today's share of missed frames (2 %)
+MIN_TRACKED_FRACTION = 0.97
+
+
+def pedestrians_run(folder: Path) -> DetectionRun:
+    path = folder / "p.mcap"
+    synthesize(get_scenario("pedestrians"), path, SynthOptions(duration_s=8.0, seed=3, show_progress=False))
+    return run_detection(path)
+
+
+def achieved() -> dict[str, dict[str, float]]:
+    """Today's values of the guarded numbers, per walker (to re-measure the guards)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        run = pedestrians_run(Path(tmp))
+    s = evaluate_tracking(run.frames, run.truth).summary()
+    return {oid: {k: float(r[k]) for k in ("position_error", "velocity_error", "tracked_fraction")}
+            for oid, r in s.items()}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> DetectionRun:
+    return pedestrians_run(tmp_path_factory.mktemp("ped"))
+
+
+def test_pedestrians_are_tracked_within_the_guards(run: DetectionRun) -> None:
+    te = evaluate_tracking(run.frames, run.truth)
+    s = te.summary()
+    assert set(s) == {"1", "2"}
+    for oid in ("1", "2"):
+        r = s[oid]
+        assert r["frames"] + r["misses"] == r["frames_present"]
+        assert r["tracked_fraction"] >= MIN_TRACKED_FRACTION, r
+        assert r["position_error"] <= MAX_POSITION_ERROR_M, r
+    # the crossing: bearings of the walkers from the camera cross (the near one hides the far one)
+    stamps = sorted(run.truth)
+    cams = {f.stamp_ns: f.p_W_cam for f in run.frames if f.p_W_cam is not None}
+    bearing = []
+    for ns in stamps:
+        tb = run.truth[ns]
+        d = tb.p_W[np.argsort(tb.ids)] - cams[ns]
+        bearing.append(np.arctan2(d[:, 1], d[:, 0]))
+    b = np.asarray(bearing)
+    diff = b[:, 0] - b[:, 1]
+    cross = np.flatnonzero(np.sign(diff[1:]) != np.sign(diff[:-1]))
+    assert len(cross) >= 1
+    t_stamp = np.asarray(stamps) * 1e-9
+    checked = 0
+    for k in cross:
+        tc = t_stamp[k]
+        for oid in (1, 2):
+            t = np.asarray(te.t[oid])
+            ids = np.asarray(te.track_id[oid])
+            before = ids[(t > tc - 1.0) & (t < tc - 0.2)]
+            after = ids[(t > tc + 0.2) & (t < tc + 1.0)]
+            if len(before) and len(after):
+                checked += 1
+                assert before[-1] == after[0], f"walker {oid} changed track id across the crossing at {tc:.2f} s"
+    assert checked >= 2  # both walkers tracked on both sides of at least one crossing
+
+
+def test_pedestrian_velocity_guard(run: DetectionRun) -> None:
+    s = evaluate_tracking(run.frames, run.truth).summary()
+    for oid, bound in MAX_VELOCITY_ERROR_MS.items():
+        assert s[oid]["velocity_error"] <= bound, (oid, s[oid]["velocity_error"])

@@ -1,0 +1,35 @@
+"""The log run of ``mavtool detect`` (:func:`mavtool.perception.run.run_detection`): its memory."""
+
+from __future__ import annotations
+
+import dataclasses
+import tracemalloc
+from pathlib import Path
+
+from mavtool.detect.budget import estimate_memory
+from mavtool.detect.params import DetectParams
+from mavtool.perception.params import ObstacleParams
+
+
+def test_memory_estimate_bounds_a_real_run(tmp_path: Path) -> None:
+    """The estimate is an upper bound of what a run allocates (traced): 30 depth frames held
+    with 400 bins (max_depth 20 m), read in the calling thread."""
+    from mavtool.perception.run import BATCH_FRAMES, run_detection
+    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.scenarios import get_scenario
+
+    scene = get_scenario("static-obstacles")
+    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+    log = tmp_path / "static.mcap"
+    synthesize(scene, log, SynthOptions(duration_s=1.0, seed=2, depth_rate_hz=30.0, show_progress=False))
+    par = ObstacleParams(detect=DetectParams(max_depth=20.0))
+    tracemalloc.start()
+    try:
+        run = run_detection(log, par, prefetch=False)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert len(run.frames) == 30
+    est = estimate_memory(par.detect, run.camera, frames_held=len(run.frames), batch_frames=BATCH_FRAMES)
+    assert est.per_frame * len(run.frames) > 30 * 8 * 401 * 424  # the maps alone: 40.8 MB
+    assert peak <= est.total, (peak, est)
