@@ -33,3 +33,17 @@ def test_memory_estimate_bounds_a_real_run(tmp_path: Path) -> None:
     est = estimate_memory(par.detect, run.camera, frames_held=len(run.frames), batch_frames=BATCH_FRAMES)
     assert est.per_frame * len(run.frames) > 30 * 8 * 401 * 424  # the maps alone: 40.8 MB
     assert peak <= est.total, (peak, est)
+
+
+def test_the_json_document_of_a_run_without_frames_or_truth() -> None:
+    """The keys of ``mavtool detect --json`` in their order; no frame: runtimes are only n = 0."""
+    from mavtool.camera import D435I_DEPTH
+    from mavtool.perception.run import DetectionRun
+
+    run = DetectionRun("x.mcap", "/depth", D435I_DEPTH, "defaults", "file", ObstacleParams())
+    doc = run.to_dict()
+    assert list(doc) == ["log", "depth_topic", "camera", "camera_source", "pose_source", "truth_source", "params",
+                         "warnings", "frames", "eval", "runtime_ms"]
+    assert doc["eval"] is None and doc["frames"] == [] and doc["truth_source"] is None
+    assert doc["runtime_ms"] == {"detect": {"n": 0.0}, "track": {"n": 0.0}}
+    assert doc["camera"]["fx"] == D435I_DEPTH.fx and doc["params"]["detect"]["bin_size"] == 0.05
