@@ -127,9 +127,9 @@ def bench_frame() -> None:
 
 
 def bench_log(log: Path | None, seconds: float, rounds: int = 5) -> None:
-    from mavtool.perception.run import run_detection
     from mavtool.io.images import decode_image
     from mavtool.io.log import open_log
+    from mavtool.perception.run import run_detection
 
     with tempfile.TemporaryDirectory() as tmp:
         if log is None:
