@@ -43,7 +43,7 @@ from mavtool.camera import PinholeCamera
 from mavtool.detect.budget import check_memory
 from mavtool.detect.poses import POSE_STAMPED, CameraPoses, StreamingCameraPoses, pose_stamped_cdr
 from mavtool.detect.udepth import udepth_map
-from mavtool.errors import BadInput
+from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray, yaw_matrix
 from mavtool.io.forkread import fork_available, forked
 from mavtool.io.prefetch import AHEAD as PREFETCH_AHEAD
@@ -188,6 +188,9 @@ def run_detection(
     truth: str = "auto",
     obstacle_sizes: str | None = None,
     prefetch: bool | str = True,
+    *,
+    batch_frames: int = BATCH_FRAMES,
+    fast_decode: bool = True,
 ) -> DetectionRun:
     """Detect and track obstacles over the depth frames of a log, and evaluate when truth exists.
 
@@ -212,6 +215,10 @@ def run_detection(
             exists (Linux), the log is not sqlite3 storage and the caller runs no other
             thread (:func:`read_ahead_mode`), else the thread; False: in the calling thread.
             The same results and errors in every case.
+        batch_frames: frames whose poses are settled are detected together in batches of
+            this many (the same results for any size >= 1).
+        fast_decode: read the truth MarkerArrays and PoseStamped poses of ROS 2 logs straight
+            from their CDR payloads; False: the generic decoder for all (the same results).
     Raises:
         BadInput: unreadable log, missing topics, bad depth, time going backwards.
     """
@@ -219,6 +226,8 @@ def run_detection(
     from mavtool.io.poses import pose_field, pose_sample
     from mavtool.io.trajsource import load_trajectory
 
+    if not batch_frames >= 1:
+        raise ParamError("batch_frames", batch_frames, "must be >= 1")
     par = params or ObstacleParams()
     path = Path(log_path)
     with open_log(path) as log:
@@ -226,8 +235,9 @@ def run_detection(
         dtopic = pick_depth_topic(log, depth_topic)
         camera, cam_src = pick_camera(log, path, dtopic, truth_meta)
         mode = read_ahead_mode(prefetch, log.fork_safe)
-        ahead = {"process": READER_SLOTS, "thread": PREFETCH_AHEAD}.get(mode or "", 0)
-        check_memory(par.detect, camera, MAX_PENDING_FRAMES + BATCH_FRAMES + ahead, BATCH_FRAMES)
+        slots = READER_SLOTS + 2 * (batch_frames - BATCH_FRAMES)
+        ahead = {"process": slots, "thread": PREFETCH_AHEAD}.get(mode or "", 0)
+        check_memory(par.detect, camera, MAX_PENDING_FRAMES + batch_frames + ahead, batch_frames)
         choice = pick_poses(log, path, pose, camera_in_marker, truth_meta, lambda s: load_trajectory(s))
         poses: CameraPoses | StreamingCameraPoses
         streamed: StreamingCameraPoses | None = None
@@ -273,11 +283,11 @@ def run_detection(
                 ready.append(pending.popleft())
             # a frame at or before the newest pose keeps its interpolated pose as more poses
             # arrive; one pushed out ahead of the poses takes the pose known now
-            if forced or len(ready) >= BATCH_FRAMES:
+            if forced or len(ready) >= batch_frames:
                 process_ready()
 
         # PoseStamped and MarkerArray payloads of ROS 2 logs are read straight from their bytes
-        cdr = log.kind != "ros1"
+        cdr = fast_decode and log.kind != "ros1"
         pose_cdr = cdr and choice.topic is not None and log.topics[choice.topic].msgtype == POSE_STAMPED
 
         def read(m: Any) -> tuple[str, Any, Any]:
@@ -304,7 +314,7 @@ def run_detection(
             # frames ready while the reader has nothing new are processed at once, as a smaller
             # batch with the same results (the start of a log would otherwise be spent waiting
             # for 32 frames)
-            source = forked(lambda: log.messages(topics), read, n_slots=READER_SLOTS, slot_bytes=slot,
+            source = forked(lambda: log.messages(topics), read, n_slots=slots, slot_bytes=slot,
                             on_idle=process_ready)
         elif mode == "thread":
             source = prefetched(log.messages(topics), read)

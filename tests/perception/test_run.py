@@ -47,3 +47,28 @@ def test_the_json_document_of_a_run_without_frames_or_truth() -> None:
     assert doc["eval"] is None and doc["frames"] == [] and doc["truth_source"] is None
     assert doc["runtime_ms"] == {"detect": {"n": 0.0}, "track": {"n": 0.0}}
     assert doc["camera"]["fx"] == D435I_DEPTH.fx and doc["params"]["detect"]["bin_size"] == 0.05
+
+
+def test_batches_fast_decoding_and_reading_ahead_change_no_result(tmp_path: Path) -> None:
+    """Frames one by one, the generic decoder for every message, in the calling thread: the same
+    document as the default run (batches of 32, CDR fast paths, a forked reader), runtimes aside;
+    with the MAV's mocap topic as the pose source read in the same pass."""
+    import json
+
+    from mavtool.perception.run import run_detection
+    from mavtool.sim.generate import SynthOptions, synthesize
+    from mavtool.sim.scenarios import get_scenario
+
+    scene = get_scenario("pedestrians")
+    scene = dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, ir_rate_hz=None))
+    log = tmp_path / "p.mcap"
+    synthesize(scene, log, SynthOptions(duration_s=1.5, seed=2, depth_rate_hz=30.0, show_progress=False))
+
+    def doc(**kw: object) -> str:
+        d = run_detection(log, pose="mocap:/vrpn_client_node/mav/pose", **kw).to_dict()  # type: ignore[arg-type]
+        del d["runtime_ms"]
+        return json.dumps(d, default=lambda a: a.tolist())
+
+    fast = doc()
+    assert '"tracks": [{"id"' in fast and '"tracking": {"1"' in fast
+    assert doc(batch_frames=1, fast_decode=False, prefetch=False) == fast
