@@ -3,8 +3,8 @@
 Reads the depth topic (16UC1 mm or 32FC1 m), the camera intrinsics (camera_info, else
 the synthetic truth metadata, else the D435i defaults of Table A-2; see
 :mod:`mavtool.perception.sources`), the camera poses (see :mod:`mavtool.detect.poses`),
-and, when present, the obstacle ground truth (:mod:`mavtool.perception.truth`)
-``/truth/obstacles`` (CUBE markers at every depth stamp). Frames are processed in
+and, when present, the obstacle ground truth (:mod:`mavtool.perception.truth`:
+``/truth/obstacles`` CUBE markers at every depth stamp, or mocap bodies). Frames are processed in
 header-stamp order; a stamp going backwards or repeating is bad input, and so is a pose
 source that covers none of the frames (one that covers only some is a warning in
 :attr:`DetectionRun.warnings`).
