@@ -19,7 +19,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from mavtool.geometry import FloatArray, yaw_matrix
-from mavtool.perception.truth import TruthBoxes
+from mavtool.perception.obstacle_truth import TruthBoxes
 from mavtool.track.associate import unique_pairs
 
 FACADES = ("top", "bottom", "left", "right", "front", "back")

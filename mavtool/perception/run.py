@@ -3,7 +3,7 @@
 Reads the depth topic (16UC1 mm or 32FC1 m), the camera intrinsics (camera_info, else
 the synthetic truth metadata, else the D435i defaults of Table A-2; see
 :mod:`mavtool.perception.sources`), the camera poses (see :mod:`mavtool.detect.poses`),
-and, when present, the obstacle ground truth (:mod:`mavtool.perception.truth`:
+and, when present, the obstacle ground truth (:mod:`mavtool.perception.obstacle_truth`:
 ``/truth/obstacles`` CUBE markers at every depth stamp, or mocap bodies). Frames are processed in
 header-stamp order; a stamp going backwards or repeating is bad input, and so is a pose
 source that covers none of the frames (one that covers only some is a warning in
@@ -50,11 +50,7 @@ from mavtool.io.prefetch import AHEAD as PREFETCH_AHEAD
 from mavtool.io.prefetch import prefetched
 from mavtool.metrics.checks import MAX_ABS_POSITION_M
 from mavtool.perception.facade_errors import FacadeErrors
-from mavtool.perception.params import ObstacleParams
-from mavtool.perception.sources import PoseChoice, depth_image, pick_camera, pick_depth_topic, pick_poses
-from mavtool.perception.step import FrameResult, ObstaclePerception, PendingFrame
-from mavtool.perception.track_errors import TrackingErrors, evaluate_tracking
-from mavtool.perception.truth import (
+from mavtool.perception.obstacle_truth import (
     TRUTH_OBSTACLES,
     CubeRows,
     TruthBoxes,
@@ -65,6 +61,10 @@ from mavtool.perception.truth import (
     truth_message,
     truth_metadata,
 )
+from mavtool.perception.params import ObstacleParams
+from mavtool.perception.sources import PoseChoice, depth_image, pick_camera, pick_depth_topic, pick_poses
+from mavtool.perception.step import FrameResult, ObstaclePerception, PendingFrame
+from mavtool.perception.track_errors import TrackingErrors, evaluate_tracking
 from mavtool.stats import summary
 
 #: depth frames held back at most while waiting for a later pose (2 s at 60 Hz)

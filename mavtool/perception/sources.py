@@ -20,7 +20,7 @@ from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
 from mavtool.io.extrinsics import parse_transform
 from mavtool.io.roles import IMAGE_TYPES, POSE_TYPES, pick_topic
-from mavtool.perception.truth import TRUTH_CAMERA
+from mavtool.perception.obstacle_truth import TRUTH_CAMERA
 
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
 #: words in a mocap topic that name the MAV's (the camera's) body

@@ -15,7 +15,7 @@ import numpy as np
 
 from mavtool.geometry import FloatArray
 from mavtool.perception.facade_errors import match
-from mavtool.perception.truth import TruthBoxes
+from mavtool.perception.obstacle_truth import TruthBoxes
 
 
 @dataclass

@@ -7,7 +7,7 @@ from scipy.optimize import linear_sum_assignment
 
 from mavtool.geometry import yaw_matrix
 from mavtool.perception.facade_errors import FACADES, FacadeErrors, box_facades, cube_facades
-from mavtool.perception.truth import TruthBoxes
+from mavtool.perception.obstacle_truth import TruthBoxes
 
 
 def test_cube_facades_closed_form() -> None:

@@ -11,10 +11,10 @@ from mavtool.camera import D435I_DEPTH
 from mavtool.errors import GateFailed
 from mavtool.perception.facade_errors import FacadeErrors
 from mavtool.perception.gates import check_gates
+from mavtool.perception.obstacle_truth import TruthBoxes
 from mavtool.perception.params import ObstacleParams
 from mavtool.perception.run import DetectionRun
 from mavtool.perception.track_errors import TrackingErrors
-from mavtool.perception.truth import TruthBoxes
 
 
 def errors_run(truth: bool = True, never_tracked: bool = False) -> DetectionRun:

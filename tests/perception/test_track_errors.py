@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mavtool.perception.obstacle_truth import TruthBoxes
 from mavtool.perception.track_errors import TrackingErrors
-from mavtool.perception.truth import TruthBoxes
 
 
 def test_tracking_errors_and_id_switches() -> None:
