@@ -708,7 +708,7 @@ def _sections(cmd: str) -> dict[str | None, type]:
 
         return {None: AllanParams}
     if cmd == "detect":
-        from mavtool.detect.params import ObstacleParams
+        from mavtool.perception.params import ObstacleParams
 
         return _nested(ObstacleParams)
     if cmd in ("plan-sim", "plan-replay"):

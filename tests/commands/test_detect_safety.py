@@ -258,7 +258,7 @@ def test_imu_topic_as_depth_topic(small: tuple[Path, Path]) -> None:
                           EXIT_BAD_INPUT)
     assert line.startswith(f"mavtool: error: {log}: {IMU}: ")
     assert "sensor_msgs/msg/Imu" in line and "sensor_msgs/msg/Image" in line and "sensor_msgs/msg/CompressedImage" in line
-    assert f"depth topics in the log: {DEPTH}" in line
+    assert f"depth image topics in the log: {DEPTH}" in line and line.endswith("; give --depth-topic")
     assert digest([log, pose]) == before
     # a topic that is not there at all names the depth topics too
     line = one_line_error(*run_detect(["--bag", str(log), "--pose", str(pose), "--depth-topic", "/nope", "--quiet"])[::2],
@@ -277,7 +277,7 @@ def test_topics_without_messages(tmp_path: Path) -> None:
     pose = pose_file(tmp_path / "pose.tum", 0.0, 2.0)
     log = write_log(tmp_path / "empty.mcap", images=[])
     line = one_line_error(*run_detect(["--bag", str(log), "--pose", str(pose), "--quiet"])[::2], EXIT_BAD_INPUT)
-    assert line == f"mavtool: error: {log}: {DEPTH}: depth topic has no messages"
+    assert line == f"mavtool: error: {log}: {DEPTH}: depth image topic has no messages"
     log = write_log(tmp_path / "small.mcap")
     extr = tmp_path / "T_M_C.yaml"
     extr.write_text("T_M_C: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n")
@@ -558,18 +558,23 @@ def test_signal_while_the_forked_reader_runs(detect_process: Running, signum: in
     assert reader and group_members(proc.pid) == []  # the reader is gone too
 
 
-def test_noise_parameters_the_filter_cannot_factorise(small: tuple[Path, Path], monkeypatch: pytest.MonkeyPatch) -> None:
+def test_noise_parameters_the_filter_cannot_factorise(small: tuple[Path, Path]) -> None:
     """Each noise parameter in range, their combination not: a Cholesky failure in the tracker is
     a usage error listing the noise parameters, not an internal error."""
-    import mavtool.track.kalman
+    from mavtool.errors import UsageError
+    from mavtool.perception.params import ObstacleParams
+    from mavtool.perception.run import run_detection
+    from mavtool.track.params import TrackParams
+    from mavtool.track.steps import TrackKernels
 
     def not_spd(y: Any, S: Any) -> Any:
         raise np.linalg.LinAlgError("Matrix is not positive definite")
 
-    monkeypatch.setattr(mavtool.track.kalman, "mahalanobis2_log_det", not_spd)
     log, pose = small
-    line = one_line_error(*run_detect(["--bag", str(log), "--pose", str(pose), "--set", "track.min_hits=1",
-                                       "--quiet"])[::2], EXIT_USAGE)
+    with pytest.raises(UsageError) as e:
+        run_detection(log, ObstacleParams(track=TrackParams(min_hits=1)), pose=str(pose),
+                      track_kernels=TrackKernels(mahalanobis2_log_det=not_spd))
+    line = str(e.value)
     assert "not positive definite in floating point" in line
     assert "detect.sigma_p0 = 0.05" in line and "track.init_sigma_v = 1.5" in line
 

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from mavtool.camera import R_C_B
-from mavtool.detect import D435I_DEPTH, R_B_C, DepthError, DetectParams, ObstacleParams, detect_frame
+from mavtool.detect import D435I_DEPTH, R_B_C, DepthError, DetectParams, detect_frame
 from mavtool.detect.ellipsoid import SQRT3_2, cube_to_ellipsoid
 from mavtool.detect.segments import Segments, cluster_boxes, line_segments, poi_mask
 from mavtool.detect.udepth import udepth_map
 from mavtool.errors import ParamError
 from mavtool.geometry import se3, yaw_matrix
+from mavtool.perception.params import ObstacleParams
 
 CAM = D435I_DEPTH
 P = DetectParams()

@@ -127,7 +127,7 @@ def test_logs_that_may_cross_a_fork(tmp_path: Path) -> None:
 def test_read_ahead_mode_of_run_detection() -> None:
     """The process by default; logs that may not cross a fork (sqlite3 storage) and callers
     running other threads in a thread; explicit choices kept, unknown ones refused."""
-    from mavtool.detect.run import read_ahead_mode
+    from mavtool.perception.run import read_ahead_mode
 
     assert read_ahead_mode(True, True) == "process"
     assert read_ahead_mode(True, False) == "thread"

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavtool.detect.params import ObstacleParams
 from mavtool.errors import ParamError
+from mavtool.perception.params import ObstacleParams
 from mavtool.track import kalman
 from mavtool.track.params import TrackParams
 from mavtool.track.tracker import Tracker
