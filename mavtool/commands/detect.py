@@ -120,7 +120,7 @@ def detect(
     Kalman filter, and evaluate against obstacle ground truth when the log has it."""
     from mavtool.io.output import Output, guard_outputs, make_dirs, write_json
     from mavtool.params import params_from_yaml, with_overrides
-    from mavtool.perception.gates import check_gates
+    from mavtool.perception.detection_gates import check_gates
     from mavtool.perception.params import ObstacleParams
     from mavtool.perception.run import run_detection
     from mavtool.progress import progress

@@ -182,7 +182,7 @@ def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | Non
     mod = importlib.import_module(module)
     kwargs: dict[str, Any] = {}
     if scenario == "calib-mocap":
-        from mavtool.sim.mocap import MocapParams
+        from mavtool.sim.mocap_model import MocapParams
 
         p = mod.CalibLogParams()
         need = calib_need(duration_s, p.image_rate_hz, p.depth_every, MocapParams().rate_hz)

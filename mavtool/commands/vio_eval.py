@@ -143,8 +143,8 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     from mavtool.io.output import Output, guard_outputs
     from mavtool.io.trajsource import is_log_spec, source_path
     from mavtool.metrics.checks import EvalInputError
-    from mavtool.metrics.gates import check_gates, check_thresholds
     from mavtool.metrics.trajectory_eval import evaluate
+    from mavtool.metrics.trajectory_gates import check_gates, check_thresholds
     from mavtool.metrics.trajectory_plots import PLOT_NAMES
     from mavtool.metrics.trajectory_report import render_report, report_dict
 

@@ -9,6 +9,6 @@
 - :mod:`.run`: ``mavtool detect`` over a log (:func:`~.run.run_detection`: reading ahead, the
   loop, the evaluation) and its result :class:`~.run.DetectionRun` (``to_dict``: the ``--json``).
 - :mod:`.facade_errors`, :mod:`.track_errors`: the evaluation against the truth (Fig. 5-7,
-  Table 5-1); :mod:`.gates`: its pass/fail bounds.
+  Table 5-1); :mod:`.detection_gates`: its pass/fail bounds.
 - :mod:`.plots`, :mod:`.marker_log`: the PNG plots and the arrays of the ``--mcap-out`` MarkerArray log.
 """

@@ -2,7 +2,7 @@
 
 Reads the depth topic (16UC1 mm or 32FC1 m), the camera intrinsics (camera_info, else
 the synthetic truth metadata, else the D435i defaults of Table A-2; see
-:mod:`mavtool.perception.sources`), the camera poses (see :mod:`mavtool.detect.poses`),
+:mod:`mavtool.perception.sources`), the camera poses (see :mod:`mavtool.detect.camera_poses`),
 and, when present, the obstacle ground truth (:mod:`mavtool.perception.obstacle_truth`:
 ``/truth/obstacles`` CUBE markers at every depth stamp, or mocap bodies). Frames are processed in
 header-stamp order; a stamp going backwards or repeating is bad input, and so is a pose
@@ -41,7 +41,7 @@ import numpy as np
 
 from mavtool.camera import PinholeCamera
 from mavtool.detect.budget import check_memory
-from mavtool.detect.poses import CameraPoses, StreamingCameraPoses
+from mavtool.detect.camera_poses import CameraPoses, StreamingCameraPoses
 from mavtool.detect.stages import FAST_DETECT_KERNELS, DetectKernels
 from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray, yaw_matrix

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from mavtool.camera import D435I_DEPTH, PinholeCamera, parse_camera_info
+from mavtool.detect.camera_poses import read_camera_extrinsic
 from mavtool.detect.detector import DepthError, check_depth
-from mavtool.detect.poses import read_camera_extrinsic
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
 from mavtool.io.extrinsics import parse_transform

@@ -11,7 +11,7 @@ right marker, y to the top marker, z out of the board towards the camera; patter
 first inner corner (top-left as seen from the camera), x along the columns, y down the rows,
 z into the board. T_L_P is exact (printed pattern) and written with the pattern into the
 metadata record ``mavtool.calib_target``. Truth ``T_M_C`` (4x4) is the nominal offset of
-:class:`mavtool.sim.mocap.MocapParams` perturbed per seed (3 deg / 1 cm std per axis).
+:class:`mavtool.sim.mocap_model.MocapParams` perturbed per seed (3 deg / 1 cm std per axis).
 
 Rendering: the room by :func:`mavtool.sim.render.render` / ``shade_infrared``; the board is a
 thin box (so depth and occlusion are exact) whose pixels are replaced by the chessboard,
@@ -22,7 +22,7 @@ exposure noise. Every ``blur_every``-th frame is smeared by a horizontal motion 
 Streams: ``/camera/infra1/image_rect_raw`` (mono8) + camera_info, ``/camera/depth/image_rect_raw``
 (16UC1 mm, every ``depth_every``-th frame) + camera_info, ``/vrpn_client_node/mav/pose`` (T_W_M),
 ``/vrpn_client_node/landmark_{centre,right,top}/pose`` (marker positions, identity
-orientation), all 150 Hz PoseStamped with the mocap noise of :mod:`mavtool.sim.mocap`.
+orientation), all 150 Hz PoseStamped with the mocap noise of :mod:`mavtool.sim.mocap_model`.
 Image stamps are the exposure times (camera and mocap synchronised for the calibration).
 """
 
@@ -45,7 +45,7 @@ from mavtool.io.output import to_jsonable
 from mavtool.io.writer import LogWriter
 from mavtool.lie import so3_exp
 from mavtool.params import Params
-from mavtool.sim import mocap as mocap_model
+from mavtool.sim import mocap_model
 from mavtool.sim.depth_sensor import depth_from_render
 from mavtool.sim.generate import EPOCH_NS, WrittenLog, written_log
 from mavtool.sim.render import render, shade_infrared

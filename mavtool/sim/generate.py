@@ -9,12 +9,12 @@ Streams (topics and types as realsense-ros and vrpn_client_ros publish them):
   (:mod:`mavtool.sim.depth_sensor`); a ``camera_info`` for each image. Depth and infra1
   frames at the same instant share one render (the D435 computes depth from those imagers).
 - ``/camera/accel/sample`` (~250 Hz) and ``/camera/gyro/sample`` (~400 Hz) sensor_msgs/Imu
-  (:mod:`mavtool.sim.imu`), or ``--imu united``: ``/camera/imu`` at the gyro stamps with the
+  (:mod:`mavtool.sim.imu_model`), or ``--imu united``: ``/camera/imu`` at the gyro stamps with the
   accelerometer linearly interpolated (realsense-ros ``unite_imu_method: linear_interpolation``).
   Frame ``camera_imu_frame`` = I (FLU, Table A-2's IMU frame). Accel-only and gyro-only
   messages carry zeros in the other vector; orientation is unknown (covariance[0] = -1).
 - ``/vrpn_client_node/<body>/pose`` geometry_msgs/PoseStamped at 150 Hz, frame ``world``:
-  ``mav`` (marker frame M) and each obstacle (:mod:`mavtool.sim.mocap`).
+  ``mav`` (marker frame M) and each obstacle (:mod:`mavtool.sim.mocap_model`).
 - ``/tf_static`` tf2_msgs/TFMessage once: mav_marker -> camera_imu_frame (T_M_I),
   camera_imu_frame -> camera_infra1_optical_frame (T_I_C), infra1 -> infra2 (baseline),
   infra1 -> camera_depth_optical_frame (identity).
@@ -45,8 +45,7 @@ from mavtool.io import truth as tr
 from mavtool.io.writer import Format, LogWriter
 from mavtool.params import Params
 from mavtool.progress import progress
-from mavtool.sim import imu as imu_model
-from mavtool.sim import mocap as mocap_model
+from mavtool.sim import imu_model, mocap_model
 from mavtool.sim.depth_sensor import DepthNoise, depth_from_render
 from mavtool.sim.render import render, render_infrared, shade_infrared
 from mavtool.sim.scene import Scene

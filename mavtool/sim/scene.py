@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 from mavtool.errors import ParamError
 from mavtool.params import Params, load_yaml, params_from_document
 from mavtool.sim.depth_sensor import DepthNoise
-from mavtool.sim.imu import ImuNoise, ImuParams
-from mavtool.sim.mocap import MocapParams
+from mavtool.sim.imu_model import ImuNoise, ImuParams
+from mavtool.sim.mocap_model import MocapParams
 from mavtool.sim.motion import MavMotion, ObstacleMotion
 from mavtool.sim.shapes import Box, Cylinder, Ellipsoid, Primitive, Room
 

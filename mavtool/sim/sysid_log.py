@@ -13,7 +13,7 @@ accelerations on the horizontal and vertical velocity and white rates on roll an
   command at log time t is applied from t on (zero latency).
 - ``/vrpn_client_node/bebop/pose`` geometry_msgs/PoseStamped at 150 Hz: T_W_B with the
   model's attitude ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (marker frame = body frame), with
-  the mocap noise of :mod:`mavtool.sim.mocap`.
+  the mocap noise of :mod:`mavtool.sim.mocap_model`.
 
 Truth (metadata ``mavtool.truth``, sidecar ``<log>.truth.json``): the model parameters
 under ``params`` (Table A-3 names) and ``model`` (BebopParams field names), input limits,
@@ -39,7 +39,7 @@ from mavtool.io.output import to_jsonable
 from mavtool.io.serialize import TYPESTORE
 from mavtool.io.writer import LogWriter
 from mavtool.params import Params
-from mavtool.sim import mocap as mocap_model
+from mavtool.sim import mocap_model
 from mavtool.sim.generate import EPOCH_NS, WrittenLog, written_log
 from mavtool.vehicle.cmd_vel import CMD_CONVENTION, inputs_to_cmd_vel
 from mavtool.vehicle.dynamics import attitude_matrix, rk4_scalar

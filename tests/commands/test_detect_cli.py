@@ -165,7 +165,7 @@ def test_mocap_bodies_as_ground_truth(static_log: Path, tmp_path: Path) -> None:
 
 def test_streamed_poses_match_whole_trajectory() -> None:
     """Poses read in the same pass as the depth equal the poses of the whole trajectory."""
-    from mavtool.detect.poses import CameraPoses, StreamingCameraPoses
+    from mavtool.detect.camera_poses import CameraPoses, StreamingCameraPoses
     from mavtool.geometry import matrix_to_quat_wxyz, se3, yaw_matrix
     from mavtool.trajectory import Trajectory
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from mavtool.detect.poses import StreamingCameraPoses
+from mavtool.detect.camera_poses import StreamingCameraPoses
 from mavtool.geometry import quat_wxyz_to_matrix, se3
 from mavtool.io import cdr as cdr_mod
 from mavtool.perception import facade_errors as evaluate_mod

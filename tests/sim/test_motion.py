@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavtool.sim.imu import ImuClock, specific_force_I
-from mavtool.sim.mocap import MocapParams
+from mavtool.sim.imu_model import ImuClock, specific_force_I
+from mavtool.sim.mocap_model import MocapParams
 from mavtool.sim.motion import G, smooth_triangle
 from mavtool.sim.scenarios import SCENARIOS, get_scenario
 from mavtool.sim.scene import table_a2_T_C_I

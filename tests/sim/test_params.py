@@ -23,8 +23,8 @@ from mavtool.sim.calib_log import CalibLogParams
 from mavtool.sim.depth_sensor import DepthNoise
 from mavtool.sim.emitter import EmitterParams
 from mavtool.sim.generate import SynthOptions
-from mavtool.sim.imu import ImuClock, ImuNoise, ImuParams
-from mavtool.sim.mocap import MocapParams
+from mavtool.sim.imu_model import ImuClock, ImuNoise, ImuParams
+from mavtool.sim.mocap_model import MocapParams
 from mavtool.sim.render import InfraredParams
 from mavtool.sim.scenarios import get_scenario
 from mavtool.sim.scene import Scene, SensorRig, rig_with_overrides

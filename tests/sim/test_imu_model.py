@@ -13,7 +13,7 @@ from scipy.interpolate import CubicSpline
 from mavtool.io.log import open_log
 from mavtool.io.serialize import ROS1_TYPESTORE, TYPESTORE, fixed_layout_payloads
 from mavtool.sim.generate import EPOCH_NS, SynthOptions, synthesize
-from mavtool.sim.imu import ImuNoise, ImuSimulator
+from mavtool.sim.imu_model import ImuNoise, ImuSimulator
 from mavtool.sim.scenarios import get_scenario
 
 T = TYPESTORE.types

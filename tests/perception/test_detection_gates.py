@@ -1,4 +1,4 @@
-"""The gates of a detection run (:func:`mavtool.perception.gates.check_gates`) on runs whose
+"""The gates of a detection run (:func:`mavtool.perception.detection_gates.check_gates`) on runs whose
 errors are set by hand: obstacle 7 with a front facade 0.1 m short, a track 0.3 m and 0.2 m/s
 off; obstacle 8 present but never tracked."""
 
@@ -9,8 +9,8 @@ import pytest
 
 from mavtool.camera import D435I_DEPTH
 from mavtool.errors import GateFailed
+from mavtool.perception.detection_gates import check_gates
 from mavtool.perception.facade_errors import FacadeErrors
-from mavtool.perception.gates import check_gates
 from mavtool.perception.obstacle_truth import TruthBoxes
 from mavtool.perception.params import ObstacleParams
 from mavtool.perception.run import DetectionRun

@@ -1,4 +1,4 @@
-"""Gates on evaluation results (mavtool.metrics.gates) against closed-form errors."""
+"""Gates on evaluation results (mavtool.metrics.trajectory_gates) against closed-form errors."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mavtool.errors import GateFailed, ParamError
-from mavtool.metrics.gates import check_gates, check_thresholds, gate_failures
 from mavtool.metrics.trajectory_eval import EvalParams, evaluate
+from mavtool.metrics.trajectory_gates import check_gates, check_thresholds, gate_failures
 from mavtool.trajectory import Trajectory
 from tests.metrics.test_metrics import wavy
 
