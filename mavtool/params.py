@@ -21,6 +21,9 @@ allowed: a usage error (exit code 2).
 A mapping (a YAML file or one section of it) overrides some of the defaults: missing keys
 keep them, unknown keys are errors, lists become tuples, and a field whose type is itself a
 parameter dataclass is built from a nested mapping.
+
+Length: one module because the rule language, the field checks and the loaders share one
+walk over a dataclass's annotations; split, each part would import the others' internals.
 """
 
 from __future__ import annotations

@@ -21,6 +21,8 @@ inflates to at most ``DEFLATE_MAX_RATIO`` bytes, a Huffman-coded JPEG byte holds
 ``JPEG_MAX_PIXELS_PER_BYTE`` pixels): a lying header is refused instead of allocating
 gigabytes. What libpng / libjpeg print about a payload is kept off the terminal; when the
 decode fails it becomes part of the error message.
+
+Length: every decoder shares the size and bomb checks above; encoding is in image_encode.
 """
 
 from __future__ import annotations

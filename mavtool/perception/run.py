@@ -24,6 +24,9 @@ poses and detections as one by one; the tracker then steps through them in order
 truth MarkerArrays and PoseStamped camera poses of ROS 2 logs are read straight from their
 CDR payloads (:func:`mavtool.io.cdr.cube_rows_cdr`,
 :func:`mavtool.io.cdr.pose_stamped_cdr`), with the generic decoder for anything else.
+
+Length: the read-ahead loop and the result it fills belong together; sources, the step,
+the truth and the evaluation are in their own modules.
 """
 
 from __future__ import annotations

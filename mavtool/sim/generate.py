@@ -24,6 +24,9 @@ Time: IMU and mocap stamps are true time. A camera image exposed at true time t 
 stamped ``t - shift`` (Kalibr's ``t_imu = t_cam + timeshift_cam_imu``, shift = 6.81776 ms,
 Table A-2). Stamps are offset by :data:`EPOCH_NS` (2023-11-14T22:13:20Z); log time equals
 the header stamp. Same seed and options: byte-identical message payloads.
+
+Length: the one loop that interleaves every stream in stamp order; the sensor models it
+calls live in their own modules (imu_model, mocap_model, render, depth_sensor, scene).
 """
 
 from __future__ import annotations
