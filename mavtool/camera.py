@@ -238,10 +238,10 @@ def parse_camera_info(
         K = np.asarray(getattr(msg, "k", None) if hasattr(msg, "k") else getattr(msg, "K", None),
                        dtype=np.float64).reshape(3, 3)
         D = np.asarray(getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", ()), dtype=np.float64).ravel()
-    except (TypeError, ValueError):
+    except (TypeError, ValueError) as exc:
         if lenient:
             raise
-        raise BadInput(path, "camera_info has no 3x3 intrinsics (K) and distortion (D)", topic) from None
+        raise BadInput(path, "camera_info has no 3x3 intrinsics (K) and distortion (D)", topic) from exc
     model = str(getattr(msg, "distortion_model", "") or "plumb_bob")
     if lenient:
         if model not in DISTORTION_MODELS or D.size < 4:

@@ -178,16 +178,16 @@ def check_value(key: str, value: Any, hint: Any, rule: Rule | None) -> Any:
             raise ParamError(key, value, "must be a number")
         try:
             x = float(value)
-        except OverflowError:
-            raise ParamError(key, value, "must be a finite number") from None
+        except OverflowError as exc:
+            raise ParamError(key, value, "must be a finite number") from exc
         return _in_range(key, value, x, rule) if rule is not None or not math.isfinite(x) else x
     if hint is int:
         if isinstance(value, bool | np.bool_) or not _is_real(value):
             raise ParamError(key, value, "must be a whole number")
         try:
             whole = math.isfinite(float(value)) and float(value) == int(value)
-        except OverflowError:
-            raise ParamError(key, value, rule.describe() if rule is not None else "must be a smaller number") from None
+        except OverflowError as exc:
+            raise ParamError(key, value, rule.describe() if rule is not None else "must be a smaller number") from exc
         if not whole:
             raise ParamError(key, value, "must be a whole number")
         n = int(value)
@@ -287,7 +287,7 @@ def params_from_mapping(cls: type[P], m: Mapping[str, Any] | None) -> P:
             try:
                 kw[k] = params_from_mapping(sub, v)
             except ParamError as exc:
-                raise exc.within(k) from None
+                raise exc.within(k) from exc
         else:
             kw[k] = tuple(v) if isinstance(v, list) else v
     return cls(**kw)
@@ -349,7 +349,7 @@ def params_from_document(cls: type[P], doc: Any, source: str | os.PathLike[str],
     try:
         return params_from_mapping(cls, doc)
     except ParamError as exc:
-        raise exc.within(prefix, str(source)) from None
+        raise exc.within(prefix, str(source)) from exc
 
 
 def params_from_yaml(cls: type[P], path: str | os.PathLike[str], section: str | None = None) -> P:
@@ -380,7 +380,7 @@ def with_overrides(params: P, items: typing.Iterable[str], source: str = "--set"
         try:
             out = _replace_path(out, path, value)
         except ParamError as exc:
-            raise exc.within(None, source) from None
+            raise exc.within(None, source) from exc
     return typing.cast(P, out)
 
 
@@ -406,7 +406,7 @@ def _replace_path(obj: Any, path: list[str], value: Any) -> Any:
     except ParamError as exc:
         if exc.key.startswith(f"{head}."):
             raise
-        raise exc.within(head) from None
+        raise exc.within(head) from exc
 
 
 def param_classes() -> list[type[Params]]:

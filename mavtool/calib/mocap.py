@@ -150,8 +150,8 @@ def read_calib_meta(log: Any) -> dict[str, Any]:
         return {}
     try:
         data = json.loads(rec["json"])
-    except json.JSONDecodeError:
-        raise BadInput(log.path, f"metadata record {CALIB_META} is not valid JSON") from None
+    except json.JSONDecodeError as exc:
+        raise BadInput(log.path, f"metadata record {CALIB_META} is not valid JSON") from exc
     return data if isinstance(data, dict) else {}
 
 
@@ -333,7 +333,7 @@ def read_calib_inputs(
         try:
             pattern = PatternSpec.parse(str(meta["pattern"]))
         except ParamError as exc:
-            raise BadInput(p, f"metadata {CALIB_META}: {exc}") from None
+            raise BadInput(p, f"metadata {CALIB_META}: {exc}") from exc
     if T_L_P is None:
         if "T_L_P" not in meta:
             raise BadInput(p, "pattern placement on the landmark unknown", hint="give {T_L_P} (the pattern in the landmark frame, 4x4)")
@@ -383,4 +383,4 @@ def _landmark(p: Path, topics: CalibTopics, params: CalibMocapParams) -> tuple[F
     try:
         return t_l, landmark_frame(pos[0], pos[1], pos[2], params.min_landmark_angle_deg)
     except DegenerateLandmark as exc:
-        raise BadInput(p, f"degenerate landmark: {exc}", ",".join(topics.landmark_markers)) from None
+        raise BadInput(p, f"degenerate landmark: {exc}", ",".join(topics.landmark_markers)) from exc

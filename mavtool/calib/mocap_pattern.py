@@ -94,8 +94,8 @@ class PatternSpec(Params):
                 args = ("charuco", cols, rows, square, float(parts[3]), parts[4] if len(parts) == 5 else "DICT_4X4_50")
             else:
                 raise ValueError
-        except (IndexError, ValueError):
-            raise ParamError("pattern", text, f"expected {PATTERN_FORMAT}") from None
+        except (IndexError, ValueError) as exc:
+            raise ParamError("pattern", text, f"expected {PATTERN_FORMAT}") from exc
         return cls(*args)
 
     def __str__(self) -> str:

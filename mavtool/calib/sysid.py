@@ -238,7 +238,7 @@ def _identify(inp: SysidInputs, params: SysidParams, source: str | None, topic: 
             raise  # g: a parameter of this identification, not a result
         name = table_a3_name(exc.key)
         raise BadInput(source, f"identified {name} = {exc.value!r}, which the model does not take ({exc.allowed}): "
-                               "are the commands in the bebop_autonomy convention?", topic) from None
+                               "are the commands in the bebop_autonomy convention?", topic) from exc
     notes.extend(_weak_fits(params_out, ci_out))
     t_val, meas, pred = validate(sm, t_cmd, inp.u, ~fit, model, params)
     val = {}

@@ -37,8 +37,8 @@ def parse_transform(data: Any, source: str | os.PathLike[str], keys: tuple[str, 
         raise BadInput(source, f"transform is not a 4x4 matrix of numbers (found {type(data).__name__})")
     try:
         T = np.asarray(data, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise BadInput(source, "transform is not a 4x4 matrix of numbers") from None
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise BadInput(source, "transform is not a 4x4 matrix of numbers") from exc
     if T.shape == (3, 4):
         T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
     if T.shape != (4, 4):
@@ -66,7 +66,7 @@ def read_transform(path: str | os.PathLike[str], keys: tuple[str, ...] = ("T_M_C
             try:
                 doc = yaml.safe_load(text)
             except yaml.YAMLError as exc:
-                raise BadInput(p, f"transform file is neither JSON nor YAML ({str(exc).splitlines()[0]})") from None
+                raise BadInput(p, f"transform file is neither JSON nor YAML ({str(exc).splitlines()[0]})") from exc
         return parse_transform(doc, p, keys)
-    except RecursionError:
-        raise BadInput(p, "transform file is nested too deeply") from None
+    except RecursionError as err:
+        raise BadInput(p, "transform file is nested too deeply") from err

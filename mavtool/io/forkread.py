@@ -292,12 +292,12 @@ def forked(
             try:
                 batch = pickle.loads(out_r.recv_bytes())
                 received += 1
-            except EOFError:
+            except EOFError as exc:
                 proc.join(1.0)
                 stop = _interruption(proc.exitcode)
                 if stop is not None:  # the child alone got the signal
-                    raise stop from None
-                raise RuntimeError(f"the reader process ended unexpectedly (exit code {proc.exitcode})") from None
+                    raise stop from exc
+                raise RuntimeError(f"the reader process ended unexpectedly (exit code {proc.exitcode})") from exc
             for data, slot, spans in batch:
                 hand_back()
                 if slot == "end":

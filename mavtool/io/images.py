@@ -116,17 +116,17 @@ def _field(msg: Any, name: str, path: Any, topic: str | None) -> Any:
     """``msg.name``; BadInput when the message lacks it (a message of another type)."""
     try:
         return getattr(msg, name)
-    except AttributeError:
+    except AttributeError as exc:
         kind = getattr(msg, "__msgtype__", type(msg).__name__)
-        raise _bad(f"not an image message: {kind} has no field {name!r}", path, topic) from None
+        raise _bad(f"not an image message: {kind} has no field {name!r}", path, topic) from exc
 
 
 def _int_field(msg: Any, name: str, path: Any, topic: str | None) -> int:
     value = _field(msg, name, path, topic)
     try:
         return int(value)
-    except (TypeError, ValueError, OverflowError):
-        raise _bad(f"image field {name} is not a whole number ({value!r})", path, topic) from None
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise _bad(f"image field {name} is not a whole number ({value!r})", path, topic) from exc
 
 
 def _data(msg: Any, path: Any, topic: str | None) -> np.ndarray:

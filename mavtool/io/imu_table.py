@@ -85,7 +85,7 @@ def _load_columns(path: Path, delim: str | None, names: list[str], cols: list[in
             out: np.ndarray = np.loadtxt(path, delimiter=delim, skiprows=1, usecols=cols, dtype=dtype, ndmin=2, encoding="utf-8")
     except (ValueError, OverflowError) as exc:
         where = _locate_parse_error(path, delim, names, cols, set(cols) if dtype is np.int64 else set())
-        raise BadInput(path, where or f"csv does not parse: {' '.join(str(exc).split())}") from None
+        raise BadInput(path, where or f"csv does not parse: {' '.join(str(exc).split())}") from exc
     return np.asarray(out)
 
 
@@ -102,7 +102,7 @@ def read_imu_csv(path: str | Path) -> ImuStreams:
         with p.open(encoding="utf-8") as fh:
             header = fh.readline(_MAX_HEADER)
     except OSError as exc:
-        raise BadInput(p, f"cannot read: {exc.strerror or exc}") from None
+        raise BadInput(p, f"cannot read: {exc.strerror or exc}") from exc
     if len(header) >= _MAX_HEADER and not header.endswith("\n"):
         raise BadInput(p, "the first line is longer than 1 MiB: not a csv header")
     delim = "," if "," in header else None
@@ -155,7 +155,7 @@ def read_imu_npz(path: str | Path) -> ImuStreams:
     try:
         z = np.load(p, allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise BadInput(p, f"not a readable npz: {' '.join(str(exc).split())[:200]}") from None
+        raise BadInput(p, f"not a readable npz: {' '.join(str(exc).split())[:200]}") from exc
     if not isinstance(z, np.lib.npyio.NpzFile):
         raise BadInput(p, "not an npz archive (a single .npy array)")
     try:
@@ -183,7 +183,7 @@ def read_imu_npz(path: str | Path) -> ImuStreams:
             else:
                 raise BadInput(p, f"npz needs ax, ay, az, gx, gy, gz (or accel, gyro); keys: {keys[:20]}")
     except (OSError, ValueError, TypeError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-        raise BadInput(p, f"npz arrays are not usable: {' '.join(str(exc).split())[:200]}") from None
+        raise BadInput(p, f"npz arrays are not usable: {' '.join(str(exc).split())[:200]}") from exc
     t_ns = t_ns.ravel()
     if accel.shape != (t_ns.size, 3) or gyro.shape != (t_ns.size, 3):
         raise BadInput(p, f"npz arrays disagree in length: t {t_ns.shape}, accel {accel.shape}, gyro {gyro.shape}")

@@ -191,8 +191,8 @@ def _stamps_ns(path: Path, topic: str, sec_list: list[int], nsec_list: list[int]
     try:
         sec = np.array(sec_list, dtype=np.int64)
         nsec = np.array(nsec_list, dtype=np.int64)
-    except OverflowError:
-        raise BadInput(path, "header stamp beyond the int64 nanosecond range", topic) from None
+    except OverflowError as exc:
+        raise BadInput(path, "header stamp beyond the int64 nanosecond range", topic) from exc
     far = ~((np.abs(sec) < 9_000_000_000) & (np.abs(nsec) < 1_000_000_000_000))
     if far.any():
         raise BadInput(path, f"header stamp beyond the int64 nanosecond range at message index {int(np.argmax(far))} "

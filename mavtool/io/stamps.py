@@ -38,8 +38,8 @@ def stamp_ns(header_or_time: Any) -> int:
     sec, nsec = _parts(header_or_time)
     try:
         return int(sec) * 1_000_000_000 + int(nsec)
-    except (TypeError, ValueError, OverflowError):
-        raise StampError(None, f"header stamp is not whole numbers (sec {sec!r}, nanosec {nsec!r})") from None
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise StampError(None, f"header stamp is not whole numbers (sec {sec!r}, nanosec {nsec!r})") from exc
 
 
 def stamp_s(header_or_time: Any) -> float:
@@ -47,8 +47,8 @@ def stamp_s(header_or_time: Any) -> float:
     sec, nsec = _parts(header_or_time)
     try:
         return float(sec) + float(nsec) * 1e-9
-    except (TypeError, ValueError, OverflowError):
-        raise StampError(None, f"header stamp is not numbers (sec {sec!r}, nanosec {nsec!r})") from None
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise StampError(None, f"header stamp is not numbers (sec {sec!r}, nanosec {nsec!r})") from exc
 
 
 def ns_to_s(ns: np.ndarray | int) -> np.ndarray | float:

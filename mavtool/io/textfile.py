@@ -30,8 +30,8 @@ def read_text(path: str | os.PathLike[str], what: str = "file") -> str:
         raise BadInput(p, f"is a folder, not a {what}")
     try:
         raw = p.read_bytes()
-    except FileNotFoundError:
-        raise BadInput(p, f"no such {what}") from None
+    except FileNotFoundError as err:
+        raise BadInput(p, f"no such {what}") from err
     except OSError as exc:
         raise BadInput(p, f"cannot read the {what} ({exc.strerror or exc})") from exc
     try:
@@ -53,9 +53,9 @@ def check_utf8(path: str | os.PathLike[str]) -> None:
                 try:
                     dec.decode(chunk, final=not chunk)
                 except UnicodeDecodeError as exc:
-                    raise _bad_byte(path, buffered + chunk, exc.start, lines) from None
+                    raise _bad_byte(path, buffered + chunk, exc.start, lines) from exc
                 if not chunk:
                     return
                 lines += chunk.count(b"\n")
     except OSError as exc:
-        raise BadInput(path, f"cannot read: {exc.strerror or exc}") from None
+        raise BadInput(path, f"cannot read: {exc.strerror or exc}") from exc

@@ -84,8 +84,8 @@ def _numeric_rows(path: Path) -> tuple[FloatArray, list[int]]:
         for r, n in zip(fields, numbers, strict=True):
             try:
                 np.array(r, dtype=np.float64)
-            except ValueError:
-                raise BadInput(path, f"line {n}: not a number in {' '.join(r)[:60]!r}") from None
+            except ValueError as err:
+                raise BadInput(path, f"line {n}: not a number in {' '.join(r)[:60]!r}") from err
         raise BadInput(path, f"not a table of numbers ({exc})") from exc
     bad = ~np.isfinite(data).all(axis=1)
     if bad.any():
@@ -111,8 +111,8 @@ def detect_format(path: str | os.PathLike[str]) -> TrajFormat:
         if n == 8:
             try:
                 first = float(cols[0])
-            except ValueError:
-                raise BadInput(p, f"line {k}: not a number in {s[:60]!r}") from None
+            except ValueError as exc:
+                raise BadInput(p, f"line {k}: not a number in {s[:60]!r}") from exc
             return "euroc" if first > 1e14 else "tum"
         if n == 17:
             return "euroc"

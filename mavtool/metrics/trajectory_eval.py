@@ -175,7 +175,7 @@ def _evaluate(ref: Trajectory, est: Trajectory, params: EvalParams, label: str |
     try:
         al = align(pairs_.est.p_W, pairs_.ref.p_W, params.align, params.n_align)
     except np.linalg.LinAlgError as exc:
-        raise EvalInputError(f"the {params.align} alignment failed ({exc})") from None
+        raise EvalInputError(f"the {params.align} alignment failed ({exc})") from exc
     notes += alignment_warnings(alignment_quality(pairs_.est.p_W, pairs_.ref.p_W, al), al.method, m)
     est_al = pairs_.est.transformed(al.R, al.t, al.s) if al.method != "none" else pairs_.est
     unit: RpeUnit = params.rpe_unit

@@ -137,8 +137,8 @@ def obstacle_bodies(
         try:
             for ob in truth_meta.get("scene", {}).get("obstacles", []):
                 named[str(ob["name"])] = ob["size_m"]
-        except (AttributeError, KeyError, TypeError):
-            raise BadInput(path, "truth metadata: scene.obstacles must be a list of {name, size_m}") from None
+        except (AttributeError, KeyError, TypeError) as exc:
+            raise BadInput(path, "truth metadata: scene.obstacles must be a list of {name, size_m}") from exc
     out: dict[str, FloatArray] = {}
     mocap = log.topics_by_role("mocap_pose") + log.topics_by_role("pose")
     for key, size in named.items():

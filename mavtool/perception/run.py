@@ -351,7 +351,7 @@ def run_detection(
                     try:
                         streamed.add_pq(t_pose, v[:3], v[3:])
                     except ValueError as exc:
-                        raise BadInput(path, str(exc), a) from None
+                        raise BadInput(path, str(exc), a) from exc
                     flush(streamed.last_t)
                     continue
                 s_ns = a

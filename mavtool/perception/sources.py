@@ -75,7 +75,7 @@ def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | 
             try:
                 cam = parse_camera_info(msg.decode(), lenient=True).pinhole()
             except (AttributeError, ValueError, TypeError, OverflowError) as exc:
-                raise BadInput(path, f"unreadable camera_info: {exc}", beside[0]) from None
+                raise BadInput(path, f"unreadable camera_info: {exc}", beside[0]) from exc
             return check_camera(cam, path, beside[0]), beside[0]
     cams = truth.get("cameras") if isinstance(truth, dict) else None
     if isinstance(cams, dict) and "depth" in cams:
@@ -84,7 +84,7 @@ def pick_camera(log: Any, path: Path, depth_topic: str, truth: dict[str, Any] | 
             cam = PinholeCamera(int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]), float(c["cx"]),
                                 float(c["cy"]))
         except (KeyError, TypeError, ValueError, OverflowError) as exc:
-            raise BadInput(path, f"unreadable depth camera in the truth metadata: {type(exc).__name__} {exc}") from None
+            raise BadInput(path, f"unreadable depth camera in the truth metadata: {type(exc).__name__} {exc}") from exc
         return check_camera(cam, path, "truth metadata"), "truth metadata"
     return D435I_DEPTH, "D435i defaults (Table A-2)"
 
@@ -180,5 +180,5 @@ def depth_image(msg: Any, path: Path, topic: str, camera: PinholeCamera) -> np.n
     try:
         check_depth(img, camera)
     except DepthError as exc:
-        raise BadInput(path, f"{exc} (camera_info)", topic) from None
+        raise BadInput(path, f"{exc} (camera_info)", topic) from exc
     return img

@@ -116,7 +116,7 @@ class ObstaclePerception:
             self.tracker.advance(t, c.p_W, c.size, c.cov_p_W, c.cov_s, c.yaw, p_W_cam=T_W_C[:3, 3], cov_ps=c.cov_ps)
             tracks = self.tracker.tracks(confirmed_only=True)
         except np.linalg.LinAlgError as exc:  # each parameter is in range, their combination is not
-            raise UsageError(noise_problem(self.params, str(exc))) from None
+            raise UsageError(noise_problem(self.params, str(exc))) from exc
         t2 = time.perf_counter()
         forward = T_W_C[:3, 2]  # camera forward (optical z) in W
         yaw = float(np.arctan2(forward[1], forward[0]))

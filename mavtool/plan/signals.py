@@ -101,7 +101,7 @@ def held_signals(capture_stderr: bool = True) -> Iterator[None]:
         interrupt.check()
         if not got:
             if isinstance(exc, RuntimeError | NotImplementedError) and mentions_interrupt(str(exc)):
-                raise KeyboardInterrupt() from None
+                raise KeyboardInterrupt() from exc
             sys.stderr.write(sink.getvalue())
         raise
     _restore(saved)

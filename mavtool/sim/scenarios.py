@@ -119,5 +119,5 @@ def get_scenario(name: str) -> Scene:
     """The Scene registered under ``name`` (KeyError listing the names otherwise)."""
     try:
         return SCENARIOS[name]()
-    except KeyError:
-        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}") from None
+    except KeyError as exc:
+        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}") from exc

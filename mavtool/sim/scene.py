@@ -252,7 +252,7 @@ def rig_with_overrides(rig: SensorRig, m: Mapping[str, Any], source: str | None 
         try:
             imu = replace(imu, noise=noise, time_shift_cam_imu_s=shift)
         except ParamError as exc:
-            raise exc.within("imu", source) from None
+            raise exc.within("imu", source) from exc
     for name in ("accel_clock", "gyro_clock"):
         sec = _section(m, name, source)
         if sec is not None:
@@ -269,7 +269,7 @@ def rig_with_overrides(rig: SensorRig, m: Mapping[str, Any], source: str | None 
         try:
             out = replace(out, **sec)
         except ParamError as exc:
-            raise exc.within("camera", source) from None
+            raise exc.within("camera", source) from exc
     return out
 
 
