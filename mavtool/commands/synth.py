@@ -50,6 +50,8 @@ OPTION_OF = {"duration_s": "--duration", "seed": "--seed", "depth_rate_hz": "--d
     default=None,
     help="YAML with sensor parameters (sections imu, accel_clock, gyro_clock, mocap, camera, depth_noise).",
 )
+@click.option("--emitter", type=click.Choice(["on", "off"]), default="off", show_default=True,
+              help="The D435's dot projector: its pattern in both infrared images (recorded in the truth).")
 @click.option("--json", "json_path", type=click.Path(path_type=Path), default=None, help="Write a JSON summary.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def synth(
@@ -62,6 +64,7 @@ def synth(
     depth_rate: float | None,
     compression: str | None,
     config_path: Path | None,
+    emitter: str,
     json_path: Path | None,
     quiet: bool,
 ) -> None:
@@ -74,8 +77,9 @@ def synth(
     from mavtool.errors import UsageError
 
     special = scenario in SPECIAL_SCENARIOS
-    if special and (imu_mode != "separate" or depth_rate is not None or compression is not None or config_path is not None):
-        raise UsageError(f"synth {scenario}: --imu, --depth-rate, --compression and --config do not apply")
+    if special and (imu_mode != "separate" or depth_rate is not None or compression is not None or config_path is not None
+                    or emitter != "off"):
+        raise UsageError(f"synth {scenario}: --imu, --depth-rate, --compression, --config and --emitter do not apply")
     opts = _options(fmt, duration, seed, imu_mode, depth_rate, compression, quiet)
     _guard(out, fmt, config_path, json_path)
     if special:
@@ -92,6 +96,7 @@ def synth(
     if config_path is not None:
         scene, depth_noise = scene_with_config(scene, config_path)
         opts = _replace_options(opts, depth_noise=depth_noise)
+    opts = _replace_options(opts, emitter=emitter == "on")
     need, duration_s = scene_need(scene, opts)
     check_need(need, duration_s, out, option="--duration")
     with _disk_full(out):

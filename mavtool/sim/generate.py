@@ -50,6 +50,7 @@ from mavtool.params import Params
 from mavtool.progress import progress
 from mavtool.sim import imu_model, mocap_model
 from mavtool.sim.depth_sensor import DepthNoise, depth_from_render
+from mavtool.sim.emitter import emitter_pose
 from mavtool.sim.render import render, render_infrared, shade_infrared
 from mavtool.sim.scene import Scene
 
@@ -67,7 +68,8 @@ class SynthOptions(Params):
     """Options of one generation run (None: the scene's default).
 
     ``duration_s`` (s, > 0), ``seed`` (0 <= seed < 2^32), ``depth_rate_hz`` (Hz, in (0, 90], the
-    D435i's rates at 424 x 240); ROS 1 bags take lz4 or no compression.
+    D435i's rates at 424 x 240); ROS 1 bags take lz4 or no compression. ``emitter``: the D435's
+    active projector on (its dot pattern in both infrared images, :mod:`mavtool.sim.emitter`).
     """
 
     LIMITS: ClassVar[Mapping[str, str]] = {"duration_s": "> 0", "seed": SEED_LIMIT, "depth_rate_hz": "(0, 90]"}
@@ -78,6 +80,7 @@ class SynthOptions(Params):
     depth_rate_hz: float | None = None
     compression: Literal["zstd", "lz4", "none"] | None = None
     depth_noise: DepthNoise = field(default_factory=DepthNoise)
+    emitter: bool = False
     show_progress: bool = True
 
     def check(self) -> None:
@@ -190,6 +193,7 @@ def static_truth(scene: Scene, opts: SynthOptions, duration_s: float, b0: tuple[
             "depth_rate_hz": opts.depth_rate_hz or rig.depth_rate_hz,
             "exposure_noise_std_dn": rig.exposure_noise_std,
             "depth_noise": vars(opts.depth_noise),
+            "emitter": "on" if opts.emitter else "off",
         },
         "T_I_C": tr.matrix_list(rig.T_I_C),
         "T_C_I": tr.matrix_list(rig.T_C_I),
@@ -401,8 +405,11 @@ def synthesize(scene: Scene, out: str | Path, opts: SynthOptions = SynthOptions(
                                 tp.OBSTACLES, stamp, rm.obstacle_markers(stamp, obstacle_ids, centres, yaws, obstacle_sizes)
                             )
                     if t_key in ir_ns:
-                        ir1 = shade_infrared(rr, prims, T_W_C, cam1, r_ir, exposure_noise_std=rig.exposure_noise_std)
-                        ir2 = render_infrared(prims, T_W_C @ T_C1_C2, cam2, r_ir, exposure_noise_std=rig.exposure_noise_std)
+                        T_W_E = emitter_pose(T_W_C) if opts.emitter else None
+                        ir1 = shade_infrared(rr, prims, T_W_C, cam1, r_ir, exposure_noise_std=rig.exposure_noise_std,
+                                             emitter_T_W_E=T_W_E)
+                        ir2 = render_infrared(prims, T_W_C @ T_C1_C2, cam2, r_ir, exposure_noise_std=rig.exposure_noise_std,
+                                              emitter_T_W_E=T_W_E)
                         writer.write(tp.INFRA1, stamp, rm.image_message(stamp, rm.INFRA1_FRAME, ir1, "mono8"))
                         writer.write(tp.INFRA2, stamp, rm.image_message(stamp, rm.INFRA2_FRAME, ir2, "mono8"))
                         writer.write(tp.INFO1, stamp, rm.camera_info_message(stamp, rm.INFRA1_FRAME, cam1.camera_info_fields()))
