@@ -41,7 +41,8 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
-from mavtool.errors import BadInput, ParamError
+from mavtool.errors import ParamError
+from mavtool.io.yamlfile import load_yaml, yaml_scalar
 
 P = TypeVar("P")
 
@@ -291,53 +292,6 @@ def params_from_mapping(cls: type[P], m: Mapping[str, Any] | None) -> P:
         else:
             kw[k] = tuple(v) if isinstance(v, list) else v
     return cls(**kw)
-
-
-def yaml_loader() -> type:
-    """PyYAML's safe loader that also reads ``1e6`` and ``-2E-3`` as numbers (YAML 1.2; 1.1 wants a dot)."""
-    import yaml
-
-    global _LOADER
-    if _LOADER is None:
-
-        class Loader(yaml.SafeLoader):
-            pass
-
-        Loader.add_implicit_resolver(
-            "tag:yaml.org,2002:float",
-            re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-            list("-+0123456789"),
-        )
-        _LOADER = Loader
-    return _LOADER
-
-
-_LOADER: type | None = None
-
-
-def yaml_scalar(text: str) -> Any:
-    """A YAML document read with :func:`yaml_loader` (a ``--set`` value: ``1e6``, ``true``, ``[1, 2]``)."""
-    import yaml
-
-    return yaml.load(text, Loader=yaml_loader())
-
-
-def load_yaml(path: str | os.PathLike[str]) -> Any:
-    """The document in the YAML file ``path``; BadInput when it cannot be read, decoded or parsed."""
-    import yaml
-
-    from mavtool.io.textfile import read_text
-
-    text = read_text(path, "parameter file")
-    try:
-        return yaml_scalar(text)
-    except yaml.YAMLError as exc:
-        raise BadInput(path, f"not valid YAML: {str(exc).splitlines()[0]}") from exc
-    except (ValueError, TypeError, OverflowError, IndexError, KeyError, AttributeError) as exc:
-        # PyYAML's constructors on a tag whose value does not fit (!!int 1.5, !!int '', !!binary x)
-        raise BadInput(path, f"not valid YAML: {' '.join(str(exc).split())[:200]}") from exc
-    except RecursionError as exc:
-        raise BadInput(path, "not valid YAML: nested too deeply") from exc
 
 
 def params_from_document(cls: type[P], doc: Any, source: str | os.PathLike[str], prefix: str | None = None) -> P:
