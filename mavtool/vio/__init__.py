@@ -1,0 +1,1 @@
+"""Stereo visual-inertial odometry building blocks (docs/methods.md §9)."""
