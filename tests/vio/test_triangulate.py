@@ -92,6 +92,11 @@ def test_noisy_error_within_its_covariance() -> None:
     lo, hi = chi2.ppf(0.005, 3 * trials) / trials, chi2.ppf(0.995, 3 * trials) / trials
     assert lo <= nees.mean() <= hi
     assert np.all(res.rms < 3 * sigma)
+    # the estimate minimises the reprojection error: no small step lowers it
+    for i in range(20):
+        cost = np.sum((_observe(R, centres, res.p_W[i]) - z[i]) ** 2)
+        for step in np.vstack([np.eye(3), -np.eye(3)]) * 1e-4:
+            assert np.sum((_observe(R, centres, res.p_W[i] + step) - z[i]) ** 2) >= cost
 
 
 def _rig_looking_forward(m: int) -> tuple[np.ndarray, np.ndarray]:
