@@ -167,7 +167,9 @@ def triangulate_batch(
         JtJ = np.einsum("nvki,nvkj->nij", J, J)
         Jtr = np.einsum("nvki,nvk->ni", J, r)
         A = JtJ + lam[:, None, None] * (np.eye(3) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :] + 1e-12 * np.eye(3))
-        step = np.linalg.solve(A, Jtr[..., None])[..., 0]
+        fine = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(Jtr).all(axis=1) & ~converged
+        step = np.zeros_like(theta)
+        step[fine] = np.linalg.solve(A[fine], Jtr[fine][..., None])[..., 0]
         cand = theta + step
         r_c, J_c, h_c = _residuals(cand, R_V_A, p_V_A, obs, mask)
         cost_c = np.einsum("nvi,nvi->n", r_c, r_c)
@@ -187,13 +189,13 @@ def triangulate_batch(
     with np.errstate(divide="ignore", invalid="ignore"):
         p_A = np.concatenate([theta[:, :2], np.ones((n, 1))], axis=1) / rho[:, None]
         depth = h[..., 2] / rho[:, None]
-    p_W = p_W_A + np.einsum("nij,nj->ni", R_W_A, p_A)
+        p_W = p_W_A + np.einsum("nij,nj->ni", R_W_A, p_A)
+        rays = p_W[:, None, :] - p_W_V[None]
+        rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+        ray_a = rays[np.arange(n), 2 * anchor]
+        cosang = np.where(mask > 0, np.einsum("nvi,ni->nv", rays, ray_a), 1.0)
+        parallax = np.arccos(np.clip(np.min(cosang, axis=1), -1.0, 1.0))
     rms = np.sqrt(cost / np.maximum(2 * mask.sum(axis=1), 1))
-    rays = p_W[:, None, :] - p_W_V[None]
-    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
-    ray_a = rays[np.arange(n), 2 * anchor]
-    cosang = np.where(mask > 0, np.einsum("nvi,ni->nv", rays, ray_a), 1.0)
-    parallax = np.arccos(np.clip(np.nanmin(cosang, axis=1), -1.0, 1.0))
     min_depth = np.min(np.where(mask > 0, depth, np.inf), axis=1)
 
     checks = [

@@ -152,3 +152,14 @@ def test_params_are_checked() -> None:
         TriangulationParams(min_parallax=0.0)
     with pytest.raises(ParamError, match="max_iter"):
         TriangulationParams(max_iter=0)
+
+
+def test_bad_features_do_not_spoil_a_batch() -> None:
+    R, centres = _rig_looking_forward(4)
+    good = np.array([0.2, -0.1, 3.0])
+    z = np.stack([_observe(R, centres, good), _observe(R, centres, np.array([0.0, 0.0, -3.0])), np.zeros((4, 4))])
+    seen = np.ones((3, 4), bool)
+    seen[2] = False
+    res = triangulate_batch(R, centres, R_C1_C2, p_C1_C2, z, seen)
+    assert res.status == (OK, BEHIND, TOO_FEW)
+    np.testing.assert_allclose(res.p_W[0], good, atol=1e-8)
