@@ -1,0 +1,1 @@
+"""Stereo visual-inertial odometry: front end, filter and their parameters."""
