@@ -30,7 +30,9 @@ class FrontEndParams(Params):
             each other's detection mask (pixels).
         border: features closer than this to the image border are not detected (pixels).
         klt_window: side of the square Lucas-Kanade window (pixels, odd).
-        klt_levels: pyramid levels above the full-resolution image (3: 1/8 resolution on top).
+        klt_levels: pyramid levels above the full-resolution image (2: 1/4 resolution on top; with
+            the gyro prediction the flow left to find is small, and coarser levels of a 424 x 240
+            image lose points at the borders).
         klt_iterations: at most this many Lucas-Kanade iterations per level.
         klt_epsilon: stop a level's iterations below this update (pixels).
         klt_max_error: drop a tracked point whose mean absolute window residual exceeds this
@@ -82,7 +84,7 @@ class FrontEndParams(Params):
     min_distance: int = 5
     border: int = 8
     klt_window: int = 15
-    klt_levels: int = 3
+    klt_levels: int = 2
     klt_iterations: int = 30
     klt_epsilon: float = 0.01
     klt_max_error: float = 30.0
