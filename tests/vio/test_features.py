@@ -73,3 +73,14 @@ def test_full_cells_detect_nothing() -> None:
 def test_min_above_max_is_a_param_error() -> None:
     with pytest.raises(ParamError, match="min_per_cell"):
         FrontEndParams(min_per_cell=11, max_per_cell=10)
+
+
+def test_no_new_corner_near_a_tracked_feature() -> None:
+    img = texture(H, W, seed=7)
+    first = detect_on_grid(img, np.zeros((0, 2)), P)
+    # every third corner is tracked, 2 px off the corner itself: the corners stay in the image
+    tracked = first[::3] + 2.0
+    uv = detect_on_grid(img, tracked, P)
+    assert uv.shape[0] > 50
+    cheb = np.abs(uv[:, None, :] - tracked[None, :, :]).max(axis=2)
+    assert cheb.min() > P.min_distance - 0.5
