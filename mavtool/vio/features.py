@@ -41,15 +41,15 @@ def detection_mask(shape: tuple[int, int], tracked_uv: NDArray[np.floating], min
         blocked = np.zeros((h, w), np.uint8)
         blocked[uv[ok, 1], uv[ok, 0]] = 255
         k = 2 * min_distance + 1
-        blocked = cv2.dilate(blocked, np.ones((k, k), np.uint8))
-        mask[blocked > 0] = 0
+        grown = cv2.dilate(blocked, np.ones((k, k), np.uint8))
+        mask[np.asarray(grown) > 0] = 0
     return mask
 
 
 def corners(image: NDArray[np.uint8], mask: NDArray[np.uint8], params: FrontEndParams) -> tuple[FloatArray, FloatArray]:
     """Candidate corners of ``image`` inside ``mask``: (n, 2) pixels and (n,) responses."""
     if params.detector == "fast":
-        fast = cv2.FastFeatureDetector_create(threshold=int(params.fast_threshold), nonmaxSuppression=True)
+        fast = cv2.FastFeatureDetector.create(threshold=int(params.fast_threshold), nonmaxSuppression=True)
         kps = fast.detect(image, mask)
         if not kps:
             return np.zeros((0, 2)), np.zeros(0)

@@ -53,7 +53,7 @@ def build_pyramid(image: NDArray[np.uint8], params: FrontEndParams) -> Pyramid:
     size of the one below (``cv2.buildOpticalFlowPyramid``, without derivatives)."""
     win = (params.klt_window, params.klt_window)
     _, pyr = cv2.buildOpticalFlowPyramid(image, win, params.klt_levels, withDerivatives=False)
-    return list(pyr)
+    return [np.asarray(level, np.uint8) for level in pyr]
 
 
 def klt(pyr0: Pyramid, pyr1: Pyramid, uv0: NDArray[np.floating], guess: NDArray[np.floating] | None,
@@ -87,8 +87,8 @@ def klt(pyr0: Pyramid, pyr1: Pyramid, uv0: NDArray[np.floating], guess: NDArray[
         out, st, e = cv2.calcOpticalFlowPyrLK(pyr0[level], pyr1[level], q0, q1.copy(), winSize=win, maxLevel=0,
                                               criteria=crit, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
         status = st.reshape(-1) == 1
-        est = np.where(status[:, None], out.reshape(-1, 2), est)
-        err = e.reshape(-1)
+        est = np.where(status[:, None], out.reshape(-1, 2), est).astype(np.float32)
+        err = np.asarray(e, np.float32).reshape(-1)
         if level:
             est = est * np.float32(2.0)
     h, w = shape

@@ -49,7 +49,7 @@ def test_kept_corners_are_the_strongest_of_their_cell() -> None:
 
 def test_tops_up_only_cells_below_minimum_and_keeps_away_from_tracked() -> None:
     img = texture(H, W, seed=5)
-    cw, ch = W / 5, H / 4
+    cw = W / 5
     # three tracked features in cell (0, 0) (below the minimum 6), eight in cell (0, 1)
     tracked = np.array([[20.0 + 15 * i, 30.0] for i in range(3)] + [[cw + 10 + 8 * i, 40.0] for i in range(8)])
     uv = detect_on_grid(img, tracked, P)

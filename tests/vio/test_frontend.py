@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -150,7 +152,8 @@ def _sequence(n: int) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarr
 
 def test_front_end_tracks_ids_and_matches_stereo_on_a_sequence() -> None:
     lefts, rights, hl, hr, T = _sequence(6)
-    fe = StereoFrontEnd(CM, CM, T, P)
+    # min = max per cell: every cell that lost a feature is topped up, new ids every frame
+    fe = StereoFrontEnd(CM, CM, T, dataclasses.replace(P, min_per_cell=10))
     frames = []
     for k in range(6):
         R_C0_C1 = None if k == 0 else so3_exp(np.array([0.004, 0.012, 0.003]) * (k - 1)) @ so3_exp(
@@ -172,7 +175,7 @@ def test_front_end_tracks_ids_and_matches_stereo_on_a_sequence() -> None:
         assert np.median(err) < 0.2 and np.percentile(err, 95) < 1.0
         # new features get ids above every earlier one
         fresh = np.setdiff1d(cur.ids, prev.ids)
-        assert fresh.size == 0 or fresh.min() > max(f.ids.max() for f in frames[:k])
+        assert fresh.size > 0 and fresh.min() > max(f.ids.max() for f in frames[:k])
 
 
 def test_images_not_matching_the_camera_are_bad_input() -> None:
