@@ -10,8 +10,8 @@ Per stereo frame (docs/methods_vio_v4.md):
    undistorted ray x0 -> ``R_C0_C1^T x0`` -> distorted pixel);
 3. two-point RANSAC of the tracked points with the gyro rotation (:mod:`mavtool.vio.ransac`);
 4. grid detection topping up cells below their minimum (:mod:`mavtool.vio.features`), new ids;
-5. stereo matching left -> right of every feature by KLT from the extrinsic guess (the left
-   ray at ``stereo_depth`` projected into the right camera), an optional right -> left
+5. stereo matching left -> right of every feature by KLT from the extrinsic guesses (the left
+   ray at each of ``stereo_depths`` projected into the right camera), an optional right -> left
    back-check and the epipolar check with ``E = [t]x R`` of ``T_C2_C1``. Features without a
    stereo match are dropped (the right image is re-matched from the left each frame).
 
@@ -138,16 +138,31 @@ class StereoMatch:
 
 def match_stereo(left: CameraModel, right: CameraModel, T_C2_C1: FloatArray, pyr_l: Pyramid, pyr_r: Pyramid,
                  uv_left: NDArray[np.floating], params: FrontEndParams, shape: tuple[int, int]) -> StereoMatch:
-    """KLT left -> right from the extrinsic guess, optional back-check, epipolar check."""
+    """KLT left -> right from the extrinsic guess, optional back-check, epipolar check.
+
+    The guesses are the left rays at the depths ``stereo_depths`` in turn: points not matched
+    from the first guess are tried again from the next (a near floor and a far wall in one image).
+    """
+    uv_left = np.asarray(uv_left, np.float64).reshape(-1, 2)
     xy1 = left.undistort(uv_left)
-    guess = stereo_guess(left, right, xy1, T_C2_C1, params.stereo_depth)
-    uv_r, ok = klt(pyr_l, pyr_r, uv_left, guess, params, shape)
-    if params.back_check and uv_r.shape[0]:
-        uv_back, ok_b = klt(pyr_r, pyr_l, uv_r, uv_left, params, shape)
-        err = np.linalg.norm(uv_back.astype(np.float64) - np.asarray(uv_left, np.float64).reshape(-1, 2), axis=1)
-        ok &= ok_b & (err < params.back_check_threshold)
-    xy2 = right.undistort(uv_r)
-    ok &= epipolar_distance(xy1, xy2, T_C2_C1) < params.epipolar_threshold / right.focal
+    n = uv_left.shape[0]
+    uv_r = np.full((n, 2), np.nan, np.float32)
+    ok = np.zeros(n, bool)
+    for depth in params.stereo_depths:
+        todo = np.flatnonzero(~ok)
+        if todo.size == 0:
+            break
+        guess = stereo_guess(left, right, xy1[todo], T_C2_C1, depth)
+        uv_t, ok_t = klt(pyr_l, pyr_r, uv_left[todo], guess, params, shape)
+        if params.back_check and todo.size:
+            uv_back, ok_b = klt(pyr_r, pyr_l, uv_t, uv_left[todo], params, shape)
+            err = np.linalg.norm(uv_back.astype(np.float64) - uv_left[todo], axis=1)
+            ok_t &= ok_b & (err < params.back_check_threshold)
+        ok_t &= epipolar_distance(xy1[todo], right.undistort(uv_t), T_C2_C1) < params.epipolar_threshold / right.focal
+        uv_r[todo[ok_t]] = uv_t[ok_t]
+        ok[todo[ok_t]] = True
+    xy2 = np.full((n, 2), np.nan)
+    xy2[ok] = right.undistort(uv_r[ok])
     return StereoMatch(uv_r, xy1, xy2, ok)
 
 

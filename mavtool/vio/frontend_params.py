@@ -37,8 +37,9 @@ class FrontEndParams(Params):
         klt_epsilon: stop a level's iterations below this update (pixels).
         klt_max_error: drop a tracked point whose mean absolute window residual exceeds this
             (grey levels).
-        stereo_depth: nominal depth of the right-image initial guess (m); the guess is the
-            projection of the left ray at this depth into the right camera.
+        stereo_depths: nominal depths of the right-image initial guesses (m), tried in turn
+            for the points not matched yet; a guess is the projection of the left ray at that
+            depth into the right camera (3 m, then 1 m for near surfaces, then 10 m).
         epipolar_threshold: largest distance of a right point from the epipolar line of its
             left point (pixels, converted to normalised units with the right camera's focal).
         back_check: also track right -> left and keep matches returning within
@@ -65,7 +66,7 @@ class FrontEndParams(Params):
         "klt_iterations": ">= 1",
         "klt_epsilon": "> 0",
         "klt_max_error": "> 0",
-        "stereo_depth": "> 0",
+        "stereo_depths": "> 0",
         "epipolar_threshold": "> 0",
         "back_check_threshold": "> 0",
         "ransac_threshold": "> 0",
@@ -88,7 +89,7 @@ class FrontEndParams(Params):
     klt_iterations: int = 30
     klt_epsilon: float = 0.01
     klt_max_error: float = 30.0
-    stereo_depth: float = 3.0
+    stereo_depths: tuple[float, ...] = (3.0, 1.0, 10.0)
     epipolar_threshold: float = 1.0
     back_check: bool = True
     back_check_threshold: float = 0.5
@@ -98,6 +99,7 @@ class FrontEndParams(Params):
     min_ransac_points: int = 8
 
     def check(self) -> None:
-        """A cell's minimum is at most its maximum; the KLT window is odd."""
+        """A cell's minimum is at most its maximum; the KLT window is odd; one stereo depth at least."""
         self.require(self.min_per_cell <= self.max_per_cell, "min_per_cell", f"must be <= max_per_cell ({self.max_per_cell})")
         self.require(self.klt_window % 2 == 1, "klt_window", "must be odd")
+        self.require(len(self.stereo_depths) >= 1, "stereo_depths", "must name at least one depth")
