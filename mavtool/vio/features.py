@@ -4,6 +4,7 @@ The image is split into ``grid_rows x grid_cols`` equal cells. Cells holding few
 ``min_per_cell`` tracked features are topped up with the strongest new corners, up to
 ``max_per_cell`` features in the cell (tracked ones count); corners within ``min_distance``
 pixels of a tracked feature or ``border`` pixels of the image edge are not taken. The
+detector does not run when no cell is below its minimum. The
 selection is one lexicographic sort of the candidates by (cell, -response) and a rank
 within each cell, no loop over cells or points.
 """
@@ -89,6 +90,10 @@ def detect_on_grid(image: NDArray[np.uint8], tracked_uv: NDArray[np.floating], p
     """New features (m, 2) pixels (float64) topping up the grid cells of ``image`` below
     ``min_per_cell``, away from the ``tracked_uv`` (n, 2) features."""
     shape = (int(image.shape[0]), int(image.shape[1]))
+    have = np.bincount(cell_index(tracked_uv, shape, params.grid_rows, params.grid_cols),
+                       minlength=params.grid_rows * params.grid_cols)
+    if not np.any(have < params.min_per_cell):
+        return np.zeros((0, 2))
     mask = detection_mask(shape, tracked_uv, params.min_distance, params.border)
     uv, resp = corners(image, mask, params)
     return uv[select_per_cell(uv, resp, tracked_uv, shape, params)]

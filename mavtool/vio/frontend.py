@@ -12,8 +12,9 @@ Per stereo frame (docs/methods_vio_v4.md):
 4. grid detection topping up cells below their minimum (:mod:`mavtool.vio.features`), new ids;
 5. stereo matching left -> right of every feature by KLT from the extrinsic guesses (the left
    ray at each of ``stereo_depths`` projected into the right camera), an optional right -> left
-   back-check and the epipolar check with ``E = [t]x R`` of ``T_C2_C1``. Features without a
-   stereo match are dropped (the right image is re-matched from the left each frame).
+   back-check and the epipolar check with ``E = [t]x R`` of ``T_C2_C1``; a tracked feature
+   starts from its last right position moved by the gyro rotation instead. Features without
+   a stereo match are dropped (the right image is re-matched from the left each frame).
 
 Frames: C1/C2 the left/right optical frames (x right, y down, z forward); ``T_C2_C1`` maps
 left-camera points into the right camera, ``p_C2 = R_C2_C1 p_C1 + t_C2_C1`` (m).
@@ -137,24 +138,31 @@ class StereoMatch:
 
 
 def match_stereo(left: CameraModel, right: CameraModel, T_C2_C1: FloatArray, pyr_l: Pyramid, pyr_r: Pyramid,
-                 uv_left: NDArray[np.floating], params: FrontEndParams, shape: tuple[int, int]) -> StereoMatch:
+                 uv_left: NDArray[np.floating], params: FrontEndParams, shape: tuple[int, int],
+                 prior: NDArray[np.floating] | None = None) -> StereoMatch:
     """KLT left -> right from the extrinsic guess, optional back-check, epipolar check.
 
-    The guesses are the left rays at the depths ``stereo_depths`` in turn: points not matched
-    from the first guess are tried again from the next (a near floor and a far wall in one image).
+    The guesses are ``prior`` (n, 2) right pixels where given and finite (a tracked feature's
+    last right position moved by the gyro rotation), then the left rays at the depths
+    ``stereo_depths`` in turn: points not matched from one guess are tried again from the
+    next (a near floor and a far wall in one image).
     """
     uv_left = np.asarray(uv_left, np.float64).reshape(-1, 2)
     xy1 = left.undistort(uv_left)
     n = uv_left.shape[0]
     uv_r = np.full((n, 2), np.nan, np.float32)
     ok = np.zeros(n, bool)
-    for depth in params.stereo_depths:
-        todo = np.flatnonzero(~ok)
+    has_prior = np.zeros(n, bool) if prior is None else np.all(np.isfinite(np.asarray(prior).reshape(-1, 2)), axis=1)
+    for depth in (None, *params.stereo_depths):
+        todo = np.flatnonzero(~ok & has_prior) if depth is None else np.flatnonzero(~ok)
         if todo.size == 0:
-            break
-        guess = stereo_guess(left, right, xy1[todo], T_C2_C1, depth)
+            continue
+        if depth is None:
+            guess = np.asarray(prior, np.float64).reshape(-1, 2)[todo]
+        else:
+            guess = stereo_guess(left, right, xy1[todo], T_C2_C1, depth)
         uv_t, ok_t = klt(pyr_l, pyr_r, uv_left[todo], guess, params, shape)
-        if params.back_check and todo.size:
+        if params.back_check:
             uv_back, ok_b = klt(pyr_r, pyr_l, uv_t, uv_left[todo], params, shape)
             err = np.linalg.norm(uv_back.astype(np.float64) - uv_left[todo], axis=1)
             ok_t &= ok_b & (err < params.back_check_threshold)
@@ -202,6 +210,7 @@ class StereoFrontEnd:
         self._pyr: Pyramid | None = None
         self._ids = np.zeros(0, np.int64)
         self._uv = np.zeros((0, 2), np.float32)
+        self._uv_right = np.zeros((0, 2), np.float32)
         self.shape = (left.camera.height, left.camera.width)
 
     def _check(self, image: NDArray[np.uint8], name: str) -> None:
@@ -221,7 +230,7 @@ class StereoFrontEnd:
         pyr_l = build_pyramid(left_img, p)
         pyr_r = build_pyramid(right_img, p)
         t1 = time.perf_counter()
-        ids, uv = self._ids, self._uv
+        ids, uv, uv_r = self._ids, self._uv, self._uv_right
         if self._pyr is not None and ids.size:
             guess = predict_rotation(self.left, uv, R)
             uv_new, ok = klt(self._pyr, pyr_l, uv, guess, p, self.shape)
@@ -230,17 +239,20 @@ class StereoFrontEnd:
                 inl = two_point_ransac(self.left.undistort(uv[sel]), self.left.undistort(uv_new[sel]), R.T,
                                        p.ransac_threshold / self.left.focal, p.ransac_iterations, p.ransac_seed)
                 ok[sel[~inl]] = False
-            ids, uv = ids[ok], uv_new[ok]
+            # the right camera turns by R_C2_C1 R R_C2_C1^T between the frames
+            R_r = self.T_C2_C1[:3, :3] @ R @ self.T_C2_C1[:3, :3].T
+            ids, uv, uv_r = ids[ok], uv_new[ok], predict_rotation(self.right, uv_r[ok], R_r)
         t2 = time.perf_counter()
         fresh = detect_on_grid(left_img, uv, p).astype(np.float32)
         new_ids = np.arange(self._next_id, self._next_id + fresh.shape[0], dtype=np.int64)
         self._next_id += fresh.shape[0]
         ids = np.concatenate([ids, new_ids])
         uv = np.concatenate([uv.reshape(-1, 2), fresh], axis=0)
+        prior = np.concatenate([np.asarray(uv_r, np.float64).reshape(-1, 2), np.full((fresh.shape[0], 2), np.nan)])
         t3 = time.perf_counter()
-        m = match_stereo(self.left, self.right, self.T_C2_C1, pyr_l, pyr_r, uv, p, self.shape)
+        m = match_stereo(self.left, self.right, self.T_C2_C1, pyr_l, pyr_r, uv, p, self.shape, prior)
         t4 = time.perf_counter()
-        self._pyr, self._ids, self._uv = pyr_l, ids[m.ok], uv[m.ok]
+        self._pyr, self._ids, self._uv, self._uv_right = pyr_l, ids[m.ok], uv[m.ok], m.uv_right[m.ok]
         timing = {"pyramid": 1e3 * (t1 - t0), "tracking": 1e3 * (t2 - t1), "detection": 1e3 * (t3 - t2),
                   "stereo": 1e3 * (t4 - t3)}
         return StereoFrame(stamp, self._ids.copy(), self._uv.copy(), m.uv_right[m.ok], m.xy_left[m.ok],
