@@ -241,7 +241,7 @@ class StereoFrontEnd:
                 ok[sel[~inl]] = False
             # the right camera turns by R_C2_C1 R R_C2_C1^T between the frames
             R_r = self.T_C2_C1[:3, :3] @ R @ self.T_C2_C1[:3, :3].T
-            ids, uv, uv_r = ids[ok], uv_new[ok], predict_rotation(self.right, uv_r[ok], R_r)
+            ids, uv, uv_r = ids[ok], uv_new[ok], predict_rotation(self.right, uv_r[ok], R_r).astype(np.float32)
         t2 = time.perf_counter()
         fresh = detect_on_grid(left_img, uv, p).astype(np.float32)
         new_ids = np.arange(self._next_id, self._next_id + fresh.shape[0], dtype=np.int64)
