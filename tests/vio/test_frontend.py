@@ -185,3 +185,21 @@ def test_images_not_matching_the_camera_are_bad_input() -> None:
         fe.process(img, np.zeros((H, W, 3), np.uint8), 0.0)
     with pytest.raises(BadInput, match="left image"):
         fe.process(img.astype(np.float32), img, 0.0)  # type: ignore[arg-type]
+
+
+def test_back_check_rejects_matches_into_an_occluded_patch() -> None:
+    left, right, T, Hm = _stereo_pair(np.eye(3), depth=1.5, seed=4)
+    right = right.copy()
+    right[90:190, 110:310] = texture(H, W, seed=11)[90:190, 110:310]  # another surface hides this part
+    uv = detect_on_grid(left, np.zeros((0, 2)), P)
+    truth = apply(Hm, uv)
+    keep = _inside(truth)
+    uv, truth = uv[keep], truth[keep]
+    hidden = (truth[:, 0] > 120) & (truth[:, 0] < 300) & (truth[:, 1] > 100) & (truth[:, 1] < 180)
+    pyr_l, pyr_r = build_pyramid(left, P), build_pyramid(right, P)
+    m = match_stereo(CM, CM, T, pyr_l, pyr_r, uv, P, SHAPE)
+    assert hidden.sum() >= 20
+    assert m.ok[hidden].mean() <= 0.05
+    # without the back-check some of them pass the epipolar check by chance
+    m_nb = match_stereo(CM, CM, T, pyr_l, pyr_r, uv, dataclasses.replace(P, back_check=False), SHAPE)
+    assert m_nb.ok[hidden].mean() > 0.05
