@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 
@@ -70,6 +71,27 @@ def test_prediction_is_the_infinite_homography() -> None:
     uv = np.array([[10.0, 20.0], [212.0, 120.0], [400.0, 230.0]])
     ref = apply(K @ R.T @ np.linalg.inv(K), uv)
     assert np.abs(predict_rotation(CM, uv, R) - ref).max() < 1e-9
+
+
+@pytest.mark.parametrize("model", ["radtan", "equidistant"])
+def test_prediction_with_distortion_matches_opencv(model: str) -> None:
+    coeffs = (-0.2, 0.05, 0.001, -0.002) if model == "radtan" else (-0.01, 0.04, -0.05, 0.02)
+    cm = CameraModel(CAM, model, coeffs)  # type: ignore[arg-type]
+    R = so3_exp(np.array([0.05, -0.08, 0.02]))
+    uv = np.stack(np.meshgrid(np.linspace(30, W - 30, 9), np.linspace(30, H - 30, 6)), axis=-1).reshape(-1, 1, 2)
+    D = np.asarray(coeffs)
+    # reference: OpenCV's own undistortion, rotation of the rays, OpenCV's projection
+    if model == "radtan":
+        xy = cv2.undistortPoints(uv, K, D, None, None, None, (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14))
+    else:
+        xy = cv2.fisheye.undistortPoints(uv, K, D, None, None, None, (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14))
+    rays = np.concatenate([xy.reshape(-1, 2), np.ones((len(uv), 1))], axis=1) @ R  # R^T x per row
+    rvec = np.zeros(3)
+    if model == "radtan":
+        ref, _ = cv2.projectPoints(rays.reshape(-1, 1, 3), rvec, rvec, K, D)
+    else:
+        ref, _ = cv2.fisheye.projectPoints(rays.reshape(-1, 1, 3), rvec, rvec, K, D)
+    assert np.abs(predict_rotation(cm, uv.reshape(-1, 2), R) - ref.reshape(-1, 2)).max() < 1e-5
 
 
 def test_camera_rotation_conjugates_the_imu_rotation() -> None:
