@@ -1,1 +1,1 @@
-"""Stereo visual-inertial odometry building blocks (docs/methods.md §9)."""
+"""Stereo visual-inertial odometry (an MSCKF, docs/methods.md §9): front end, IMU state and propagation, stereo measurement update."""
