@@ -1,0 +1,1 @@
+"""Stereo visual-inertial odometry (MSCKF): IMU state, propagation, initialisation, updates."""
