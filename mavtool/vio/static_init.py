@@ -73,7 +73,7 @@ def static_init(samples: ImuSamples, params: ImuParams) -> StaticInit:
     """
     win = still_window(samples, params)
     if win is None:
-        raise BadInput(None, f"no still IMU window of {params.still_window} s found", hint="give {params}")
+        raise BadInput(None, f"no still IMU window of {params.still_window} s found")
     i0, i1 = win
     w = np.asarray(samples.w, dtype=np.float64)[i0:i1]
     a = np.asarray(samples.a, dtype=np.float64)[i0:i1]
