@@ -26,11 +26,12 @@ class ImuParams(Params):
         accel_walk: accelerometer bias random-walk density K_a, m/s^3/sqrt(Hz).
         gravity: magnitude of g_W = (0, 0, -gravity), m/s^2.
         still_window: length of the still window static initialisation looks for, s.
-        still_gyro_std: largest per-axis std of the gyro samples in a still window, rad/s
-            (BMI055 white noise at 200 Hz is ~1.6e-3 rad/s; engines idling add vibration).
-        still_accel_std: largest per-axis std of the accelerometer samples in a still
-            window, m/s^2 (white noise at 200 Hz ~0.02 m/s^2; a hand-held or walking
-            camera shows 0.3 and more).
+        still_block: the still test averages the samples over blocks of this length, s
+            (filters out the vibration of idling propellers, tens of Hz).
+        still_gyro_std: largest per-axis std of the gyro block means in a still window, rad/s
+            (EuRoC V1_01 at rest with propellers idling: <= 0.013; at take-off 0.07).
+        still_accel_std: largest per-axis std of the accelerometer block means in a still
+            window, m/s^2 (EuRoC V1_01 at rest: <= 0.14; at take-off 0.5-1).
         init_accel_bias_std: prior std of the accelerometer bias per axis, m/s^2 (a still IMU
             cannot tell it from tilt; BMI055 data sheet zero-g offset ~0.1 m/s^2).
         init_gyro_bias_floor: smallest std given to the initial gyro bias per axis, rad/s.
@@ -41,7 +42,7 @@ class ImuParams(Params):
 
     LIMITS: ClassVar[Mapping[str, str]] = {
         "gyro_white": "> 0", "gyro_walk": "> 0", "accel_white": "> 0", "accel_walk": "> 0",
-        "gravity": "> 0", "still_window": "> 0", "still_gyro_std": "> 0", "still_accel_std": "> 0",
+        "gravity": "> 0", "still_window": "> 0", "still_block": "> 0", "still_gyro_std": "> 0", "still_accel_std": "> 0",
         "init_accel_bias_std": ">= 0", "init_gyro_bias_floor": ">= 0", "init_velocity_std": ">= 0",
         "init_position_std": ">= 0", "init_yaw_std": ">= 0",
     }
@@ -52,8 +53,9 @@ class ImuParams(Params):
     accel_walk: float = 3.163e-4
     gravity: float = 9.81
     still_window: float = 1.0
-    still_gyro_std: float = 0.01
-    still_accel_std: float = 0.1
+    still_block: float = 0.05
+    still_gyro_std: float = 0.02
+    still_accel_std: float = 0.2
     init_accel_bias_std: float = 0.1
     init_gyro_bias_floor: float = 1e-4
     init_velocity_std: float = 0.01

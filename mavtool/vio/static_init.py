@@ -1,7 +1,10 @@
 """Static initialisation: a still window in the IMU data gives tilt, gyro bias and P0.
 
-Still window: the first run of samples spanning ``still_window`` seconds whose per-axis
-standard deviations stay below ``still_gyro_std`` (rad/s) and ``still_accel_std`` (m/s^2).
+Still window: the first ``still_window`` seconds whose per-axis standard deviations of the
+``still_block``-second block means stay below ``still_gyro_std`` (rad/s) and
+``still_accel_std`` (m/s^2). Block means, not raw samples: idling propellers vibrate the IMU
+at tens of Hz (EuRoC V1_01 at rest: raw accelerometer std up to 1 m/s^2, block-mean std of
+0.05 s blocks <= 0.14 m/s^2; at take-off 0.5-1 m/s^2).
 In it, with u = mean(a_m) / |mean(a_m)| (at rest the accelerometer reads -R_W_I^T g_W):
 R_W_I has yaw 0 and R_W_I^T e_z = u, b_g = mean(w_m), b_a = 0, v = 0, p = 0.
 """
@@ -22,7 +25,7 @@ from mavtool.vio.state import V as VEL
 
 
 def _sliding_std(x: FloatArray, n: int) -> FloatArray:
-    """Per-axis std (population) of every window of n consecutive rows: (len - n + 1, 3)."""
+    """Per-axis std (population) of every run of n consecutive rows: (len - n + 1, 3)."""
     c1 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x - x[0], axis=0)])
     c2 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum((x - x[0]) ** 2, axis=0)])
     m = (c1[n:] - c1[:-n]) / n
@@ -31,17 +34,36 @@ def _sliding_std(x: FloatArray, n: int) -> FloatArray:
 
 
 def still_window(samples: ImuSamples, params: ImuParams) -> tuple[int, int] | None:
-    """Sample indices [i0, i1) of the first still window, or None when there is none."""
+    """Sample indices [i0, i1) of the first still window, or None when there is none.
+
+    The samples are averaged in blocks of ``still_block`` s (from the first stamp); a window of
+    ``still_window / still_block`` consecutive non-empty blocks is still when the per-axis std
+    of its block means is at most ``still_gyro_std`` and ``still_accel_std``.
+    """
     t = np.asarray(samples.t, dtype=np.float64)
     if t.size < 2:
         return None
-    n = int(np.searchsorted(t, t[0] + params.still_window)) + 1
-    if n > t.size or n < 2:
+    blk = np.floor((t - t[0]) / params.still_block).astype(np.int64)
+    nb = int(blk[-1]) + 1
+    m = max(2, round(params.still_window / params.still_block))
+    if nb < m:
         return None
-    sw = _sliding_std(np.asarray(samples.w, dtype=np.float64), n).max(axis=1)
-    sa = _sliding_std(np.asarray(samples.a, dtype=np.float64), n).max(axis=1)
-    ok = np.flatnonzero((sw <= params.still_gyro_std) & (sa <= params.still_accel_std))
-    return None if ok.size == 0 else (int(ok[0]), int(ok[0]) + n)
+    count = np.bincount(blk, minlength=nb).astype(np.float64)
+    safe = np.maximum(count, 1.0)[:, None]
+
+    def block_means(x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=np.float64)
+        return np.stack([np.bincount(blk, weights=x[:, j], minlength=nb) for j in range(3)], axis=1) / safe
+
+    sw = _sliding_std(block_means(samples.w), m).max(axis=1)
+    sa = _sliding_std(block_means(samples.a), m).max(axis=1)
+    empty = np.concatenate([[0], np.cumsum(count == 0)])
+    full = (empty[m:] - empty[:-m]) == 0
+    ok = np.flatnonzero(full & (sw <= params.still_gyro_std) & (sa <= params.still_accel_std))
+    if ok.size == 0:
+        return None
+    k = int(ok[0])
+    return int(np.searchsorted(blk, k)), int(np.searchsorted(blk, k + m))
 
 
 def tilt_from_accel(f: FloatArray) -> FloatArray:

@@ -114,7 +114,7 @@ def test_one_step_Phi_against_numerical_differentiation_of_the_rk4_step() -> Non
 def _closed_form(rate: float, T: float = 1.0) -> tuple[ImuState, ImuSamples, ImuState]:
     """Constant body rate w and p(t) = (sin t, cos 2t, t^2 / 2): exact samples and end state."""
     w = np.array([0.2, -0.3, 0.5])
-    t = np.arange(int(round(T * rate)) + 1) / rate
+    t = np.arange(round(T * rate) + 1) / rate
 
     def pos(t: np.ndarray) -> np.ndarray:
         return np.stack([np.sin(t), np.cos(2 * t), 0.5 * t * t], axis=-1)
