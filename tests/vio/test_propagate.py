@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
 
 from mavtool.vio.params import ImuParams
 from mavtool.vio.propagate import ImuSamples, continuous_jacobians, integrate, propagate
@@ -146,6 +147,18 @@ def test_propagation_accuracy_on_a_closed_form_trajectory() -> None:
     assert 3.0 < errs[100.0] / errs[200.0] < 5.0
 
 
+def test_rotation_accuracy_with_a_varying_rate() -> None:
+    # fixed body axis n, angle sin(3 t): R(t) = R0 Exp(n sin 3t), body rate w(t) = 3 cos(3t) n
+    n_ax = np.array([0.6, 0.0, 0.8])
+    t = np.arange(201) / 200.0
+    w = np.outer(3 * np.cos(3 * t), n_ax)
+    x0 = ImuState(0.0, np.eye(3))
+    y = integrate(x0, ImuSamples(t, w, np.tile([0.0, 0.0, 9.81], (t.size, 1))), 1.0, PRM)
+    # mid-step (trapezoidal) rate, second order: error <= dt^2 T max|d2w/dt2| / 12 = 2.25e-5 * 27 / 12
+    err = np.linalg.norm(_log(_exp(n_ax * np.sin(3.0)).T @ y.R))
+    assert err < 5.1e-5
+
+
 def test_covariance_matches_monte_carlo() -> None:
     rng = np.random.default_rng(7)
     prm = ImuParams(gyro_white=2e-3, gyro_walk=1e-3, accel_white=2e-2, accel_walk=1e-2)
@@ -174,9 +187,11 @@ def test_covariance_matches_monte_carlo() -> None:
     nees = np.einsum("ri,ij,rj->r", errs, np.linalg.inv(P), errs)
     # mean NEES of 500 runs of a 15-dim Gaussian: 15 +- 3 sqrt(2 * 15 / 500) (3 sigma)
     assert abs(nees.mean() - 15.0) < 3 * np.sqrt(30.0 / runs)
-    # every variance within the 99.9 % two-sided chi-square(499) band of its sample variance
+    # every sample variance over its predicted one inside the 99.9 % two-sided chi-square band
+    dof = runs - 1
+    lo, hi = chi2.ppf(0.0005, dof) / dof, chi2.ppf(0.9995, dof) / dof
     ratio = errs.var(axis=0, ddof=1) / np.diag(P)
-    assert np.all((ratio > 0.80) & (ratio < 1.22)), ratio
+    assert np.all((ratio > lo) & (ratio < hi)), ratio
 
 
 def _null_space(x: ImuState) -> np.ndarray:
