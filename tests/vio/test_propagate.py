@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+from mavtool.errors import BadInput
 from mavtool.vio.params import ImuParams
-from mavtool.vio.propagate import ImuSamples, continuous_jacobians, integrate, propagate
+from mavtool.vio.propagate import ImuSamples, continuous_jacobians, integrate, propagate, propagate_covariance
 from mavtool.vio.state import ImuState, boxminus, boxplus
 
 G_W = np.array([0.0, 0.0, -9.81])
@@ -227,3 +229,35 @@ def test_first_estimate_Phi_maps_the_unobservable_subspace() -> None:
             first, N_first = res.state, N_next
             # an "update" moves the estimate, not the first estimate
             x = boxplus(res.state, rng.normal(size=15) * 1e-2)
+
+
+def test_clone_cross_covariance_follows_the_imu_block() -> None:
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(27, 27))
+    P = A @ A.T
+    res = propagate(_state(), _constant(np.array([0.1, 0.2, 0.3]), np.array([0.0, 1.0, 9.8]), 0.05, 10), 0.05, PRM)
+    # the clones do not move: the full transition is blockdiag(Phi, I), noise on the IMU only
+    T = np.eye(27)
+    T[:15, :15] = res.Phi
+    Q = np.zeros((27, 27))
+    Q[:15, :15] = res.Q_d
+    np.testing.assert_allclose(propagate_covariance(P, res.Phi, res.Q_d), T @ P @ T.T + Q, atol=1e-10)
+
+
+def test_two_intervals_compose_to_one() -> None:
+    s = _constant(np.array([0.3, -0.2, 0.5]), np.array([0.4, 0.1, 9.7]), 0.2, 40)
+    x = _state()
+    a = propagate(x, s, 0.0875, PRM)  # between samples: the inputs are interpolated there
+    b = propagate(a.state, s, 0.2, PRM)
+    whole = propagate(x, s, 0.2, PRM)
+    np.testing.assert_allclose(b.state.p, whole.state.p, atol=1e-12)
+    np.testing.assert_allclose(b.Phi @ a.Phi, whole.Phi, atol=1e-9)
+
+
+def test_samples_that_do_not_cover_the_interval_are_bad_input() -> None:
+    s = _constant(np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.1, 20)
+    with pytest.raises(BadInput, match="do not cover"):
+        propagate(_state(), s, 0.2, PRM)
+    back = ImuSamples(s.t[::-1].copy(), s.w, s.a)
+    with pytest.raises(BadInput, match="increasing"):
+        propagate(_state(), back, 0.05, PRM)
