@@ -143,9 +143,9 @@ def test_propagation_accuracy_on_a_closed_form_trajectory() -> None:
         y = integrate(x0, s, 1.0, PRM)
         errs[rate] = np.linalg.norm(y.p - x1.p)
         np.testing.assert_allclose(_log(x1.R.T @ y.R), 0.0, atol=1e-12)  # constant rate: exact
-    # second order: samples carry no mid-step specific force (linear interpolation, error
-    # ~ dt^2 |a''| T / 8 ~ 5e-5 m at 200 Hz for |a''| <= 16 m/s^4)
-    assert errs[200.0] < 1e-4
+    # second order: samples carry no mid-step specific force (linear interpolation):
+    # v error ~ dt^2 |a''| t / 12, p error ~ dt^2 max|a''| T^2 / 24 = 1.7e-5 m at 200 Hz, |a''| <= 16 m/s^4
+    assert errs[200.0] < 3e-5
     assert 3.0 < errs[100.0] / errs[200.0] < 5.0
 
 
@@ -261,3 +261,18 @@ def test_samples_that_do_not_cover_the_interval_are_bad_input() -> None:
     back = ImuSamples(s.t[::-1].copy(), s.w, s.a)
     with pytest.raises(BadInput, match="increasing"):
         propagate(_state(), back, 0.05, PRM)
+
+
+def test_Q_d_against_van_loan_for_constant_F() -> None:
+    x = _state()
+    w_m, a_m, dt = x.b_g.copy(), np.array([0.3, -1.0, 9.5]), 0.05
+    res = propagate(x, _constant(w_m, a_m, dt, 10), dt, PRM)
+    F, G = continuous_jacobians(x, w_m, a_m)
+    Qc = np.diag(np.repeat([PRM.gyro_white, PRM.gyro_walk, PRM.accel_white, PRM.accel_walk], 3) ** 2)
+    # Van Loan (1978): expm([[-F, G Qc G^T], [0, F^T]] dt) = [[., M12], [0, M22]], Q_d = M22^T M12
+    A = np.zeros((30, 30))
+    A[:15, :15], A[:15, 15:], A[15:, 15:] = -F, G @ Qc @ G.T, F.T
+    B = expm(A * dt)
+    Q_vl = B[15:, 15:].T @ B[:15, 15:]
+    # trapezoid per 5 ms step: relative error O(dt^2 |F|^2) ~ 1e-5
+    np.testing.assert_allclose(res.Q_d, Q_vl, atol=1e-4 * np.abs(Q_vl).max())
