@@ -1,6 +1,6 @@
 """Stereo front end of the VIO: grid features tracked by pyramidal KLT and matched left -> right.
 
-Per stereo frame (docs/methods_vio_v4.md):
+Per stereo frame (docs/methods.md §9.1):
 
 1. one image pyramid per image (``cv2.buildOpticalFlowPyramid``), kept for the next frame and
    used by every KLT call of the frame (temporal, stereo, back-check);

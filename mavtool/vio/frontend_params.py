@@ -15,7 +15,7 @@ from mavtool.params import Params
 
 @dataclass(frozen=True)
 class FrontEndParams(Params):
-    """Stereo front end (docs/methods_vio_v4.md).
+    """Stereo front end (docs/methods.md §9.1).
 
     Attributes:
         grid_rows: rows of the detection grid.

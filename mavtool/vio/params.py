@@ -1,4 +1,4 @@
-"""IMU noise and initialisation parameters of the MSCKF (docs/methods_vio_v2.md).
+"""IMU noise and initialisation parameters of the MSCKF (docs/methods.md §9.2).
 
 Units: rad, m, s. Noise densities are continuous-time (Kalibr's ``imu.yaml`` convention).
 """

@@ -8,7 +8,7 @@ w = w_m - b_g (rad/s, I frame), a = a_m - b_a (m/s^2, specific force in I):
 
 Between two samples (dt) the rate is the mid-step mean (rotation exp of it: exact for a
 constant rate), the specific force is linear in time, and RK4 on (v, p) is Simpson's rule.
-``Phi`` is the exact Jacobian of that discrete step (docs/methods_vio_v2.md), with the
+``Phi`` is the exact Jacobian of that discrete step (docs/methods.md §9.2), with the
 orientation/velocity/position blocks written from the step's end points so that first-estimate
 Jacobians (Li & Mourikis 2013) keep the 4-dim unobservable subspace exact.
 
