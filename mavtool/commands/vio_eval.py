@@ -33,6 +33,20 @@ def _n_align(value: str) -> int | None:
         raise ParamError("n_align", value, "must be a whole number of poses or 'all'") from None
 
 
+class _Offset(click.ParamType):
+    """A number of seconds, or ``auto``."""
+
+    name = "seconds|auto"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        if isinstance(value, float) or str(value).strip().lower() == "auto":
+            return value if isinstance(value, float) else "auto"
+        try:
+            return float(value)
+        except ValueError:
+            self.fail(f"{value!r} is not a number of seconds or 'auto'.", param, ctx)
+
+
 def _input_file(option: str, path: str | None) -> None:
     """BadInput (exit 3) for an input file option naming a missing file or a folder."""
     if path is None:
@@ -114,7 +128,7 @@ def _load(spec: str, fmt: str | None, times: str | None, side: Side, said: list[
 @click.option("--label", "labels", multiple=True, help="Label of each estimate, in order (default: file name or topic).")
 @click.option("--config", help="YAML with evaluation parameters (the options below override it).")
 @click.option("--max-diff", type=float, help="Association tolerance [s].  [default: 0.01]")
-@click.option("--t-offset", type=float, help="Offset added to estimate stamps [s].  [default: 0]")
+@click.option("--t-offset", type=_Offset(), help="Offset added to estimate stamps [s] (t_gt = t_est + offset), or 'auto': estimated from the angular rates of each estimate and its ground truth, reported in the output.  [default: 0]")
 @click.option("--sync", type=click.Choice(["nearest", "interpolate"]), help="Association: nearest stamp (evo's rule) or interpolated ground truth.  [default: nearest]")
 @click.option("--align", type=click.Choice(["none", "se3", "sim3", "scale", "posyaw"]), help="Alignment (Umeyama; posyaw = yaw + translation).  [default: se3]")
 @click.option("--n-align", help="Align over the first N associated poses (se3/sim3: N >= 3, posyaw/scale: N >= 2), or 'all'.  [default: 100]")
@@ -128,7 +142,7 @@ def _load(spec: str, fmt: str | None, times: str | None, side: Side, said: list[
 @click.option("--fail-rpe", type=float, help="Gate: exit 1 if any estimate's mean translational RPE exceeds this [m].")
 def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None, gt_extrinsic: str | None,
              est_extrinsic: str | None, labels: tuple[str, ...], config: str | None,
-             max_diff: float | None, t_offset: float | None, sync: str | None, align: str | None, n_align: str | None,
+             max_diff: float | None, t_offset: float | str | None, sync: str | None, align: str | None, n_align: str | None,
              rpe_delta: float | None, rpe_unit: str | None, all_pairs: bool | None, scale_k: int | None,
              json_path: str | None, plot_dir: str | None, fail_ate: float | None, fail_rpe: float | None) -> None:
     """Evaluate ESTIMATES against the ground truth GT (thesis Ch. 4).

@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -38,6 +38,7 @@ from mavtool.metrics.checks import (
 from mavtool.metrics.error_stats import summarize
 from mavtool.metrics.rpe import RpeSeries, RpeUnit, pairs, rpe
 from mavtool.metrics.scale import ScaleError, scale_error
+from mavtool.metrics.time_offset import TimeOffset, estimate_time_offset
 from mavtool.params import Params, load_yaml, params_from_document
 from mavtool.trajectory import Trajectory
 
@@ -47,7 +48,8 @@ class EvalParams(Params):
     """Evaluation options (thesis defaults).
 
     ``max_diff`` [s] association tolerance (0: equal stamps only); ``t_offset`` [s] added to
-    the estimate's stamps; ``n_align`` the first N associated poses the alignment uses (None:
+    the estimate's stamps (t_gt = t_est + t_offset), or ``"auto"``: estimated per estimate from
+    the angular rates (:mod:`mavtool.metrics.time_offset`) and reported in its result; ``n_align`` the first N associated poses the alignment uses (None:
     all), at least what the method needs (:data:`~mavtool.metrics.align.ALIGN_MIN_POSES`:
     3 for se3 / sim3, whose rotation three points off one line fix; 2 for posyaw and scale);
     ``rpe_delta`` > 0 in ``rpe_unit`` (seconds, metres, or a whole number of frames);
@@ -59,7 +61,7 @@ class EvalParams(Params):
     }
 
     max_diff: float = 0.01
-    t_offset: float = 0.0
+    t_offset: float | Literal["auto"] = 0.0
     sync: SyncMethod = "nearest"
     align: AlignMethod = "se3"
     n_align: int | None = 100
@@ -111,6 +113,7 @@ class EstimateResult:
     rpe_params: tuple[float, str, bool]
     scale: ScaleError
     warnings: tuple[str, ...] = ()
+    time_offset: TimeOffset | None = None
 
     @property
     def matched(self) -> int:
@@ -123,6 +126,7 @@ class EstimateResult:
             "label": self.label,
             "source": self.source,
             "matched": self.matched,
+            **({"time_offset": self.time_offset.to_dict()} if self.time_offset is not None else {}),
             "alignment": self.alignment.to_dict(),
             "ate": {"trans": summarize(self.ate.trans).to_dict(), "rot_deg": summarize(self.ate.rot_deg).to_dict()},
             "rpe": {
@@ -159,7 +163,13 @@ def _evaluate(ref: Trajectory, est: Trajectory, params: EvalParams, label: str |
     if len(ref) < need:
         raise EvalInputError(f"the ground truth has only {len(ref)} pose{'s' if len(ref) != 1 else ''};"
                              f" {params.align} alignment and the metrics need at least {need}", "ref")
-    pairs_ = associate(ref, est, params.max_diff, params.t_offset, params.sync)
+    offset = None
+    if params.t_offset == "auto":
+        if not (ref.stamped and est.stamped):
+            raise EvalInputError("t_offset auto needs stamps in both trajectories (KITTI without times has none)")
+        offset = estimate_time_offset(ref, est)
+    t_offset = offset.value if offset is not None else float(params.t_offset)
+    pairs_ = associate(ref, est, params.max_diff, t_offset, params.sync)
     m = len(pairs_.est)
     if m < need and len(est) < need:
         raise NotEnoughMatches(f"the estimate has only {len(est)} pose{'s' if len(est) != 1 else ''} ({m} matched the"
@@ -167,7 +177,7 @@ def _evaluate(ref: Trajectory, est: Trajectory, params: EvalParams, label: str |
     if m < need:
         raise NotEnoughMatches(
             f"only {m} of {len(est)} poses matched the ground truth within {params.max_diff} s"
-            f" (t_offset {params.t_offset} s; {params.align} alignment and the metrics need {need})",
+            f" (t_offset {t_offset} s; {params.align} alignment and the metrics need {need})",
             hint="check the stamps or raise {max_diff}",
         )
     k = m if params.n_align is None else min(params.n_align, m)
@@ -196,6 +206,7 @@ def _evaluate(ref: Trajectory, est: Trajectory, params: EvalParams, label: str |
         rpe_params=(params.rpe_delta, unit, params.all_pairs),
         scale=scale,
         warnings=tuple(notes),
+        time_offset=offset,
     )
 
 

@@ -15,8 +15,9 @@ def describe(params: EvalParams) -> str:
     n = "all" if params.n_align is None else f"first {params.n_align}"
     pairs = "all pairs" if params.all_pairs else "non-overlapping"
     sync = f"nearest stamp within {params.max_diff:g} s" if params.sync == "nearest" else "interpolated ground truth"
+    offset = "t_offset auto" if params.t_offset == "auto" else f"t_offset {params.t_offset:g} s"
     return (
-        f"association: {sync} (t_offset {params.t_offset:g} s); alignment: {params.align} over {n} poses; "
+        f"association: {sync} ({offset}); alignment: {params.align} over {n} poses; "
         f"RPE over {params.rpe_delta:g} {params.rpe_unit} ({pairs}); scale error over K = {params.scale_k}"
     )
 
@@ -40,7 +41,9 @@ def render_report(gt: Trajectory, results: Sequence[EstimateResult], params: Eva
         f"RPE over {params.rpe_delta:g} {params.rpe_unit} (Eq. 4-5)",
     )
     t3 = render_table(["estimate", "align scale", "mean |s-1|", "variance"], scale_rows, f"Scale error, K = {params.scale_k} (Eq. 4-4)")
-    return "\n\n".join([head, t1, t2, t3])
+    offsets = [f"time offset {r.label}: {r.time_offset.value * 1e3:+.2f} ms +- {r.time_offset.std * 1e3:.2f} ms"
+               f" (1 sigma, {r.time_offset.method}; added to its stamps)" for r in results if r.time_offset is not None]
+    return "\n\n".join([head, *(["\n".join(offsets)] if offsets else []), t1, t2, t3])
 
 
 def report_dict(gt_spec: str, gt: Trajectory, results: Sequence[EstimateResult], params: EvalParams) -> dict[str, Any]:
