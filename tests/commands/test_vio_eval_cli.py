@@ -165,3 +165,59 @@ def test_right_multiplied_moves_the_frame() -> None:
     moved = gt.right_multiplied(T)
     np.testing.assert_allclose(moved.p_W, gt.p_W + gt.R_W_X[:, :, 2], atol=1e-12)
     np.testing.assert_allclose(moved.R_W_X, gt.R_W_X)
+
+
+def _rich_rotation(t: np.ndarray) -> np.ndarray:
+    from mavtool.lie import so3_exp
+
+    phi = np.stack([0.6 * np.sin(1.3 * t) + 0.3 * np.sin(3.1 * t + 1), 0.5 * np.sin(0.7 * t + 0.5) + 0.2 * np.sin(4.3 * t),
+                    0.8 * np.sin(0.9 * t + 2)], -1)
+    return so3_exp(phi)
+
+
+def test_t_offset_auto_recovers_a_known_shift_and_is_used(tmp_path: Path) -> None:
+    """An estimate at 30 Hz whose stamp t shows the truth (120 Hz) of t + 41 ms: --t-offset auto
+    reports 41 ms (within 3 ms) and, applied before association, leaves a near-zero ATE; without
+    the flag the JSON has no time_offset key and the shift shows in the ATE."""
+    from mavtool.trajectory import Trajectory
+
+    off = 0.041
+    tg = np.arange(0.0, 30.0, 1 / 120)
+    te = np.arange(0.5, 29.0, 1 / 30)
+
+    def pose(t: np.ndarray) -> Trajectory:
+        p = np.stack([np.sin(0.5 * t), np.cos(0.3 * t), 0.2 * np.sin(t)], -1)
+        T = np.tile(np.eye(4), (len(t), 1, 1))
+        T[:, :3, :3], T[:, :3, 3] = _rich_rotation(t), p
+        return Trajectory.from_matrices(t, T)
+
+    gt_f, est_f = tmp_path / "gt.txt", tmp_path / "est.txt"
+    write_trajectory(gt_f, pose(tg), "tum")
+    shifted = pose(te + off)
+    write_trajectory(est_f, Trajectory(te, shifted.p_W, shifted.q_W_X), "tum")
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt_f), str(est_f), "--t-offset", "auto", "--sync", "interpolate",
+                                   "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(out.read_text())
+    e = doc["estimates"][0]
+    assert abs(e["time_offset"]["value"] - off) < 3e-3 and 0 < e["time_offset"]["std"] < 3e-3
+    assert e["time_offset"]["method"] == "angular-rate xcorr+refine" and doc["params"]["t_offset"] == "auto"
+    assert "time offset est" in res.output and "ms" in res.output
+    assert e["ate"]["trans"]["rmse"] < 2e-3
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt_f), str(est_f), "--sync", "interpolate", "--json", str(out)])
+    e = json.loads(out.read_text())["estimates"][0]
+    assert "time_offset" not in e and e["ate"]["trans"]["rmse"] > 5e-3
+
+
+def test_t_offset_auto_without_rotation_is_bad_input(tmp_path: Path) -> None:
+    from mavtool.trajectory import Trajectory
+
+    t = np.arange(0.0, 20.0, 0.01)
+    p = np.stack([np.sin(t), np.cos(t), 0 * t], -1)
+    still = Trajectory(t, p, np.tile([1.0, 0, 0, 0], (len(t), 1)))
+    gt_f, est_f = tmp_path / "gt.txt", tmp_path / "est.txt"
+    write_trajectory(gt_f, still, "tum")
+    write_trajectory(est_f, still, "tum")
+    res = CliRunner().invoke(cli, ["vio-eval", str(gt_f), str(est_f), "--t-offset", "auto"])
+    assert res.exit_code == 3 and "too little rotation" in res.output and "--t-offset" in res.output, res.output
