@@ -177,7 +177,7 @@ def _native_rates(traj: Trajectory, h: float) -> tuple[FloatArray, FloatArray, F
     overlap), spans 0.5 h .. 1.5 h only (gaps and repeated stamps left out)."""
     t, first = np.unique(traj.t, return_index=True)
     R = traj.R_W_X[first]
-    stride = max(1, int(round(h / median_step(traj))))
+    stride = max(1, round(h / median_step(traj)))
     k = np.arange(0, len(t) - stride, stride)
     dt = t[k + stride] - t[k]
     keep = (dt >= 0.5 * h) & (dt <= 1.5 * h)
