@@ -6,20 +6,21 @@ clock, ``t_gt = t_est + value`` (the convention of ``EvalParams.t_offset``).
 Method (docs/methods_vio_v1.md, "time offset between clocks"):
 
 1. Each trajectory's orientations are slerp-resampled on a uniform grid of its own clock with
-   the step ``h`` of the slower trajectory (its median stamp spacing, at least
-   :data:`MIN_STEP_S`: faster grids only add differentiation noise), and the angular-rate magnitude ``|log(R_k^T R_{k+1})| / h`` [rad/s]
-   is taken between grid neighbours. The magnitude does not depend on the world or body
-   frame, so estimates in another frame need no extrinsic rotation.
+   the step ``h``: the slower trajectory's median stamp spacing, at least ``window``
+   (:data:`WINDOW_S`; rate noise grows as 1 / h), and the angular-rate magnitude
+   ``|log(R_k^T R_{k+1})| / h`` [rad/s] is taken between grid neighbours. The magnitude does
+   not depend on the world or body frame, so estimates in another frame need no extrinsic.
 2. Coarse: the normalised cross-correlation of the two rate series over the lags
    ``-max_lag .. +max_lag`` in steps of h (masked sums by FFT, over the overlap only), its
    peak refined by a parabola through the peak and its neighbours.
-3. Fine: the slower trajectory keeps its own samples (rates between samples about h apart);
-   the faster one is slerp-resampled over the same spans shifted by tau, and the sum of
-   squared differences ``S(tau) = sum_k (w_slow,k - w_fast(t_k +- tau))^2`` is evaluated at
-   41 offsets evenly within one step h of the coarse peak (samples that overlap for all of
-   them). A least-squares parabola through S gives tau at its vertex (robust to the small
-   ripple that interpolating noisy samples leaves in S).
-4. Uncertainty: ``std = sqrt(2 sigma^2 / S'')`` with ``S''`` the parabola's curvature and
+3. Fine: the slower trajectory keeps its own samples: rates between samples k and k + s about
+   h apart, for every k (overlapping windows that share no end sample); the faster one is
+   slerp-resampled over the same spans shifted by tau, and the sum of squared differences
+   ``S(tau) = sum_k (w_slow,k - w_fast(t_k +- tau))^2`` is evaluated at 41 offsets evenly
+   within one step h of the coarse peak (on the samples that overlap for all of them). A
+   least-squares parabola through S gives a vertex; the same again within h / 4 of it gives
+   tau (a fit, not a line search: interpolating noisy samples leaves a ripple in S).
+4. Uncertainty: ``std = sqrt(2 sigma^2 / S'')`` with ``S''`` the last parabola's curvature and
    ``sigma^2 = S(tau) / (n - 1)`` the residual variance, scaled by ``(1 + rho) / (1 - rho)``
    for the lag-1 autocorrelation rho of the residuals (fewer independent samples than n).
 
@@ -44,8 +45,8 @@ from mavtool.trajectory import Trajectory
 
 #: default half-width of the lag window searched [s]
 MAX_LAG_S = 1.0
-#: the grid step is at least this [s] (grids at most 50 Hz: rate noise grows as 1 / step)
-MIN_STEP_S = 0.02
+#: default shortest window of the angular rates [s]: rate noise grows as 1 / window
+WINDOW_S = 0.1
 #: shortest overlap of the two trajectories (at the coarse peak) [s]
 MIN_OVERLAP_S = 2.0
 #: fewest rate samples in the overlap
@@ -127,13 +128,16 @@ def _masked_ncc(a: FloatArray, b: FloatArray, lags: np.ndarray) -> tuple[FloatAr
     return ncc, cnt
 
 
-def estimate_time_offset(ref: Trajectory, est: Trajectory, max_lag: float = MAX_LAG_S) -> TimeOffset:
+def estimate_time_offset(ref: Trajectory, est: Trajectory, max_lag: float = MAX_LAG_S, window: float = WINDOW_S) -> TimeOffset:
     """The offset [s] to add to ``est``'s stamps so its angular rates match ``ref``'s (see module).
+
+    ``max_lag`` [s]: the offsets searched, -max_lag .. max_lag; ``window`` [s]: the shortest span
+    the angular rates are taken over (the slower trajectory's step if longer).
 
     Raises:
         EvalInputError: too short an overlap, too little rotation, or no clear correlation peak.
     """
-    h = max(median_step(ref), median_step(est), MIN_STEP_S)
+    h = max(median_step(ref), median_step(est), window)
     if not np.isfinite(h):
         raise EvalInputError("the time offset needs at least two distinct stamps in each trajectory")
     g, e = rate_series(ref, h), rate_series(est, h)
@@ -173,12 +177,13 @@ def estimate_time_offset(ref: Trajectory, est: Trajectory, max_lag: float = MAX_
 
 def _native_rates(traj: Trajectory, h: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Mid-times [s], spans [s] and angular-rate magnitudes [rad/s] between the samples k and
-    k + s of ``traj`` (s = h / its median step, rounded; k = 0, s, 2 s, ...: windows that do not
-    overlap), spans 0.5 h .. 1.5 h only (gaps and repeated stamps left out)."""
+    k + s of ``traj`` for every k (s = h / its median step, rounded: windows overlap but share no
+    end sample, so white orientation noise leaves neighbouring rates uncorrelated), spans
+    0.5 h .. 1.5 h only (gaps and repeated stamps left out)."""
     t, first = np.unique(traj.t, return_index=True)
     R = traj.R_W_X[first]
     stride = max(1, round(h / median_step(traj)))
-    k = np.arange(0, len(t) - stride, stride)
+    k = np.arange(0, max(len(t) - stride, 0))
     dt = t[k + stride] - t[k]
     keep = (dt >= 0.5 * h) & (dt <= 1.5 * h)
     k, dt = k[keep], dt[keep]
@@ -186,46 +191,48 @@ def _native_rates(traj: Trajectory, h: float) -> tuple[FloatArray, FloatArray, F
     return 0.5 * (t[k] + t[k + stride]), dt, w
 
 
-def _rates_at(traj: Trajectory, mid: FloatArray, span: FloatArray) -> FloatArray:
-    """Angular-rate magnitudes [rad/s] of ``traj`` over [mid - span/2, mid + span/2] (slerp)."""
-    t, first = np.unique(traj.t, return_index=True)
-    T = traj.T_W_X[first]
+def _rates_at(t: FloatArray, T: FloatArray, mid: FloatArray, span: FloatArray) -> FloatArray:
+    """Angular-rate magnitudes [rad/s] of the poses ``T`` at stamps ``t`` over [mid - span/2, mid + span/2] (slerp)."""
     A, _ = interpolate_poses(t, T, mid - 0.5 * span, np.inf)
     B, _ = interpolate_poses(t, T, mid + 0.5 * span, np.inf)
     return np.asarray(rotation_angle(np.swapaxes(A[:, :3, :3], -1, -2) @ B[:, :3, :3]) / span, dtype=np.float64)
 
 
 def _refine(ref: Trajectory, est: Trajectory, tau0: float, h: float, ncc: float) -> TimeOffset:
-    """Golden-section search of the SSD within one step of ``tau0`` and its curvature std (module steps 3-4).
+    """The SSD parabola within one step of ``tau0``, then within a quarter step of its vertex,
+    and the curvature std (module steps 3-4).
 
     The slower trajectory keeps its own samples; the faster is slerp-resampled over the same spans
     at the shifted times, so only the faster one is interpolated."""
     est_slow = median_step(est) >= median_step(ref)
     slow, fast, sign = (est, ref, 1.0) if est_slow else (ref, est, -1.0)
     mid, span, y = _native_rates(slow, h)
-    lo, hi = tau0 - h, tau0 + h
-    f0, f1 = float(np.min(fast.t)), float(np.max(fast.t))
-    inside = (mid - 0.5 * span + sign * np.array([[lo], [hi]]) >= f0).all(axis=0) & \
-             (mid + 0.5 * span + sign * np.array([[lo], [hi]]) <= f1).all(axis=0)
+    ft, first = np.unique(fast.t, return_index=True)
+    fT = fast.T_W_X[first]
+    bracket = sign * np.array([[tau0 - h], [tau0 + h]])
+    inside = (mid - 0.5 * span + bracket >= ft[0]).all(axis=0) & (mid + 0.5 * span + bracket <= ft[-1]).all(axis=0)
     mid, span, y = mid[inside], span[inside], y[inside]
     if len(y) < MIN_SAMPLES or mid[-1] - mid[0] < MIN_OVERLAP_S:
         raise EvalInputError(f"the trajectories overlap for less than {MIN_OVERLAP_S:g} s:"
                              " too short to estimate the time offset")
 
-    def residuals(taus: FloatArray) -> FloatArray:  # (len(taus), n)
-        at = (mid[None, :] + sign * taus[:, None]).ravel()
-        return y[None, :] - _rates_at(fast, at, np.tile(span, len(taus))).reshape(len(taus), -1)
+    def residuals(tau: float) -> FloatArray:
+        return y - _rates_at(ft, fT, mid + sign * tau, span)
 
-    taus = tau0 + np.linspace(-h, h, _N_TAUS)
-    r = residuals(taus)
-    cost = np.einsum("kn,kn->k", r, r)
-    c2, c1, _ = np.polyfit(taus - tau0, cost, 2)  # least-squares parabola: robust to the bumps of interpolated noise
-    tau = tau0 + float(np.clip(-c1 / (2.0 * c2), -h, h)) if c2 > 0 else float(taus[np.argmin(cost)])
-    r1 = residuals(np.array([tau]))[0]
-    n = len(r1)
-    sigma2 = float(r1 @ r1) / max(n - 1, 1)
-    rho = float(np.clip(np.corrcoef(r1[:-1], r1[1:])[0, 1], 0.0, 0.99)) if n > 2 and np.std(r1) > 0 else 0.0
-    curv = 2.0 * float(c2)
+    def vertex(centre: float, half: float) -> tuple[float, float]:
+        taus = centre + np.linspace(-half, half, _N_TAUS)
+        cost = np.array([float(r @ r) for r in map(residuals, taus)])  # one vectorised pass per offset
+        c2, c1, _ = np.polyfit(taus - centre, cost, 2)  # least squares: robust to the ripple of interpolated noise
+        if not c2 > 0:
+            return float(taus[np.argmin(cost)]), 0.0
+        return centre + float(np.clip(-c1 / (2.0 * c2), -0.75 * half, 0.75 * half)), 2.0 * float(c2)
+
+    tau1, _ = vertex(tau0, h)
+    tau, curv = vertex(tau1, 0.25 * h)
+    r = residuals(tau)
+    n = len(r)
+    sigma2 = float(r @ r) / max(n - 1, 1)
+    rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if n > 2 and np.std(r) > 0 else 0.0
     std = float(np.sqrt(2.0 * sigma2 / curv * (1.0 + rho) / (1.0 - rho))) if curv > 0 else float("inf")
     return TimeOffset(float(tau), std, METHOD, ncc)
 
