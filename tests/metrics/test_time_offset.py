@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -71,3 +73,15 @@ def test_too_short_overlap_is_an_error() -> None:
     short = est.take(np.arange(30))  # 1 s
     with pytest.raises(EvalInputError):
         estimate_time_offset(gt, short)
+
+
+@pytest.mark.parametrize("shift", [-0.073, 0.0, 0.041])
+def test_real_euroc_estimate_against_its_ground_truth(shared_data: Path, shift: float) -> None:
+    """A real 10 Hz VIO estimate of EuRoC V1_02 against the 200 Hz Vicon ground truth: the two share
+    the sensor clock (offset 0), so moving the estimate's stamps by -shift gives shift within 3 ms."""
+    from mavtool.io.trajfile import read_trajectory
+
+    d = shared_data / "trajectories"
+    gt, est = read_trajectory(d / "V102_groundtruth.csv", "euroc"), read_trajectory(d / "V102.txt", "tum")
+    r = estimate_time_offset(gt, Trajectory(est.t - shift, est.p_W, est.q_W_X))
+    assert abs(r.value - shift) < 3e-3 and r.std < 3e-3, r
