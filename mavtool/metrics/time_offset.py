@@ -3,7 +3,7 @@
 Sign: ``value`` [s] is ADDED to the estimate's stamps to put them on the ground-truth
 clock, ``t_gt = t_est + value`` (the convention of ``EvalParams.t_offset``).
 
-Method (docs/methods_vio_v1.md, "time offset between clocks"):
+Method (docs/methods.md §3.9, "time offset between clocks"):
 
 1. Each trajectory's orientations are slerp-resampled on a uniform grid of its own clock with
    the step ``h``: the slower trajectory's median stamp spacing, at least ``window``
