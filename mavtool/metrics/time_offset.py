@@ -233,7 +233,11 @@ def _refine(ref: Trajectory, est: Trajectory, tau0: float, h: float, ncc: float)
     n = len(r)
     sigma2 = float(r @ r) / max(n - 1, 1)
     rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if n > 2 and np.std(r) > 0 else 0.0
-    std = float(np.sqrt(2.0 * sigma2 / curv * (1.0 + rho) / (1.0 - rho))) if curv > 0 else float("inf")
+    if not curv > 0:
+        raise EvalInputError("the time offset is not determined: the angular-rate differences have no minimum near"
+                             f" the correlation peak ({tau * 1e3:+.1f} ms; too little rotation over the overlap)",
+                             hint="give {t_offset} in seconds")
+    std = float(np.sqrt(2.0 * sigma2 / curv * (1.0 + rho) / (1.0 - rho)))
     return TimeOffset(float(tau), std, METHOD, ncc)
 
 

@@ -221,3 +221,17 @@ def test_t_offset_auto_without_rotation_is_bad_input(tmp_path: Path) -> None:
     write_trajectory(est_f, still, "tum")
     res = CliRunner().invoke(cli, ["vio-eval", str(gt_f), str(est_f), "--t-offset", "auto"])
     assert res.exit_code == 3 and "too little rotation" in res.output and "--t-offset" in res.output, res.output
+
+
+def test_t_offset_auto_refuses_what_the_sample_cannot_tell(tmp_path: Path) -> None:
+    """The 2.5 s sample turns too little for a time offset (its true camera-IMU shift is 6.8 ms):
+    --t-offset auto is bad input naming the option, not a number with an infinite std."""
+    log = REPO / "data" / "sample" / "vio_lab.mcap"
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(cli, [
+        "vio-eval", f"{log}:/vrpn_client_node/mav/pose", f"{log}:/truth/camera_pose", "--gt-extrinsic", f"{log}.truth.json",
+        "--t-offset", "auto", "--sync", "interpolate", "--json", str(out),
+    ])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 3 and not out.exists(), res.output
+    assert "time offset is not determined" in lines[-1] and lines[-1].endswith("give --t-offset in seconds")
