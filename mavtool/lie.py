@@ -64,8 +64,10 @@ def so3_log(R: FloatArray) -> FloatArray:
     return out
 
 
-def _V(phi: FloatArray) -> FloatArray:
-    """Left Jacobian of SO(3), (..., 3, 3): maps rho to the translation of Exp((rho, phi))."""
+def so3_left_jacobian(phi: FloatArray) -> FloatArray:
+    """J_l(phi) (..., 3, 3): Exp(phi + d) ~= Exp(J_l(phi) d) Exp(phi) for small d; also maps rho to
+    the translation of Exp((rho, phi))."""
+    phi = np.asarray(phi, dtype=np.float64)
     th = np.linalg.norm(phi, axis=-1)[..., None, None]
     K = skew(phi)
     th2 = th * th
@@ -76,11 +78,16 @@ def _V(phi: FloatArray) -> FloatArray:
     return np.eye(3) + b * K + c * (K @ K)
 
 
+def so3_right_jacobian(phi: FloatArray) -> FloatArray:
+    """J_r(phi) (..., 3, 3): Exp(phi + d) ~= Exp(phi) Exp(J_r(phi) d) for small d (J_r(phi) = J_l(-phi))."""
+    return so3_left_jacobian(-np.asarray(phi, dtype=np.float64))
+
+
 def se3_exp(xi: FloatArray) -> FloatArray:
     """Tangent vectors (..., 6) = (rho [m], phi [rad]) -> poses (..., 4, 4)."""
     xi = np.asarray(xi, dtype=np.float64)
     rho, phi = xi[..., :3], xi[..., 3:]
-    t = np.einsum("...ij,...j->...i", _V(phi), rho)
+    t = np.einsum("...ij,...j->...i", so3_left_jacobian(phi), rho)
     return se3(so3_exp(phi), t)
 
 
@@ -88,7 +95,7 @@ def se3_log(T: FloatArray) -> FloatArray:
     """Poses (..., 4, 4) -> tangent vectors (..., 6) = (rho [m], phi [rad])."""
     T = np.asarray(T, dtype=np.float64)
     phi = so3_log(T[..., :3, :3])
-    rho = np.linalg.solve(_V(phi), T[..., :3, 3][..., None])[..., 0]
+    rho = np.linalg.solve(so3_left_jacobian(phi), T[..., :3, 3][..., None])[..., 0]
     return np.concatenate([rho, phi], axis=-1)
 
 

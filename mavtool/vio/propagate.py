@@ -25,7 +25,7 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, skew
-from mavtool.lie import so3_exp
+from mavtool.lie import so3_exp, so3_right_jacobian
 from mavtool.vio.params import ImuParams
 from mavtool.vio.state import BA, BG, IMU_DIM, THETA, ImuState
 from mavtool.vio.state import P as POS
@@ -37,19 +37,6 @@ NOISE_DIM = 12  # (n_g, n_wg, n_a, n_wa)
 def gravity(params: ImuParams) -> FloatArray:
     """g_W (3,), m/s^2."""
     return np.array([0.0, 0.0, -params.gravity])
-
-
-def so3_right_jacobian(phi: FloatArray) -> FloatArray:
-    """J_r(phi) (..., 3, 3): Exp(phi + d) ~= Exp(phi) Exp(J_r(phi) d) for small d."""
-    phi = np.asarray(phi, dtype=np.float64)
-    th = np.linalg.norm(phi, axis=-1)[..., None, None]
-    K = skew(phi)
-    th2 = th * th
-    small = th < 1e-4
-    with np.errstate(divide="ignore", invalid="ignore"):
-        b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / th2)
-        c = np.where(small, 1.0 / 6.0 - th2 / 120.0, (th - np.sin(th)) / (th2 * th))
-    return np.eye(3) - b * K + c * (K @ K)
 
 
 def noise_density(params: ImuParams) -> FloatArray:
