@@ -3,9 +3,7 @@ and io.imu.choose_topics on a fake topic index (topics by role, hints naming rea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -13,7 +11,7 @@ import pytest
 from mavtool.errors import BadInput
 from mavtool.io.imu import ImuSeries, choose_topics, read_imu, read_imu_log
 from mavtool.io.imu_checks import remove_duplicates, stamp_report
-from mavtool.io.roles import topic_role
+from tests.io.test_roles import FakeLog, Info
 
 T0 = 1_700_000_000_000_000_000
 
@@ -135,21 +133,6 @@ def test_euroc_csv(shared_data: Path) -> None:
 
 
 IMU = "sensor_msgs/msg/Imu"
-
-
-@dataclass(frozen=True)
-class Info:
-    msgtype: str
-    count: int = 5
-
-
-@dataclass
-class FakeLog:
-    topics: dict[str, Any]
-    path: str = "fake.mcap"
-
-    def topics_by_role(self, role: str) -> list[str]:
-        return sorted(t for t, m in self.topics.items() if topic_role(t, m.msgtype) == role)
 
 
 def test_separate_topics_found_by_role() -> None:
