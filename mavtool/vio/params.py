@@ -6,10 +6,12 @@ Units: rad, m, s. Noise densities are continuous-time (Kalibr's ``imu.yaml`` con
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 from mavtool.params import Params
+from mavtool.vio.frontend_params import FrontEndParams
+from mavtool.vio.triangulate import TriangulationParams
 
 
 @dataclass(frozen=True)
@@ -61,3 +63,65 @@ class ImuParams(Params):
     init_velocity_std: float = 0.01
     init_position_std: float = 1e-3
     init_yaw_std: float = 1e-3
+
+
+@dataclass(frozen=True)
+class FilterParams(Params):
+    """The MSCKF's window, measurement model and safety limits (docs/methods.md §9.4).
+
+    Attributes:
+        max_clones: camera clones in the sliding window; when a new clone would exceed it the
+            oldest is marginalised after its features have been used (15 Hz: 0.8 s).
+        min_track: a feature is used in an update once it has been seen by this many clones.
+        max_update_features: at most this many features per update (the longest tracks first).
+        feature_sigma_px: std of a feature's image position, pixels (converted to normalised
+            coordinates with each camera's focal length).
+        fej: first-estimate Jacobians (Li & Mourikis 2013) for propagation and measurements.
+        zupt: zero-velocity updates while the MAV stands still.
+        zupt_max_disparity_px: still when the median feature motion since the last frame is
+            below this (pixels) ...
+        zupt_max_gyro: ... and the mean gyro rate (bias-corrected) below this (rad/s).
+        zupt_sigma: std of the zero-velocity measurement, m/s.
+        max_speed: a speed above this (m/s) is divergence: the filter resets.
+        max_position_std: a position std above this (m) is divergence: the filter resets.
+        init_gyro_bias_std: prior std of the gyro bias when the filter does not start at rest
+            (initialised from a given state), rad/s.
+        reset_velocity_std: velocity std after a reset, m/s.
+        reset_attitude_std: roll/pitch std after a reset, rad.
+    """
+
+    LIMITS: ClassVar[Mapping[str, str]] = {
+        "max_clones": "[3, 60]", "min_track": "[2, 60]", "max_update_features": ">= 1",
+        "feature_sigma_px": "> 0", "zupt_max_disparity_px": "> 0", "zupt_max_gyro": "> 0",
+        "zupt_sigma": "> 0", "max_speed": "> 0", "max_position_std": "> 0",
+        "init_gyro_bias_std": "> 0", "reset_velocity_std": "> 0", "reset_attitude_std": "> 0",
+    }
+
+    max_clones: int = 12
+    min_track: int = 3
+    max_update_features: int = 80
+    feature_sigma_px: float = 1.0
+    fej: bool = True
+    zupt: bool = True
+    zupt_max_disparity_px: float = 0.3
+    zupt_max_gyro: float = 0.02
+    zupt_sigma: float = 0.005
+    max_speed: float = 20.0
+    max_position_std: float = 5.0
+    init_gyro_bias_std: float = 0.005
+    reset_velocity_std: float = 0.5
+    reset_attitude_std: float = 0.05
+
+    def check(self) -> None:
+        self.require(self.min_track <= self.max_clones, "min_track", f"<= max_clones ({self.max_clones})")
+
+
+@dataclass(frozen=True)
+class VioParams(Params):
+    """All VIO parameters: ``imu``, ``frontend``, ``filter`` and ``triangulation`` sections
+    (``mavtool vio --config vio.yaml``; missing keys keep these defaults)."""
+
+    imu: ImuParams = field(default_factory=ImuParams)
+    frontend: FrontEndParams = field(default_factory=FrontEndParams)
+    filter: FilterParams = field(default_factory=FilterParams)
+    triangulation: TriangulationParams = field(default_factory=TriangulationParams)
