@@ -6,8 +6,9 @@ Marker arrays: the obstacle truth of synthetic logs (:func:`obstacle_markers`, C
 obstacle), the detections and tracks of a detection run (:func:`detection_markers`, from
 plain arrays: :class:`MarkedBoxes`, :class:`MarkedTracks`) and the obstacle ellipsoids of
 planning runs (:func:`ellipsoid_marker`, with plans as :func:`yaw_path`). Fixed-layout value rows
-(:func:`pose_values`, :func:`odometry_values`) feed
-:func:`mavtool.io.serialize.fixed_layout_payloads`.
+(:func:`pose_values`, :func:`odometry_values`, :func:`odometry_covariance_values`) feed
+:func:`mavtool.io.serialize.fixed_layout_payloads`. Covariances are row-major 6x6 in ROS order
+(x, y, z, then rotation about x, y, z).
 """
 
 from __future__ import annotations
@@ -73,6 +74,18 @@ def yaw_pose(p: FloatArray | Sequence[float], yaw: float) -> Any:
 def pose_stamped(stamp_ns: int, frame_id: str, p: FloatArray | Sequence[float], yaw: float) -> Any:
     """geometry_msgs/PoseStamped at ``p`` (m) with ``yaw`` (rad) about z of ``frame_id``."""
     return T["geometry_msgs/msg/PoseStamped"](header=header(stamp_ns, frame_id), pose=yaw_pose(p, yaw))
+
+
+def pose_stamped_se3(stamp_ns: int, frame_id: str, T_F_X: FloatArray) -> Any:
+    """geometry_msgs/PoseStamped of the pose T_F_X (4x4, m) of a frame X in ``frame_id`` F."""
+    q = matrix_to_quat_wxyz(T_F_X[:3, :3])
+    return T["geometry_msgs/msg/PoseStamped"](
+        header=header(stamp_ns, frame_id),
+        pose=T["geometry_msgs/msg/Pose"](
+            position=point(T_F_X[:3, 3]),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=float(q[1]), y=float(q[2]), z=float(q[3]), w=float(q[0])),
+        ),
+    )
 
 
 def path(stamp_ns: int, frame_id: str, poses: Sequence[Any]) -> Any:
@@ -262,4 +275,20 @@ def odometry_values(T_W_I: FloatArray, v_W: FloatArray, omega_I: FloatArray) -> 
     out[:, :7] = pose_values(T_W_I)
     out[:, 43:46] = v_W
     out[:, 46:49] = omega_I
+    return out
+
+
+def odometry_covariance_values(
+    T_W_I: FloatArray, cov_pose: FloatArray, v_I: FloatArray, omega_I: FloatArray, cov_twist: FloatArray
+) -> FloatArray:
+    """(n, 85) nav_msgs/Odometry fields with covariances: pose T_W_I (n, 4, 4), its covariance
+    ``cov_pose`` (n, 6, 6) in ROS order, twist.linear ``v_I`` (n, 3) m/s and twist.angular
+    ``omega_I`` (n, 3) rad/s in the child frame, their covariance ``cov_twist`` (n, 6, 6)."""
+    n = T_W_I.shape[0]
+    out = np.empty((n, ODOMETRY_FIELDS))
+    out[:, :7] = pose_values(T_W_I)
+    out[:, 7:43] = np.asarray(cov_pose, dtype=np.float64).reshape(n, 36)
+    out[:, 43:46] = v_I
+    out[:, 46:49] = omega_I
+    out[:, 49:85] = np.asarray(cov_twist, dtype=np.float64).reshape(n, 36)
     return out
