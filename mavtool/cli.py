@@ -38,6 +38,7 @@ from mavtool.errors import (
 #: command name -> "module:attribute" of its click command
 COMMANDS: dict[str, str] = {
     "info": "mavtool.commands.info:info",
+    "vio": "mavtool.commands.vio:vio",
     "vio-eval": "mavtool.commands.vio_eval:vio_eval",
     "synth": "mavtool.commands.synth:synth",
     "allan": "mavtool.commands.allan:allan",
