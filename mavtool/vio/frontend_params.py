@@ -77,8 +77,8 @@ class FrontEndParams(Params):
 
     grid_rows: int = 4
     grid_cols: int = 5
-    min_per_cell: int = 6
-    max_per_cell: int = 10
+    min_per_cell: int = 3
+    max_per_cell: int = 5
     detector: Literal["fast", "gftt"] = "fast"
     fast_threshold: int = 10
     gftt_quality: float = 0.01

@@ -51,8 +51,8 @@ class TriangulationParams:
     min_depth: float = 0.1
     min_parallax: float = 0.01
     max_rms: float = 0.005
-    max_iter: int = 20
-    tol: float = 1e-10
+    max_iter: int = 10
+    tol: float = 1e-6
 
     def __post_init__(self) -> None:
         for key in ("min_depth", "min_parallax", "max_rms", "tol"):
@@ -108,7 +108,7 @@ def _linear_guess(R_W_V: FloatArray, p_W_V: FloatArray, obs: FloatArray, mask: F
 def _residuals(theta: FloatArray, R_V_A: FloatArray, p_V_A: FloatArray, obs: FloatArray, mask: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Masked residuals (N, V, 2), their Jacobians (N, V, 2, 3) w.r.t. theta, and h (N, V, 3)."""
     f = np.concatenate([theta[:, :2], np.ones_like(theta[:, :1])], axis=1)
-    h = np.einsum("nvij,nj->nvi", R_V_A, f) + theta[:, None, 2:3] * p_V_A
+    h = (R_V_A @ f[:, None, :, None])[..., 0] + theta[:, None, 2:3] * p_V_A
     hz = np.where(np.abs(h[..., 2]) > 1e-12, h[..., 2], 1e-12)
     pred = h[..., :2] / hz[..., None]
     r = (obs - pred) * mask[..., None]
@@ -164,8 +164,10 @@ def triangulate_batch(
     cost = np.einsum("nvi,nvi->n", r, r)
     converged = np.zeros(n, dtype=bool)
     for _ in range(par.max_iter):
-        JtJ = np.einsum("nvki,nvkj->nij", J, J)
-        Jtr = np.einsum("nvki,nvk->ni", J, r)
+        Jf = J.reshape(n, -1, 3)
+        JfT = np.swapaxes(Jf, 1, 2)
+        JtJ = JfT @ Jf
+        Jtr = (JfT @ r.reshape(n, -1, 1))[..., 0]
         A = JtJ + lam[:, None, None] * (np.eye(3) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :] + 1e-12 * np.eye(3))
         fine = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(Jtr).all(axis=1) & ~converged
         step = np.zeros_like(theta)

@@ -109,8 +109,10 @@ def compress(r: FloatArray, H: FloatArray) -> tuple[FloatArray, FloatArray]:
     """
     if H.shape[0] <= H.shape[1]:
         return r, H
-    Q1, T_H = np.linalg.qr(H, mode="reduced")
-    return Q1.T @ r, T_H
+    n = H.shape[1]
+    # the triangular factor of [H r] holds T_H and Q1^T r: no need to form Q1
+    R_aug: FloatArray = np.linalg.qr(np.concatenate([H, r[:, None]], axis=1), mode="r")  # type: ignore[assignment]
+    return R_aug[:n, n].copy(), R_aug[:n, :n].copy()
 
 
 def ekf_update(P: FloatArray, r: FloatArray, H: FloatArray, sigma: float) -> tuple[FloatArray, FloatArray]:
@@ -126,3 +128,65 @@ def ekf_update(P: FloatArray, r: FloatArray, H: FloatArray, sigma: float) -> tup
     IKH = np.eye(len(P)) - K @ H
     P_new = IKH @ P @ IKH.T + sigma**2 * (K @ K.T)
     return dx, 0.5 * (P_new + P_new.T)
+
+
+@dataclass(frozen=True)
+class ProjectedFeatures:
+    """N features freed of their point errors, padded to the K clones of the window.
+
+    ``r`` (N, 4K - 3) and ``H`` (N, 4K - 3, 6K) (columns: the clones' (dtheta, dp), oldest first);
+    ``dof`` (N,) the rows carrying information, ``4 m - 3`` for m sightings. Rows of clones that
+    did not see a feature are zero in ``r`` and ``H`` and only add noise: the Mahalanobis distance
+    and the EKF update are those of the unpadded residual.
+    """
+
+    r: FloatArray
+    H: FloatArray
+    dof: NDArray[np.int64]
+
+
+def project_features(
+    rig: StereoRig,
+    R_lin: FloatArray,
+    p_lin: FloatArray,
+    R_est: FloatArray,
+    p_est: FloatArray,
+    p_W: FloatArray,
+    z: FloatArray,
+    seen: NDArray[np.bool_],
+) -> ProjectedFeatures:
+    """Residuals of N features at the clone estimates, Jacobians at the linearisation points.
+
+    ``R_est`` (K, 3, 3), ``p_est`` (K, 3) the clones' current estimates (residuals), ``R_lin``,
+    ``p_lin`` their linearisation points (first estimates with FEJ, else the estimates);
+    ``p_W`` (N, 3) [m] the triangulated points; ``z`` (N, K, 4); ``seen`` (N, K). The left null
+    space of each feature's point Jacobian comes from a batched complete QR.
+    """
+    N, K = seen.shape
+    mask = np.asarray(seen, dtype=np.float64)
+    idx = np.broadcast_to(np.arange(K), (N, K)).reshape(-1)
+    pts = np.repeat(np.asarray(p_W, dtype=np.float64), K, axis=0)
+    est = predict(rig, np.asarray(R_est)[idx], np.asarray(p_est)[idx], pts)
+    lin = est if R_lin is R_est and p_lin is p_est else predict(rig, np.asarray(R_lin)[idx], np.asarray(p_lin)[idx], pts)
+    r = (np.nan_to_num(np.asarray(z, dtype=np.float64)) - est.z.reshape(N, K, 4)) * mask[..., None]
+    H_pose = lin.H_pose.reshape(N, K, 4, 6) * mask[..., None, None]
+    H_point = (lin.H_point.reshape(N, K, 4, 3) * mask[..., None, None]).reshape(N, 4 * K, 3)
+    Q, _ = np.linalg.qr(H_point, mode="complete")
+    A_T = np.swapaxes(Q[:, :, 3:], 1, 2)  # (N, M, 4K), M = 4K - 3
+    M = A_T.shape[1]
+    r_o = (A_T @ r.reshape(N, 4 * K, 1))[..., 0]
+    # H_x is block diagonal in the clones: A^T H_x = [A_k^T H_pose,k]_k, one (M, 4) x (4, 6) per clone
+    A_k = np.swapaxes(A_T.reshape(N, M, K, 4), 1, 2)  # (N, K, M, 4)
+    H_o = np.swapaxes(A_k @ H_pose, 1, 2).reshape(N, M, 6 * K)
+    dof = (4 * seen.sum(axis=1) - 3).astype(np.int64)
+    return ProjectedFeatures(r_o, H_o, dof)
+
+
+def gate_features(feats: ProjectedFeatures, P_clones: FloatArray, sigma: float,
+                  probability: float = GATE_PROBABILITY) -> NDArray[np.bool_]:
+    """(N,) features whose Mahalanobis distance ``r^T (H P H^T + sigma^2 I)^-1 r`` is within the
+    chi-square ``probability`` quantile of their ``dof`` (``P_clones``: the clones' covariance block)."""
+    n_rows = feats.r.shape[1]
+    S = feats.H @ P_clones @ np.swapaxes(feats.H, 1, 2) + sigma**2 * np.eye(n_rows)
+    d2 = np.einsum("ni,ni->n", feats.r, np.linalg.solve(S, feats.r[..., None])[..., 0])
+    return d2 <= chi2.ppf(probability, np.maximum(feats.dof, 1))

@@ -29,7 +29,7 @@ from tests.vio.synthetic_images import K_of, apply, plane_homography, texture, w
 CAM = PinholeCamera.d435i_infra1()
 K = CAM.K
 CM = CameraModel(CAM)
-P = FrontEndParams()
+P = FrontEndParams(min_per_cell=6, max_per_cell=10)  # dense features for the image-level checks
 SHAPE = (CAM.height, CAM.width)
 W, H = CAM.width, CAM.height
 

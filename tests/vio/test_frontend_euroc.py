@@ -31,8 +31,9 @@ def test_euroc_stationary_frames_keep_100_stereo_features(shared_data: Path) -> 
     T_C2_C1 = np.linalg.inv(T_B_C2) @ T_B_C1
     names = sorted(p.name for p in (mav / "cam0" / "data").glob("*.png"))[:10]
     # 752 x 480 images: a 5 x 6 grid (cells of ~125 x 96 px; the room's walls are weakly textured
-    # and a 4 x 5 grid's 200 candidates leave ~100 stereo matches)
-    fe = StereoFrontEnd(left, right, T_C2_C1, FrontEndParams(grid_rows=5, grid_cols=6))
+    # and a 4 x 5 grid's 200 candidates leave ~100 stereo matches; 6 to 10 per cell, the 424 x 240
+    # defaults of 3 to 5 give too few at this resolution)
+    fe = StereoFrontEnd(left, right, T_C2_C1, FrontEndParams(grid_rows=5, grid_cols=6, min_per_cell=6, max_per_cell=10))
     first = None
     for name in names:
         l_img = cv2.imread(str(mav / "cam0" / "data" / name), cv2.IMREAD_GRAYSCALE)

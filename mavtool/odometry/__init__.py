@@ -1,0 +1,1 @@
+"""The VIO run over a log: its inputs (stereo pairs, IMU, calibration, truth), the run, its outputs."""
