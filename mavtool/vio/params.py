@@ -100,7 +100,7 @@ class FilterParams(Params):
     max_clones: int = 12
     min_track: int = 3
     max_update_features: int = 80
-    feature_sigma_px: float = 1.0
+    feature_sigma_px: float = 0.5
     fej: bool = True
     zupt: bool = True
     zupt_max_disparity_px: float = 0.3

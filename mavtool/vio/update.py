@@ -182,11 +182,16 @@ def project_features(
     return ProjectedFeatures(r_o, H_o, dof)
 
 
-def gate_features(feats: ProjectedFeatures, P_clones: FloatArray, sigma: float,
-                  probability: float = GATE_PROBABILITY) -> NDArray[np.bool_]:
-    """(N,) features whose Mahalanobis distance ``r^T (H P H^T + sigma^2 I)^-1 r`` is within the
-    chi-square ``probability`` quantile of their ``dof`` (``P_clones``: the clones' covariance block)."""
+def feature_distances(feats: ProjectedFeatures, P_clones: FloatArray, sigma: float) -> FloatArray:
+    """(N,) Mahalanobis distances ``r^T (H P H^T + sigma^2 I)^-1 r`` (``P_clones``: the clones' block)."""
     n_rows = feats.r.shape[1]
     S = feats.H @ P_clones @ np.swapaxes(feats.H, 1, 2) + sigma**2 * np.eye(n_rows)
-    d2 = np.einsum("ni,ni->n", feats.r, np.linalg.solve(S, feats.r[..., None])[..., 0])
+    d2: FloatArray = np.einsum("ni,ni->n", feats.r, np.linalg.solve(S, feats.r[..., None])[..., 0])
+    return d2
+
+
+def gate_features(feats: ProjectedFeatures, P_clones: FloatArray, sigma: float,
+                  probability: float = GATE_PROBABILITY) -> NDArray[np.bool_]:
+    """(N,) features within the chi-square ``probability`` quantile of their ``dof``."""
+    d2 = feature_distances(feats, P_clones, sigma)
     return d2 <= chi2.ppf(probability, np.maximum(feats.dof, 1))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -234,3 +236,44 @@ def test_feature_residual_rows_follow_observations() -> None:
     assert res.H_x[:4, offsets[3]:offsets[3] + 6].any() and not res.H_x[:4, offsets[1]:offsets[1] + 6].any()
     assert res.H_x[4:, offsets[1]:offsets[1] + 6].any()
     np.testing.assert_allclose(res.r, 0.0, atol=1e-14)
+
+
+def test_batched_projection_matches_feature_by_feature() -> None:
+    """project_features (padded, batched QR) carries the same information as project_out_feature:
+    equal H^T H, H^T r and r^T r per feature (the null-space basis itself is not unique), and
+    gate_features decides as the per-feature Mahalanobis distance does."""
+    from mavtool.vio.update import feature_distances, gate_features, project_features
+
+    rng = np.random.default_rng(11)
+    K = 6
+    R_W_I, p_W_I = _window(K, rng)
+    pts = np.array([0.0, 0.0, 5.0]) + rng.normal(scale=0.8, size=(5, 3))
+    seen = rng.random((5, K)) < 0.7
+    seen[:, :2] = True
+    z = np.stack([_observe(R_W_I, p_W_I, p) for p in pts]) + rng.normal(scale=1e-3, size=(5, K, 4))
+    # linearisation points slightly away from the estimates (first estimates)
+    R_lin = np.stack([R @ _exp(rng.normal(scale=1e-3, size=3)) for R in R_W_I])
+    p_lin = p_W_I + rng.normal(scale=1e-3, size=(K, 3))
+    batched = project_features(RIG, R_lin, p_lin, R_W_I, p_W_I, pts, z, seen)
+    dim = 6 * K
+    offsets = np.arange(K, dtype=np.int64) * 6
+    P = np.diag(rng.uniform(1e-5, 1e-3, dim))
+    sigma = 2e-3
+    for f in range(5):
+        c = np.flatnonzero(seen[f])
+        est = feature_residual(RIG, R_W_I, p_W_I, offsets, dim, pts[f], z[f, c], c)
+        lin = feature_residual(RIG, R_lin, p_lin, offsets, dim, pts[f], z[f, c], c)
+        r_o, H_o = project_out_feature(FeatureResidual(est.r, lin.H_x, lin.H_f))
+        r_b, H_b = batched.r[f], batched.H[f]
+        assert batched.dof[f] == 4 * c.size - 3 == r_o.size
+        assert np.allclose(H_b.T @ H_b, H_o.T @ H_o, atol=1e-9)
+        assert np.allclose(H_b.T @ r_b, H_o.T @ r_o, atol=1e-9)
+        assert np.isclose(r_b @ r_b, r_o @ r_o, rtol=1e-9)
+        d2 = mahalanobis(r_o, H_o, P, sigma)
+        assert np.isclose(feature_distances(batched, P, sigma)[f], d2, rtol=1e-8)
+    # the gate: each feature against the 95 % quantile of its own dof
+    d2 = feature_distances(batched, P, sigma)
+    for scale in (0.5, 1.0, 2.0):
+        expected = d2 * scale**2 <= np.array([gate_threshold(int(k)) for k in batched.dof])
+        scaled = dataclasses.replace(batched, r=batched.r * scale)
+        assert np.array_equal(gate_features(scaled, P, sigma), expected)
