@@ -15,7 +15,7 @@ import dataclasses
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import click
 
@@ -25,8 +25,11 @@ from mavtool.errors import BadInput, UsageError
 
 if TYPE_CHECKING:
     from mavtool.metrics.trajectory_eval import EstimateResult, EvalParams
+    from mavtool.odometry.run import InitMethod
+    from mavtool.odometry.sources import VioInput
     from mavtool.trajectory import Trajectory
     from mavtool.vio.params import ImuParams, VioParams
+    from mavtool.vio.result import VioResult
 
 #: the noise densities an input's IMU calibration (Kalibr imu.yaml, synthetic truth) supplies
 IMU_DENSITIES = ("gyro_white", "gyro_walk", "accel_white", "accel_walk")
@@ -78,16 +81,24 @@ def evaluate_estimate(gt_spec: str, gt: Trajectory, est: Trajectory, params: Eva
         raise BadInput(log, f"the VIO estimate of this log cannot be evaluated: {exc.problem}", hint=exc.hint) from exc
 
 
-def input_doc(inp: Any) -> dict[str, Any]:
-    """The ``input`` entry of the JSON: the log, its topics, the calibration's source and time shift."""
-    calib = inp.calib
+def input_doc(inp: VioInput) -> dict[str, Any]:
+    """The ``input`` entry of the JSON: the log, its topics by role, the stereo pairs, the
+    calibration's source and time shift (t_imu = t_cam + time_shift, s)."""
     return {
         "path": str(inp.path),
         "topics": dict(inp.topics),
-        "calibration": calib.source,
-        "time_shift": calib.time_shift,
-        "imu_params": inp.imu_source if getattr(inp, "imu_source", None) else None,
+        "stereo_pairs": len(inp.stereo),
+        "dropped_unpaired": inp.stereo.dropped_unpaired,
+        "calibration": inp.calibration.source,
+        "time_shift": inp.calibration.time_shift,
+        "imu_noise_from_input": inp.imu_params is not None,
     }
+
+
+def log_duration(inp: VioInput) -> float | None:
+    """The time the stereo pairs of the input span, s (None with fewer than two)."""
+    stamps = inp.stereo.stamps
+    return float(stamps[-1] - stamps[0]) if len(stamps) > 1 else None
 
 
 @click.command("vio")
@@ -160,7 +171,7 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
     gt_traj = load_ground_truth(gt, said) if gt else None  # before the run: a bad GT fails fast
 
     wall0 = time.perf_counter()
-    result = run_vio_log(inp, params, init=init, show_progress=not quiet)
+    result = run_vio_log(inp, params, init=cast("InitMethod", init), show_progress=not quiet)
     wall = time.perf_counter() - wall0
 
     evaluation = None
@@ -178,13 +189,13 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
         check_gates([evaluation], fail_ate, fail_rpe)
 
 
-def _write_outputs(result: Any, inp: Any, wall: float, *, out: Path | None, json_path: Path | None,
+def _write_outputs(result: VioResult, inp: VioInput, wall: float, *, out: Path | None, json_path: Path | None,
                    mcap_out: Path | None, plot_dir: Path | None, gt: str | None, gt_traj: Trajectory | None,
                    evaluation: EstimateResult | None, eval_params: EvalParams | None) -> None:
     """Write what the options ask for, then print the summary (and the evaluation's tables)."""
     from mavtool.odometry import outputs as vo
 
-    rt = vo.realtime(_log_duration(inp, result), wall)
+    rt = vo.realtime(log_duration(inp), wall)
     written: dict[str, Any] = {"out": None, "mcap_out": None, "json": None, "plot": None}
     if out is not None:
         written["out"] = str(vo.write_tum(out, result))
@@ -219,12 +230,3 @@ def _write_outputs(result: Any, inp: Any, wall: float, *, out: Path | None, json
         click.echo()
         click.echo(render_report(gt_traj, [evaluation], eval_params))
 
-
-def _log_duration(inp: Any, result: Any) -> float | None:
-    """The time the run covers, s: the input's stereo pairs when it says, else the estimate's frames."""
-    span = getattr(inp, "duration", None)
-    if span is not None:
-        return float(span)
-    if len(result) < 2:
-        return None
-    return float(result.t[-1] - result.t[0])
