@@ -181,7 +181,8 @@ class StereoFrame:
     ``ids`` (n,) int64 feature ids (a new id for each new feature, never reused); ``uv_left`` /
     ``uv_right`` (n, 2) float32 pixels; ``xy_left`` / ``xy_right`` (n, 2) float64 undistorted
     normalised coordinates; ``timing_ms``: ``pyramid``, ``tracking``, ``detection``, ``stereo``
-    (wall time of each stage, ms).
+    (wall time of each stage, ms); ``klt_tracks``: features tracked from the previous frame by KLT
+    (before RANSAC), ``still_tracks``: how many of them moved less than ``still_motion_px``.
     """
 
     stamp: float
@@ -191,6 +192,8 @@ class StereoFrame:
     xy_left: FloatArray
     xy_right: FloatArray
     timing_ms: dict[str, float] = field(default_factory=dict)
+    klt_tracks: int = 0
+    still_tracks: int = 0
 
 
 class StereoFrontEnd:
@@ -231,9 +234,12 @@ class StereoFrontEnd:
         pyr_r = build_pyramid(right_img, p)
         t1 = time.perf_counter()
         ids, uv, uv_r = self._ids, self._uv, self._uv_right
+        n_klt = n_still = 0
         if self._pyr is not None and ids.size:
             guess = predict_rotation(self.left, uv, R)
             uv_new, ok = klt(self._pyr, pyr_l, uv, guess, p, self.shape)
+            n_klt = int(ok.sum())
+            n_still = int(np.sum(ok & (np.linalg.norm(uv_new - uv, axis=1) < p.still_motion_px)))
             if ok.sum() >= p.min_ransac_points:
                 sel = np.flatnonzero(ok)
                 inl = two_point_ransac(self.left.undistort(uv[sel]), self.left.undistort(uv_new[sel]), R.T,
@@ -256,4 +262,4 @@ class StereoFrontEnd:
         timing = {"pyramid": 1e3 * (t1 - t0), "tracking": 1e3 * (t2 - t1), "detection": 1e3 * (t3 - t2),
                   "stereo": 1e3 * (t4 - t3)}
         return StereoFrame(stamp, self._ids.copy(), self._uv.copy(), m.uv_right[m.ok], m.xy_left[m.ok],
-                           m.xy_right[m.ok], timing)
+                           m.xy_right[m.ok], timing, n_klt, n_still)

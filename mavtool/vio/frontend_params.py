@@ -50,6 +50,8 @@ class FrontEndParams(Params):
         ransac_iterations: two-point hypotheses drawn per RANSAC run.
         ransac_seed: seed of the RANSAC sampler (numpy default_rng), for reproducible runs.
         min_ransac_points: below this many temporal matches RANSAC is skipped (all kept).
+        still_motion_px: a tracked feature moving less than this between frames counts as still
+            (pixels; a pattern fixed to the camera, such as the emitter's dots, stays still).
     """
 
     LIMITS: ClassVar[Mapping[str, str]] = {
@@ -73,6 +75,7 @@ class FrontEndParams(Params):
         "ransac_iterations": ">= 1",
         "ransac_seed": ">= 0",
         "min_ransac_points": ">= 3",
+        "still_motion_px": "> 0",
     }
 
     grid_rows: int = 4
@@ -97,6 +100,7 @@ class FrontEndParams(Params):
     ransac_iterations: int = 200
     ransac_seed: int = 0
     min_ransac_points: int = 8
+    still_motion_px: float = 0.5
 
     def check(self) -> None:
         """A cell's minimum is at most its maximum; the KLT window is odd; one stereo depth at least."""

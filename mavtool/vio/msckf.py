@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from mavtool.geometry import FloatArray
 from mavtool.lie import so3_exp
 from mavtool.vio.calibration import StereoCalibration
+from mavtool.vio.feature_motion import feature_motion
 from mavtool.vio.feature_table import FeatureTable
 from mavtool.vio.frontend import StereoFrame, camera_rotation
 from mavtool.vio.params import VioParams
@@ -76,17 +77,6 @@ def initial_from_state(state: ImuState, params: VioParams, method: str = "state"
     d[BA] = ip.init_accel_bias_std**2
     d[POS] = ip.init_position_std**2
     return Initial(state, np.diag(d), method)
-
-
-def feature_motion(prev: StereoFrame | None, cur: StereoFrame, min_common: int = 10) -> FloatArray | None:
-    """Left-image motion (pixels) of the features tracked from ``prev`` to ``cur``; None when
-    fewer than ``min_common`` features are in both."""
-    if prev is None:
-        return None
-    common, i_cur, i_prev = np.intersect1d(cur.ids, prev.ids, return_indices=True)
-    if common.size < min_common:
-        return None
-    return np.linalg.norm(np.asarray(cur.uv_left, np.float64)[i_cur] - np.asarray(prev.uv_left, np.float64)[i_prev], axis=1)
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavtool.errors import BadInput
-from mavtool.geometry import FloatArray
 from mavtool.progress import progress
 from mavtool.vio.calibration import StereoCalibration
-from mavtool.vio.frontend import StereoFrame, StereoFrontEnd
-from mavtool.vio.msckf import Initial, Msckf, feature_motion
+from mavtool.vio.feature_motion import fixed_fraction
+from mavtool.vio.frontend import StereoFrontEnd
+from mavtool.vio.msckf import Initial, Msckf
 from mavtool.vio.params import VioParams
 from mavtool.vio.propagate import ImuSamples
 from mavtool.vio.result import Reset, VioResult
@@ -73,11 +73,12 @@ def run_vio(
             late += 1
             continue
         tic = time.perf_counter()
-        R_I0_I1 = filt.propagate(imu, t)
+        R_C0_C1 = filt.camera_rotation(filt.propagate(imu, t))
         t_prop = time.perf_counter()
-        frame = front.process(left, right, t, filt.camera_rotation(R_I0_I1))
+        frame = front.process(left, right, t, R_C0_C1)
         t_front = time.perf_counter()
-        stuck_frames += _stuck(filt, frame, R_I0_I1)
+        fixed = fixed_fraction(frame, R_C0_C1, calib.left.focal)
+        stuck_frames += int(fixed is not None and fixed > STUCK_FEATURE_FRACTION)
         rep = filt.step(frame, imu, 1e3 * (t_prop - tic))
         if rep.reset:
             resets.append(Reset(len(rows["t"]), t, rep.reset))
@@ -110,12 +111,3 @@ def run_vio(
         init={"method": initial.method, "t": initial.state.t, "skipped_frames": skipped},
         warnings=tuple(warnings), params=params,
     )
-
-
-def _stuck(filt: Msckf, frame: StereoFrame, R_I0_I1: FloatArray) -> int:
-    """1 when the camera turned by more than ~3 px worth and most features stayed put."""
-    angle = float(np.arccos(np.clip(0.5 * (np.trace(R_I0_I1) - 1.0), -1.0, 1.0)))
-    if angle * filt.calib.left.focal < 3.0:
-        return 0
-    disp = feature_motion(filt.last_frame, frame)
-    return 0 if disp is None else int(np.mean(disp < 0.5) > STUCK_FEATURE_FRACTION)
