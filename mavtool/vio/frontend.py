@@ -142,10 +142,10 @@ def match_stereo(left: CameraModel, right: CameraModel, T_C2_C1: FloatArray, pyr
                  prior: NDArray[np.floating] | None = None) -> StereoMatch:
     """KLT left -> right from the extrinsic guess, optional back-check, epipolar check.
 
-    The guesses are ``prior`` (n, 2) right pixels where given and finite (a tracked feature's
-    last right position moved by the gyro rotation), then the left rays at the depths
-    ``stereo_depths`` in turn: points not matched from one guess are tried again from the
-    next (a near floor and a far wall in one image).
+    The first guesses are ``prior`` (n, 2) right pixels where given and finite (a tracked
+    feature's last right position moved by the gyro rotation) and the left rays at the first of
+    ``stereo_depths`` for the others, in one KLT call; points not matched are tried again from
+    the rays at the next depths in turn (a near floor and a far wall in one image).
     """
     uv_left = np.asarray(uv_left, np.float64).reshape(-1, 2)
     xy1 = left.undistort(uv_left)
@@ -153,14 +153,14 @@ def match_stereo(left: CameraModel, right: CameraModel, T_C2_C1: FloatArray, pyr
     uv_r = np.full((n, 2), np.nan, np.float32)
     ok = np.zeros(n, bool)
     has_prior = np.zeros(n, bool) if prior is None else np.all(np.isfinite(np.asarray(prior).reshape(-1, 2)), axis=1)
-    for depth in (None, *params.stereo_depths):
-        todo = np.flatnonzero(~ok & has_prior) if depth is None else np.flatnonzero(~ok)
+    for attempt, depth in enumerate(params.stereo_depths):
+        todo = np.flatnonzero(~ok)
         if todo.size == 0:
-            continue
-        if depth is None:
-            guess = np.asarray(prior, np.float64).reshape(-1, 2)[todo]
-        else:
-            guess = stereo_guess(left, right, xy1[todo], T_C2_C1, depth)
+            break
+        guess = stereo_guess(left, right, xy1[todo], T_C2_C1, depth)
+        if attempt == 0 and prior is not None:  # one KLT call: the prior where there is one
+            use = has_prior[todo]
+            guess[use] = np.asarray(prior, np.float64).reshape(-1, 2)[todo[use]]
         uv_t, ok_t = klt(pyr_l, pyr_r, uv_left[todo], guess, params, shape)
         if params.back_check:
             uv_back, ok_b = klt(pyr_r, pyr_l, uv_t, uv_left[todo], params, shape)

@@ -222,9 +222,11 @@ class Msckf:
 
     def _correct(self, dx: FloatArray) -> None:
         self.x = dataclasses.replace(boxplus(self.x, dx[:IMU_DIM]), t=self.x.t)
-        for i, c in enumerate(self.clones):
-            d = dx[IMU_DIM + CLONE_DIM * i: IMU_DIM + CLONE_DIM * (i + 1)]
-            self.clones[i] = Clone(c.t, c.R @ so3_exp(d[:3]), c.p + d[3:])
+        if not self.clones:
+            return
+        d = dx[IMU_DIM:].reshape(-1, CLONE_DIM)
+        R = np.stack([c.R for c in self.clones]) @ so3_exp(d[:, :3])
+        self.clones = [Clone(c.t, R[i], c.p + d[i, 3:]) for i, c in enumerate(self.clones)]
 
     def _marginalize_oldest(self) -> None:
         self.P = remove_clones(self.P, [0])

@@ -29,10 +29,15 @@ def _homogeneous(x: NDArray[np.floating]) -> FloatArray:
 
 
 def epipolar_distance(t: FloatArray, y1: FloatArray, x2: FloatArray) -> FloatArray:
-    """Distances (k, n) of ``x2`` (n, 3) from the epipolar lines ``t_k x y1`` for (k, 3) translations."""
-    lines = np.cross(t[:, None, :], y1[None, :, :])
-    num = np.abs(np.einsum("kni,ni->kn", lines, x2))
-    den = np.hypot(lines[..., 0], lines[..., 1])
+    """Distances (k, n) of ``x2`` (n, 3) from the epipolar lines ``t_k x y1`` for (k, 3) translations.
+
+    ``x2 . (t x y1) = t . (y1 x x2)``, so the numerators are one matrix product; the line's first
+    two components ``(t x y1)_x, (t x y1)_y`` are outer products.
+    """
+    num = np.abs(t @ np.cross(y1, x2).T)
+    lx = np.outer(t[:, 1], y1[:, 2]) - np.outer(t[:, 2], y1[:, 1])
+    ly = np.outer(t[:, 2], y1[:, 0]) - np.outer(t[:, 0], y1[:, 2])
+    den = np.hypot(lx, ly)
     with np.errstate(divide="ignore", invalid="ignore"):
         d = num / den
     return np.where(den > 1e-15, d, 0.0)
