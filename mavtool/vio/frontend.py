@@ -142,10 +142,10 @@ def match_stereo(left: CameraModel, right: CameraModel, T_C2_C1: FloatArray, pyr
                  prior: NDArray[np.floating] | None = None) -> StereoMatch:
     """KLT left -> right from the extrinsic guess, optional back-check, epipolar check.
 
-    The guesses are ``prior`` (n, 2) right pixels where given and finite (a tracked feature's
-    last right position moved by the gyro rotation), then the left rays at the depths
-    ``stereo_depths`` in turn: points not matched from one guess are tried again from the
-    next (a near floor and a far wall in one image).
+    The first guesses are ``prior`` (n, 2) right pixels where given and finite (a tracked
+    feature's last right position moved by the gyro rotation) and the left rays at the first of
+    ``stereo_depths`` for the others, in one KLT call; points not matched are tried again from
+    the rays at the next depths in turn (a near floor and a far wall in one image).
     """
     uv_left = np.asarray(uv_left, np.float64).reshape(-1, 2)
     xy1 = left.undistort(uv_left)
@@ -153,14 +153,14 @@ def match_stereo(left: CameraModel, right: CameraModel, T_C2_C1: FloatArray, pyr
     uv_r = np.full((n, 2), np.nan, np.float32)
     ok = np.zeros(n, bool)
     has_prior = np.zeros(n, bool) if prior is None else np.all(np.isfinite(np.asarray(prior).reshape(-1, 2)), axis=1)
-    for depth in (None, *params.stereo_depths):
-        todo = np.flatnonzero(~ok & has_prior) if depth is None else np.flatnonzero(~ok)
+    for attempt, depth in enumerate(params.stereo_depths):
+        todo = np.flatnonzero(~ok)
         if todo.size == 0:
-            continue
-        if depth is None:
-            guess = np.asarray(prior, np.float64).reshape(-1, 2)[todo]
-        else:
-            guess = stereo_guess(left, right, xy1[todo], T_C2_C1, depth)
+            break
+        guess = stereo_guess(left, right, xy1[todo], T_C2_C1, depth)
+        if attempt == 0 and prior is not None:  # one KLT call: the prior where there is one
+            use = has_prior[todo]
+            guess[use] = np.asarray(prior, np.float64).reshape(-1, 2)[todo[use]]
         uv_t, ok_t = klt(pyr_l, pyr_r, uv_left[todo], guess, params, shape)
         if params.back_check:
             uv_back, ok_b = klt(pyr_r, pyr_l, uv_t, uv_left[todo], params, shape)
@@ -181,7 +181,8 @@ class StereoFrame:
     ``ids`` (n,) int64 feature ids (a new id for each new feature, never reused); ``uv_left`` /
     ``uv_right`` (n, 2) float32 pixels; ``xy_left`` / ``xy_right`` (n, 2) float64 undistorted
     normalised coordinates; ``timing_ms``: ``pyramid``, ``tracking``, ``detection``, ``stereo``
-    (wall time of each stage, ms).
+    (wall time of each stage, ms); ``klt_tracks``: features tracked from the previous frame by KLT
+    (before RANSAC), ``still_tracks``: how many of them moved less than ``still_motion_px``.
     """
 
     stamp: float
@@ -191,6 +192,8 @@ class StereoFrame:
     xy_left: FloatArray
     xy_right: FloatArray
     timing_ms: dict[str, float] = field(default_factory=dict)
+    klt_tracks: int = 0
+    still_tracks: int = 0
 
 
 class StereoFrontEnd:
@@ -231,9 +234,12 @@ class StereoFrontEnd:
         pyr_r = build_pyramid(right_img, p)
         t1 = time.perf_counter()
         ids, uv, uv_r = self._ids, self._uv, self._uv_right
+        n_klt = n_still = 0
         if self._pyr is not None and ids.size:
             guess = predict_rotation(self.left, uv, R)
             uv_new, ok = klt(self._pyr, pyr_l, uv, guess, p, self.shape)
+            n_klt = int(ok.sum())
+            n_still = int(np.sum(ok & (np.linalg.norm(uv_new - uv, axis=1) < p.still_motion_px)))
             if ok.sum() >= p.min_ransac_points:
                 sel = np.flatnonzero(ok)
                 inl = two_point_ransac(self.left.undistort(uv[sel]), self.left.undistort(uv_new[sel]), R.T,
@@ -256,4 +262,4 @@ class StereoFrontEnd:
         timing = {"pyramid": 1e3 * (t1 - t0), "tracking": 1e3 * (t2 - t1), "detection": 1e3 * (t3 - t2),
                   "stereo": 1e3 * (t4 - t3)}
         return StereoFrame(stamp, self._ids.copy(), self._uv.copy(), m.uv_right[m.ok], m.xy_left[m.ok],
-                           m.xy_right[m.ok], timing)
+                           m.xy_right[m.ok], timing, n_klt, n_still)
