@@ -160,11 +160,12 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
     resolve_vio_params(config, overrides, None)  # a bad parameter fails before the log is read
     eval_params = resolve_params(eval_config, {})[0] if gt else None
 
+    said: list[tuple[str, str]] = []
+    gt_traj = load_ground_truth(gt, said) if gt else None  # before the log: a bad GT fails fast
+
     from mavtool.odometry.run import run_vio_log
     from mavtool.odometry.sources import open_vio_input
 
-    said: list[tuple[str, str]] = []
-    gt_traj = load_ground_truth(gt, said) if gt else None  # before the log: a bad GT fails fast
     inp = open_vio_input(log, left_topic=left_topic, right_topic=right_topic, accel_topic=accel_topic,
                          gyro_topic=gyro_topic, imu_topic=imu_topic, calib=calib, imu_calib=imu_calib,
                          time_shift=time_shift)

@@ -41,6 +41,15 @@ def test_missing_log_is_bad_input_in_one_line(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+def test_missing_ground_truth_is_bad_input_before_the_log_is_read(tmp_path: Path) -> None:
+    log = tmp_path / "not_a_log.mcap"
+    log.write_bytes(b"not read: the ground truth is checked first")
+    code, out, err = run_cli([str(log), "--eval", str(tmp_path / "gt.txt"), "--json", str(tmp_path / "r.json")])
+    assert code == 3 and out == ""
+    assert err.strip().splitlines() == [f"mavtool: error: {tmp_path / 'gt.txt'}: no such trajectory file"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["not_a_log.mcap"]
+
+
 def test_usage_errors_come_before_the_log_is_read(tmp_path: Path) -> None:
     log = tmp_path / "not_a_log.mcap"
     log.write_bytes(b"not read: every case below stops before the log is opened")
