@@ -166,12 +166,11 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
     from mavtool.odometry.run import run_vio_log
     from mavtool.odometry.sources import open_vio_input
 
+    wall0 = time.perf_counter()  # the real-time factor counts reading the input and the run
     inp = open_vio_input(log, left_topic=left_topic, right_topic=right_topic, accel_topic=accel_topic,
                          gyro_topic=gyro_topic, imu_topic=imu_topic, calib=calib, imu_calib=imu_calib,
                          time_shift=time_shift)
     params = resolve_vio_params(config, overrides, inp.imu_params)
-
-    wall0 = time.perf_counter()
     result = run_vio_log(inp, params, init=cast("InitMethod", init), show_progress=not quiet)
     wall = time.perf_counter() - wall0
 
