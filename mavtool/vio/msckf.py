@@ -201,11 +201,17 @@ class Msckf:
         if ok.size == 0:
             return 0, 0
         if self.params.filter.fej:
+            # the point of the Jacobians: its anchor-frame position placed by the anchor's first estimate
             R_lin = np.stack([c.R for c in self.clones_fe])
             p_lin = np.stack([c.p for c in self.clones_fe])
+            R_A, p_A, _, _ = camera_poses(self.rig, R_lin[tri.anchor[ok]], p_lin[tri.anchor[ok]])
+            th = tri.inv_depth[ok]
+            f_A = np.concatenate([th[:, :2], np.ones((ok.size, 1))], axis=1) / th[:, 2:3]
+            p_W_lin = p_A + np.einsum("nij,nj->ni", R_A, f_A)
         else:
-            R_lin, p_lin = R_est, p_est
-        feats = project_features(self.rig, R_lin, p_lin, R_est, p_est, tri.p_W[ok], z[ok], seen[ok])
+            R_lin, p_lin, p_W_lin = R_est, p_est, tri.p_W[ok]
+        feats = project_features(self.rig, R_lin, p_lin, R_est, p_est, tri.p_W[ok], z[ok], seen[ok],
+                                 p_W_lin=p_W_lin)
         P_cc = self.P[IMU_DIM:, IMU_DIM:]
         good = gate_features(feats, P_cc, self.sigma)
         n_good = int(good.sum())

@@ -154,20 +154,25 @@ def project_features(
     p_W: FloatArray,
     z: FloatArray,
     seen: NDArray[np.bool_],
+    p_W_lin: FloatArray | None = None,
 ) -> ProjectedFeatures:
     """Residuals of N features at the clone estimates, Jacobians at the linearisation points.
 
-    ``R_est`` (K, 3, 3), ``p_est`` (K, 3) the clones' current estimates (residuals), ``R_lin``,
-    ``p_lin`` their linearisation points (first estimates with FEJ, else the estimates);
-    ``p_W`` (N, 3) [m] the triangulated points; ``z`` (N, K, 4); ``seen`` (N, K). The left null
-    space of each feature's point Jacobian comes from a batched complete QR.
+    ``R_est`` (K, 3, 3), ``p_est`` (K, 3) the clones' current estimates and ``p_W`` (N, 3) [m] the
+    triangulated points (residuals); ``R_lin``, ``p_lin`` the clones' linearisation points and
+    ``p_W_lin`` the points' (first estimates with FEJ; None: ``p_W``); ``z`` (N, K, 4); ``seen``
+    (N, K). The left null space of each feature's point Jacobian comes from a batched complete QR.
     """
     N, K = seen.shape
     mask = np.asarray(seen, dtype=np.float64)
     idx = np.broadcast_to(np.arange(K), (N, K)).reshape(-1)
     pts = np.repeat(np.asarray(p_W, dtype=np.float64), K, axis=0)
     est = predict(rig, np.asarray(R_est)[idx], np.asarray(p_est)[idx], pts)
-    lin = est if R_lin is R_est and p_lin is p_est else predict(rig, np.asarray(R_lin)[idx], np.asarray(p_lin)[idx], pts)
+    if R_lin is R_est and p_lin is p_est and p_W_lin is None:
+        lin = est
+    else:
+        pts_lin = pts if p_W_lin is None else np.repeat(np.asarray(p_W_lin, dtype=np.float64), K, axis=0)
+        lin = predict(rig, np.asarray(R_lin)[idx], np.asarray(p_lin)[idx], pts_lin)
     r = (np.nan_to_num(np.asarray(z, dtype=np.float64)) - est.z.reshape(N, K, 4)) * mask[..., None]
     H_pose = lin.H_pose.reshape(N, K, 4, 6) * mask[..., None, None]
     H_point = (lin.H_point.reshape(N, K, 4, 3) * mask[..., None, None]).reshape(N, 4 * K, 3)

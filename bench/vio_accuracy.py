@@ -1,0 +1,120 @@
+"""Accuracy and consistency of ``mavtool vio`` on synthetic vio-lab flights (issue 16's goals).
+
+For each seed and emitter setting: generate (or reuse) a vio-lab log, run the VIO from the
+log's own calibration (camera_info, /tf_static) plus the truth's camera-IMU time shift,
+started at the true state (the flight never stands still), and evaluate it against
+``/truth/imu_state`` with the vio-eval protocol (ATE after a first-100 SE(3) alignment, RPE
+over 0.5 s, scale error, K = 10). Consistency: the pose NEES against the filter's own
+covariance (orientation and position, 3 dof each) and the yaw NEES in the first and last
+thirds of the flight.
+
+    python bench/vio_accuracy.py                       # 5 seeds x emitter off/on, 60 s (~25 min)
+    python bench/vio_accuracy.py --seeds 0 --duration 20 --emitter off
+
+Prints one row per run and the goal checks: RPE(0.5 s) <= 0.03 m, ATE <= 0.15 m, scale error
+<= 0.02, no reset; with the emitter on, ATE within 2x of the same seed's emitter-off run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mavtool.geometry import quat_wxyz_to_matrix
+from mavtool.io.poses import read_pose_topic
+from mavtool.lie import so3_log
+from mavtool.metrics.trajectory_eval import EvalParams, evaluate
+from mavtool.odometry.run import run_vio_log
+from mavtool.odometry.sources import open_vio_input
+from mavtool.sim.generate import SynthOptions, synthesize
+from mavtool.sim.scenarios import get_scenario
+from mavtool.vio.params import VioParams
+from mavtool.vio.result import VioResult
+
+GOALS = {"rpe": 0.03, "ate": 0.15, "scale": 0.02}
+
+
+def make_log(cache: Path, seed: int, duration: float, emitter: str) -> Path:
+    path = cache / f"vio_lab_{duration:g}s_seed{seed}_emitter{emitter}.mcap"
+    if not path.exists():
+        opts = SynthOptions(duration_s=duration, seed=seed, depth_rate_hz=1.0, emitter=emitter == "on",
+                            show_progress=False)
+        synthesize(get_scenario("vio-lab"), path, opts)
+    return path
+
+
+def nees(res: VioResult, log: Path) -> dict[str, float]:
+    gt = read_pose_topic(log, "/truth/imu_state")
+    j = np.clip(np.searchsorted(gt.t, res.t), 0, len(gt.t) - 1)
+    R_t = quat_wxyz_to_matrix(gt.q_W_X[j])
+    p_t = gt.p_W[j]
+    dth = np.stack([so3_log(Re.T @ Rt) for Re, Rt in zip(res.R_W_I, R_t, strict=True)])
+    dp = p_t - res.p_W_I
+    P = res.cov_pose
+    n_th = np.einsum("ni,nij,nj->n", dth, np.linalg.inv(P[:, :3, :3]), dth)
+    n_p = np.einsum("ni,nij,nj->n", dp, np.linalg.inv(P[:, 3:, 3:]), dp)
+    d_W = np.einsum("nij,nj->ni", res.R_W_I, dth)
+    var_yaw = np.einsum("ni,nij,nj->n", res.R_W_I[:, :, 2], P[:, :3, :3], res.R_W_I[:, :, 2])
+    yaw = d_W[:, 2] ** 2 / var_yaw
+    third = len(yaw) // 3
+    return {"nees_rot": float(n_th.mean()), "nees_pos": float(n_p.mean()),
+            "yaw_nees_first": float(yaw[:third].mean()), "yaw_nees_last": float(yaw[-third:].mean())}
+
+
+def run_one(log: Path) -> dict[str, float | int]:
+    truth = json.loads(Path(str(log) + ".truth.json").read_text())
+    inp = open_vio_input(log, time_shift=float(truth["timeshift_cam_imu_s"]))
+    res = run_vio_log(inp, VioParams(), init="truth")
+    gt = read_pose_topic(log, "/truth/imu_state")
+    ev = evaluate(gt, res.trajectory(), EvalParams()).to_dict()
+    rt = res.runtime_ms()
+    return {
+        "frames": len(res), "resets": len(res.resets),
+        "ate": ev["ate"]["trans"]["rmse"], "rpe": ev["rpe"]["trans"]["mean"],
+        "scale": ev["scale_error"]["mean"], "ms_median": float(rt["median"] or 0.0),
+        **nees(res, log),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--emitter", choices=["off", "on", "both"], default="both")
+    ap.add_argument("--cache", type=Path, default=Path("/tmp/mavtool_bench_vio"))
+    args = ap.parse_args(argv)
+    args.cache.mkdir(parents=True, exist_ok=True)
+    settings = ["off", "on"] if args.emitter == "both" else [args.emitter]
+    rows: dict[tuple[int, str], dict[str, float | int]] = {}
+    head = (f"{'seed':>4} {'emitter':>7} {'frames':>6} {'resets':>6} {'ATE m':>8} {'RPE m':>8} {'scale':>7} "
+            f"{'NEES rot':>8} {'NEES pos':>8} {'yaw first':>9} {'yaw last':>8} {'ms/pair':>7}")
+    print(head)
+    for seed in args.seeds:
+        for em in settings:
+            r = run_one(make_log(args.cache, seed, args.duration, em))
+            rows[(seed, em)] = r
+            print(f"{seed:>4} {em:>7} {r['frames']:>6} {r['resets']:>6} {r['ate']:>8.4f} {r['rpe']:>8.4f} {r['scale']:>7.4f} "
+                  f"{r['nees_rot']:>8.2f} {r['nees_pos']:>8.2f} {r['yaw_nees_first']:>9.2f} {r['yaw_nees_last']:>8.2f} "
+                  f"{r['ms_median']:>7.1f}", flush=True)
+    ok = True
+    for (seed, em), r in rows.items():
+        for key, goal in GOALS.items():
+            if not float(r[key]) <= goal:
+                ok = False
+                print(f"FAIL seed {seed} emitter {em}: {key} {float(r[key]):.4f} > {goal}")
+        if r["resets"]:
+            ok = False
+            print(f"FAIL seed {seed} emitter {em}: {r['resets']} resets")
+        if em == "on" and (seed, "off") in rows and float(r["ate"]) > 2 * float(rows[(seed, "off")]["ate"]):
+            ok = False
+            print(f"FAIL seed {seed}: emitter-on ATE {float(r['ate']):.4f} > 2x emitter-off")
+    print("all goals met" if ok else "some goals missed")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
