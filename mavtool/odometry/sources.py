@@ -182,7 +182,7 @@ def _truth_from_euroc(folder: EurocFolder) -> TruthStates | None:
 
 def _image_topic(log: Log, role: str, given: str | None, param: str, what: str) -> str:
     if given is None:
-        raw = [t for t in log.topics_by_role(role) if log.topics[t].msgtype.endswith("/Image")]
+        raw = [t for t in log.topics_by_role(role) if log.topics[t].msgtype.endswith("/Image") and log.topics[t].count]
         if len(raw) == 1:
             given = raw[0]
     return pick_topic(log, role, given, param=param, what=what, types=IMAGE_TYPES)
@@ -191,7 +191,7 @@ def _image_topic(log: Log, role: str, given: str | None, param: str, what: str) 
 def stereo_topics(log: Log, left_topic: str | None, right_topic: str | None) -> tuple[str, str]:
     """The left and right infrared image topics: as given (checked) or by role; BadInput when the
     log has no stereo pair of topics."""
-    lefts, rights = log.topics_by_role("infra_left"), log.topics_by_role("infra_right")
+    lefts, rights = ([t for t in log.topics_by_role(r) if log.topics[t].count] for r in ("infra_left", "infra_right"))
     if (left_topic is None and not lefts) or (right_topic is None and not rights):
         images = [t for t, i in log.topics.items() if i.msgtype in IMAGE_TYPES]
         side = "left" if left_topic is None and not lefts else "right"
