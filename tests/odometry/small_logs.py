@@ -56,6 +56,7 @@ class SmallLog:
     accel_values: Any = None  # (n, 3) replacing the accelerometer samples
     gyro_stamps_ns: Any = None  # replacing the gyro stamps
     left_stamps_ns: Any = None  # replacing the left image stamps
+    T_link_accel: Any = None  # the accelerometer frame in camera_link when not the gyro's pose
     fmt: Format = "mcap"
 
     def accel_stamps(self) -> np.ndarray:
@@ -82,7 +83,7 @@ class SmallLog:
                                 ("camera_infra1_frame", rm.INFRA1_FRAME, T_INFRA1_OPT)],
                      "infra2": [(LINK, "camera_infra2_frame", T_LINK_INFRA2),
                                 ("camera_infra2_frame", rm.INFRA2_FRAME, T_INFRA2_OPT)],
-                     "gyro": [(LINK, GYRO_FRAME, T_LINK_GYRO)], "accel": [(LINK, ACCEL_FRAME, T_LINK_ACCEL)]}
+                     "gyro": [(LINK, GYRO_FRAME, T_LINK_GYRO)], "accel": [(LINK, ACCEL_FRAME, T_LINK_ACCEL if self.T_link_accel is None else self.T_link_accel)]}
             tfs = [rm.transform_stamped(T0, a, b, T) for k in self.tf_links for a, b, T in links[k]]
             w.write("/tf_static", T0, rm.tf_message(tfs))
             ta, tg = self.accel_stamps(), self.gyro_stamps()

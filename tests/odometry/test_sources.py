@@ -12,6 +12,7 @@ from mavtool.errors import BadInput
 from mavtool.geometry import se3_inverse
 from mavtool.io import rosmsg as rm
 from mavtool.io.log import open_log
+from mavtool.io.writer import Format
 from mavtool.odometry.sources import TruthStates, open_vio_input
 from mavtool.sim.generate import SynthOptions, synthesize
 from mavtool.sim.scenarios import get_scenario
@@ -111,9 +112,54 @@ def test_small_log_pairs_in_stamp_order_and_unmatched_dropped(tmp_path: Path) ->
     assert list(inp.stereo.pairs(start=len(keep))) == []
 
 
-def test_small_log_ros1_bag(tmp_path: Path) -> None:
-    inp = open_vio_input(SmallLog(fmt="ros1").write(tmp_path / "a.bag"))
-    assert len(inp.stereo) == 8 and len(list(inp.stereo.pairs())) == 8
+@pytest.mark.parametrize("fmt", ["ros1", "ros2"])
+def test_small_log_ros_bags(tmp_path: Path, fmt: Format) -> None:
+    spec = SmallLog(fmt=fmt)
+    inp = open_vio_input(spec.write(tmp_path / ("a.bag" if fmt == "ros1" else "a")))
+    pairs = list(inp.stereo.pairs())
+    assert len(inp.stereo) == len(pairs) == 8 and np.array_equal(pairs[-1][1], spec.left_images()[-1])
+    assert len(inp.imu.t) == 399
+
+
+def test_small_log_ros2_sqlite3(tmp_path: Path) -> None:
+    """A rosbag2 sqlite3 bag: its pairs are read ahead in a thread, away from the thread that opened it."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from mavtool.io.serialize import TYPESTORE
+
+    spec = SmallLog()
+    src, out = spec.write(tmp_path / "a.mcap"), tmp_path / "sq"
+    with open_log(src) as log, Writer(out, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conns = {n: w.add_connection(n, i.msgtype, typestore=TYPESTORE) for n, i in log.topics.items()}
+        for m in log.messages():
+            w.write(conns[m.topic], m.log_time_ns, m.raw)
+    pairs = list(open_vio_input(out).stereo.pairs())
+    assert len(pairs) == 8 and np.array_equal(pairs[3][1], spec.left_images()[3])
+
+
+def test_pairs_closed_early_stop_their_reader(tmp_path: Path) -> None:
+    import threading
+
+    inp = open_vio_input(SmallLog(n_frames=40).write(tmp_path / "a.mcap"))
+    before = threading.active_count()
+    it = inp.stereo.pairs()
+    next(it)
+    assert threading.active_count() == before + 1  # the read-ahead thread
+    it.close()  # type: ignore[attr-defined]
+    assert threading.active_count() == before
+
+
+def test_accel_rotated_into_the_gyro_frame(tmp_path: Path) -> None:
+    from tests.odometry.small_logs import rigid
+
+    T_link_accel = T_LINK_GYRO @ rigid((0.0, 0.0, 0.5), (0.001, 0.0, 0.0))  # accel frame: gyro frame turned 0.5 rad
+    spec = SmallLog(T_link_accel=T_link_accel)
+    inp = open_vio_input(spec.write(tmp_path / "a.mcap"))
+    plain = open_vio_input(SmallLog().write(tmp_path / "b.mcap"))
+    from mavtool.lie import so3_exp
+
+    assert np.allclose(inp.imu.a, plain.imu.a @ so3_exp(np.array([0.0, 0.0, 0.5])).T, atol=1e-12)
+    assert np.array_equal(inp.imu.w, plain.imu.w)
 
 
 def test_imu_on_gyro_stamps_with_accel_interpolated(tmp_path: Path) -> None:
@@ -341,6 +387,9 @@ def test_euroc_v1_01_micro(shared_data: Path) -> None:
     assert np.allclose(inp.imu.a[0], [9.0874956666666655, 0.13075533333333333, -3.6938381666666662], atol=1e-12)
     pairs = list(inp.stereo.pairs())
     assert len(pairs) == 95 and pairs[0][1].shape == (480, 752) and pairs[0][1].dtype == np.uint8
+    assert [p[0] for p in pairs] == inp.stereo.stamps.tolist()
+    tail = list(inp.stereo.pairs(start=90))
+    assert [p[0] for p in tail] == inp.stereo.stamps[90:].tolist() and np.array_equal(tail[0][2], pairs[90][2])
     truth = inp.truth
     assert truth is not None and truth.t[0] == inp.stereo.stamps[0]
     # first ground-truth row: p, v as in the csv
