@@ -1,1 +1,1 @@
-"""The VIO over a log: its inputs (sources), calibration sources and the run of the filter."""
+"""The VIO run over a log: its inputs (stereo pairs, IMU, calibration, truth), the run, its outputs."""
