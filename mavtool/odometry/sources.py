@@ -155,10 +155,17 @@ def _truth_from_log(log: Log, messages: list[Any]) -> TruthStates | None:
         except (AttributeError, BadInput) as exc:
             raise BadInput(log.path, f"not a nav_msgs/Odometry truth state ({exc})", topic) from exc
     t_ns = np.array([r[0] for r in rows], dtype=np.int64)
-    a = np.array([r[1:] for r in rows], dtype=np.float64)
+    back = np.flatnonzero(np.diff(t_ns) <= 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise BadInput(log.path, f"truth stamps do not increase at message {i} ({t_ns[i - 1]} -> {t_ns[i]} ns)", topic)
+    # states nanoseconds apart (the accelerometer and gyro stamps of the merged grid) share one
+    # float64 second near the epoch: the first of each is kept
+    t = np.asarray(ns_to_s(t_ns), dtype=np.float64)
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    a = np.array([r[1:] for r in rows], dtype=np.float64)[keep]
     q = a[:, 3:7] / np.linalg.norm(a[:, 3:7], axis=1, keepdims=True)
-    return TruthStates(np.asarray(ns_to_s(t_ns)), quat_wxyz_to_matrix(q), a[:, :3].copy(), a[:, 7:10].copy(),
-                       f"{log.path}: {topic}")
+    return TruthStates(t[keep], quat_wxyz_to_matrix(q), a[:, :3].copy(), a[:, 7:10].copy(), f"{log.path}: {topic}")
 
 
 def _truth_from_euroc(folder: EurocFolder) -> TruthStates | None:

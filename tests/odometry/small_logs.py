@@ -57,6 +57,7 @@ class SmallLog:
     gyro_stamps_ns: Any = None  # replacing the gyro stamps
     left_stamps_ns: Any = None  # replacing the left image stamps
     T_link_accel: Any = None  # the accelerometer frame in camera_link when not the gyro's pose
+    truth_stamps_ns: Any = None  # stamps of /truth/imu_state (T_W_I: x = 0.1 k m, v_W = (k, 0, 0)) when given
     fmt: Format = "mcap"
 
     def accel_stamps(self) -> np.ndarray:
@@ -97,6 +98,15 @@ class SmallLog:
             # log times increase whatever the header stamps do (a reader sorts by log time)
             w.write_fixed_batch(ACCEL, ta, ta, ACCEL_FRAME, va)
             w.write_fixed_batch(GYRO, np.sort(tg), tg, GYRO_FRAME, vg)
+            if self.truth_stamps_ns is not None:
+                ts = np.asarray(self.truth_stamps_ns, dtype=np.int64)
+                w.add_topic("/truth/imu_state", "nav_msgs/msg/Odometry")
+                k = np.arange(len(ts), dtype=np.float64)
+                T = np.broadcast_to(np.eye(4), (len(ts), 4, 4)).copy()
+                T[:, 0, 3] = 0.1 * k
+                v = np.stack([k, np.zeros_like(k), np.zeros_like(k)], axis=1)
+                w.write_fixed_batch("/truth/imu_state", np.sort(ts), ts, rm.WORLD, rm.odometry_values(T, v, np.zeros((len(ts), 3))),
+                                    rm.IMU_FRAME)
             rng = np.random.default_rng(0)
             stamps = self.image_stamps() if self.left_stamps_ns is None else self.left_stamps_ns
             for k, (t, t_log) in enumerate(zip(stamps.tolist(), np.sort(stamps).tolist(), strict=True)):

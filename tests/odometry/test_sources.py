@@ -340,6 +340,19 @@ def test_united_imu_topic_taken_as_is(tmp_path: Path) -> None:
 # ------------------------------------------------------------------------------ TruthStates
 
 
+def test_truth_states_of_a_log_nanoseconds_apart(tmp_path: Path) -> None:
+    """Two truth states 14 ns apart share one float64 second near the epoch: the first is kept."""
+    ts = T0 + np.array([0, 10_000_000, 10_000_014, 20_000_000])
+    truth = open_vio_input(SmallLog(truth_stamps_ns=ts).write(tmp_path / "a.mcap")).truth
+    assert truth is not None and len(truth.t) == 3
+    assert truth.p_W_I[:, 0].tolist() == [0.0, 0.1, 0.30000000000000004] and truth.v_W[:, 0].tolist() == [0.0, 1.0, 3.0]
+    _, p, v = truth.at(float(truth.t[0] + truth.t[1]) / 2)
+    assert np.allclose(p, [0.05, 0, 0], atol=1e-6) and np.allclose(v, [0.5, 0, 0], atol=1e-5)
+    _bad(SmallLog(truth_stamps_ns=ts[[0, 2, 1, 3]]).write(tmp_path / "b.mcap"),
+         "/truth/imu_state: truth stamps do not increase at message 2")
+
+
+
 def test_truth_states_interpolate_and_refuse_outside() -> None:
     from mavtool.lie import so3_exp
 
