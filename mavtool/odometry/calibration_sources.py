@@ -39,6 +39,8 @@ _NOISE_KEYS = {"accelerometer_noise_density": "accel_white", "accelerometer_rand
 #: camera_info distortion models with (k1, k2, p1, p2[, k3...]) and with the fisheye (k1..k4) coefficients
 RADTAN_MODELS = ("plumb_bob", "rational_polynomial", "radtan")
 EQUIDISTANT_MODELS = ("equidistant", "fisheye")
+#: last name of an image_transport topic beside its raw image topic
+IMAGE_TRANSPORTS = ("compressed", "compressedDepth", "theora", "zstd")
 
 
 def _camera_model(width: int, height: int, K4: FloatArray, model: str, coeffs: FloatArray, path: Any,
@@ -70,8 +72,12 @@ def imu_noise(source: Any, densities: dict[str, float]) -> ImuParams:
 
 
 def camera_info_topic(log: Log, image_topic: str) -> str:
-    """The camera_info topic beside ``image_topic`` (same namespace); BadInput with the calib hint when none."""
-    ns = image_topic.rstrip("/").rsplit("/", 1)[0]
+    """The camera_info topic beside ``image_topic`` (same namespace, that of the raw topic for an
+    image_transport one such as ``.../image_rect_raw/compressed``); BadInput with the calib hint when none."""
+    name = image_topic.rstrip("/")
+    if name.rsplit("/", 1)[-1] in IMAGE_TRANSPORTS:
+        name = name.rsplit("/", 1)[0]
+    ns = name.rsplit("/", 1)[0]
     beside = [t for t in log.topics_by_role("camera_info") if t.rsplit("/", 1)[0] == ns and log.topics[t].count]
     if not beside:
         have = ", ".join(log.topics_by_role("camera_info")) or "none"

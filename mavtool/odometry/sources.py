@@ -142,18 +142,27 @@ def imu_samples(streams: ImuStreams, R_G_A: FloatArray | None = None) -> ImuSamp
 # ------------------------------------------------------------------------------ truth
 
 
-def _truth_from_log(log: Log, messages: list[Any]) -> TruthStates | None:
-    """/truth/imu_state (nav_msgs/Odometry: pose T_W_I, twist.linear v in W; :mod:`mavtool.io.truth`)."""
-    topic = io_truth.IMU_STATE
-    if not messages:
-        return None
-    rows = []
-    for msg in messages:
+class _TruthRows:
+    """Rows (stamp ns, p_W_I, q_W_I wxyz, v_W) of decoded /truth/imu_state messages
+    (nav_msgs/Odometry: pose T_W_I, twist.linear v in W; :mod:`mavtool.io.truth`)."""
+
+    def __init__(self, path: Any) -> None:
+        self.path = path
+        self.rows: list[tuple[int, float, float, float, float, float, float, float, float, float, float]] = []
+
+    def __call__(self, msg: Any) -> None:
         try:
             p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
-            rows.append((stamp_ns(msg.header), p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z))
+            self.rows.append((stamp_ns(msg.header), p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z))
         except (AttributeError, BadInput) as exc:
-            raise BadInput(log.path, f"not a nav_msgs/Odometry truth state ({exc})", topic) from exc
+            raise BadInput(self.path, f"not a nav_msgs/Odometry truth state ({exc})", io_truth.IMU_STATE) from exc
+
+
+def _truth_from_log(log: Log, rows: list[tuple[Any, ...]]) -> TruthStates | None:
+    """The truth states of the rows of :class:`_TruthRows`; None when there are none."""
+    topic = io_truth.IMU_STATE
+    if not rows:
+        return None
     t_ns = np.array([r[0] for r in rows], dtype=np.int64)
     back = np.flatnonzero(np.diff(t_ns) <= 0)
     if back.size:
@@ -237,7 +246,8 @@ def _open_log(path: Path, left_topic: str | None, right_topic: str | None, accel
         a_t, g_t, u_t = choose_topics(log, accel_topic, gyro_topic, imu_topic)
         topics = {"left": left, "right": right}
         topics.update({k: v for k, v in (("accel", a_t), ("gyro", g_t), ("imu", u_t)) if v is not None})
-        stream, frames, truth_msgs = scan_log(log, left, right)
+        truth_rows = _TruthRows(log.path)
+        stream, frames = scan_log(log, left, right, {io_truth.IMU_STATE: truth_rows})
         if calib is None:
             accel_frame, gyro_frame = _imu_frames(log, a_t, g_t, u_t)
             frames["imu"] = gyro_frame
@@ -254,7 +264,7 @@ def _open_log(path: Path, left_topic: str | None, right_topic: str | None, accel
         else:
             assert chain is not None
             calibration = cs.kalibr_calibration(chain, time_shift)
-        truth = _truth_from_log(log, truth_msgs)
+        truth = _truth_from_log(log, truth_rows.rows)
         if truth is not None:
             topics["truth"] = io_truth.IMU_STATE
     streams = read_imu_log(path, a_t, g_t, u_t)

@@ -13,7 +13,7 @@ Stamps: camera clock, float64 seconds (``sec + nanosec 1e-9``).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Generator, Iterator
+from collections.abc import Callable, Generator, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +24,6 @@ from numpy.typing import NDArray
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
-from mavtool.io import truth as io_truth
 from mavtool.io.euroc import EurocFolder
 from mavtool.io.images import decode_image
 from mavtool.io.log import Log, open_log
@@ -171,21 +170,20 @@ def _log_reader(path: Path, left: str, right: str, stamps_ns: NDArray[np.int64],
     return read
 
 
-def scan_log(log: Log, left: str, right: str) -> tuple[StereoStream, dict[str, str], list[Any]]:
-    """One pass over the image topics (and /truth/imu_state when present): the stream of matched
-    pairs, the frame_id of each side (``left``, ``right``) and the decoded truth-state messages."""
+def scan_log(log: Log, left: str, right: str, also: Mapping[str, Callable[[Any], None]] | None = None
+             ) -> tuple[StereoStream, dict[str, str]]:
+    """One pass over the image topics: the stream of matched pairs and the frame_id of each side
+    (``left``, ``right``). The decoded messages of the topics of ``also`` (in the log) go to
+    their callbacks in the same pass."""
     path = log.path
     t: dict[str, list[int]] = {left: [], right: []}
     log_t: dict[str, list[int]] = {left: [], right: []}
     frames: dict[str, str] = {}
-    truth: list[Any] = []
-    wanted = [left, right]
-    if log.topics.get(io_truth.IMU_STATE) is not None and log.topics[io_truth.IMU_STATE].count:
-        wanted.append(io_truth.IMU_STATE)
-    for m in log.messages(wanted):
+    extra = {k: f for k, f in (also or {}).items() if k in log.topics and k not in (left, right)}
+    for m in log.messages([left, right, *extra]):
         msg = m.decode()
-        if m.topic == io_truth.IMU_STATE:
-            truth.append(msg)
+        if m.topic in extra:
+            extra[m.topic](msg)
             continue
         t[m.topic].append(_stamp(msg, path, m.topic))
         log_t[m.topic].append(m.log_time_ns)
@@ -203,7 +201,7 @@ def scan_log(log: Log, left: str, right: str) -> tuple[StereoStream, dict[str, s
     from_ns = np.minimum.accumulate(first[::-1])[::-1]
     stream = StereoStream(str(path), left, right, np.asarray(ns_to_s(common), dtype=np.float64),
                           _log_reader(Path(path), left, right, common, from_ns), int(tl.size + tr.size - 2 * common.size))
-    return stream, frames, truth
+    return stream, frames
 
 
 def euroc_stream(folder: EurocFolder, left: str, right: str) -> StereoStream:

@@ -57,6 +57,7 @@ class SmallLog:
     gyro_stamps_ns: Any = None  # replacing the gyro stamps
     left_stamps_ns: Any = None  # replacing the left image stamps
     T_link_accel: Any = None  # the accelerometer frame in camera_link when not the gyro's pose
+    compressed: bool = False  # the images as CompressedImage png (topics .../image_rect_raw/compressed)
     truth_stamps_ns: Any = None  # stamps of /truth/imu_state (T_W_I: x = 0.1 k m, v_W = (k, 0, 0)) when given
     fmt: Format = "mcap"
 
@@ -74,8 +75,10 @@ class SmallLog:
         fields = {**fields, "distortion_model": self.distortion_model, "d": list(self.distortion)}
         with LogWriter(path, self.fmt) as w:
             w.add_topic("/tf_static", "tf2_msgs/msg/TFMessage")
-            for t in (LEFT, RIGHT):
-                w.add_topic(t, "sensor_msgs/msg/Image")
+            kind = "sensor_msgs/msg/CompressedImage" if self.compressed else "sensor_msgs/msg/Image"
+            left_t, right_t = (f"{t}/compressed" for t in (LEFT, RIGHT)) if self.compressed else (LEFT, RIGHT)
+            for t in (left_t, right_t):
+                w.add_topic(t, kind)
             for t in (INFO1, INFO2):
                 w.add_topic(t, "sensor_msgs/msg/CameraInfo")
             w.add_topic(ACCEL, "sensor_msgs/msg/Imu")
@@ -112,20 +115,25 @@ class SmallLog:
             for k, (t, t_log) in enumerate(zip(stamps.tolist(), np.sort(stamps).tolist(), strict=True)):
                 img = rng.integers(0, 255, (CAM.height, CAM.width), dtype=np.uint8)
                 if self.left:
-                    w.write(LEFT, t_log, rm.image_message(t, rm.INFRA1_FRAME, self.encode(img), self.encoding))
+                    w.write(left_t, t_log, self.message(t, rm.INFRA1_FRAME, img))
                     if self.camera_info:
                         w.write(INFO1, t_log, rm.camera_info_message(t, rm.INFRA1_FRAME, fields))
                 tr = t + self.right_stamp_offset_ns.get(k, 0)
                 if self.right:
                     size = self.image_size or (CAM.width, CAM.height)
                     img2 = np.ascontiguousarray(np.resize(img[::-1], (size[1], size[0])))
-                    w.write(RIGHT, tr, rm.image_message(tr, rm.INFRA2_FRAME, self.encode(img2), self.encoding))
+                    w.write(right_t, tr, self.message(tr, rm.INFRA2_FRAME, img2))
                     if self.camera_info:
                         w.write(INFO2, tr, rm.camera_info_message(tr, rm.INFRA2_FRAME, fields))
         return path
 
-    def encode(self, img: np.ndarray) -> np.ndarray:
-        return img.astype(np.uint16) * 256 if self.encoding == "mono16" else img
+    def message(self, stamp: int, frame: str, img: np.ndarray) -> Any:
+        if self.compressed:
+            from mavtool.io.image_encode import encode_compressed
+
+            return encode_compressed(img, "png", stamp_ns=stamp, frame_id=frame)
+        data = img.astype(np.uint16) * 256 if self.encoding == "mono16" else img
+        return rm.image_message(stamp, frame, data, self.encoding)
 
     def left_images(self) -> list[np.ndarray]:
         rng = np.random.default_rng(0)

@@ -121,6 +121,15 @@ def test_small_log_ros_bags(tmp_path: Path, fmt: Format) -> None:
     assert len(inp.imu.t) == 399
 
 
+def test_compressed_png_images(tmp_path: Path) -> None:
+    spec = SmallLog(compressed=True)
+    inp = open_vio_input(spec.write(tmp_path / "a.mcap"), calib=None)
+    assert inp.topics["left"] == f"{LEFT}/compressed"
+    pairs = list(inp.stereo.pairs())
+    assert len(pairs) == 8 and np.array_equal(pairs[4][1], spec.left_images()[4])
+    assert np.array_equal(pairs[4][2], spec.left_images()[4][::-1])
+
+
 def test_small_log_ros2_sqlite3(tmp_path: Path) -> None:
     """A rosbag2 sqlite3 bag: its pairs are read ahead in a thread, away from the thread that opened it."""
     from rosbags.rosbag2 import StoragePlugin, Writer
