@@ -419,6 +419,25 @@ def test_euroc_v1_01_micro(shared_data: Path) -> None:
         truth.v_W[0], [0.00157587, 0.00179383, -0.00231615])
 
 
+def test_euroc_with_kalibr_files(shared_data: Path, tmp_path: Path) -> None:
+    from tests.io.test_kalibr import CAMCHAIN as EUROC_CAMCHAIN
+    from tests.io.test_kalibr import IMU as EUROC_IMU
+
+    folder = shared_data / "euroc" / "V1_01_easy_micro"
+    if not folder.is_dir():
+        pytest.skip("EuRoC V1_01_easy_micro excerpt absent")
+    (tmp_path / "chain.yaml").write_text(EUROC_CAMCHAIN.replace("0.0059", "0.0"))
+    (tmp_path / "imu.yaml").write_text(EUROC_IMU.replace("2.0000e-3", "2.5e-3"))
+    inp = open_vio_input(folder, calib=str(tmp_path / "chain.yaml"), imu_calib=str(tmp_path / "imu.yaml"), time_shift=0.001)
+    c = inp.calibration
+    assert c.source == "kalibr" and c.time_shift == 0.001 and c.right.model == "equidistant"
+    # that camchain holds EuRoC's cam0 extrinsics, inverted by hand to 1e-6
+    T_B_C0 = [0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975]
+    assert np.allclose(c.T_I_C1[0], T_B_C0, atol=2e-6)
+    assert inp.imu_params is not None and inp.imu_params.accel_white == 2.5e-3
+    assert len(inp.stereo) == 95
+
+
 def test_real_logs_without_stereo_are_bad_input(shared_data: Path) -> None:
     logs = shared_data / "logs"
     if not logs.is_dir():
