@@ -246,11 +246,9 @@ def _open_log(path: Path, left_topic: str | None, right_topic: str | None, accel
         a_t, g_t, u_t = choose_topics(log, accel_topic, gyro_topic, imu_topic)
         topics = {"left": left, "right": right}
         topics.update({k: v for k, v in (("accel", a_t), ("gyro", g_t), ("imu", u_t)) if v is not None})
-        truth_rows = _TruthRows(log.path)
-        stream, frames = scan_log(log, left, right, {io_truth.IMU_STATE: truth_rows})
-        if calib is None:
+        if calib is None:  # before the pass over the images: a missing calibration is told at once
             accel_frame, gyro_frame = _imu_frames(log, a_t, g_t, u_t)
-            frames["imu"] = gyro_frame
+            frames = {"imu": gyro_frame, "left": _first_frame_id(log, left), "right": _first_frame_id(log, right)}
             calibration = cs.log_calibration(log, left, right, frames, 0.0 if time_shift is None else time_shift)
             topics["left_camera_info"] = cs.camera_info_topic(log, left)
             topics["right_camera_info"] = cs.camera_info_topic(log, right)
@@ -264,6 +262,8 @@ def _open_log(path: Path, left_topic: str | None, right_topic: str | None, accel
         else:
             assert chain is not None
             calibration = cs.kalibr_calibration(chain, time_shift)
+        truth_rows = _TruthRows(log.path)
+        stream = scan_log(log, left, right, {io_truth.IMU_STATE: truth_rows})
         truth = _truth_from_log(log, truth_rows.rows)
         if truth is not None:
             topics["truth"] = io_truth.IMU_STATE

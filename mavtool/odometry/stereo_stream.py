@@ -171,14 +171,12 @@ def _log_reader(path: Path, left: str, right: str, stamps_ns: NDArray[np.int64],
 
 
 def scan_log(log: Log, left: str, right: str, also: Mapping[str, Callable[[Any], None]] | None = None
-             ) -> tuple[StereoStream, dict[str, str]]:
-    """One pass over the image topics: the stream of matched pairs and the frame_id of each side
-    (``left``, ``right``). The decoded messages of the topics of ``also`` (in the log) go to
-    their callbacks in the same pass."""
+             ) -> StereoStream:
+    """One pass over the image topics: the stream of their matched pairs. The decoded messages of
+    the topics of ``also`` (those in the log) go to their callbacks in the same pass."""
     path = log.path
     t: dict[str, list[int]] = {left: [], right: []}
     log_t: dict[str, list[int]] = {left: [], right: []}
-    frames: dict[str, str] = {}
     extra = {k: f for k, f in (also or {}).items() if k in log.topics and k not in (left, right)}
     for m in log.messages([left, right, *extra]):
         msg = m.decode()
@@ -187,9 +185,6 @@ def scan_log(log: Log, left: str, right: str, also: Mapping[str, Callable[[Any],
             continue
         t[m.topic].append(_stamp(msg, path, m.topic))
         log_t[m.topic].append(m.log_time_ns)
-        side = "left" if m.topic == left else "right"
-        if side not in frames:
-            frames[side] = str(getattr(msg.header, "frame_id", "") or "")
     tl, tr = (np.array(t[x], dtype=np.int64) for x in (left, right))
     for topic, arr in ((left, tl), (right, tr)):
         _increasing(path, topic, arr)
@@ -201,7 +196,7 @@ def scan_log(log: Log, left: str, right: str, also: Mapping[str, Callable[[Any],
     from_ns = np.minimum.accumulate(first[::-1])[::-1]
     stream = StereoStream(str(path), left, right, np.asarray(ns_to_s(common), dtype=np.float64),
                           _log_reader(Path(path), left, right, common, from_ns), int(tl.size + tr.size - 2 * common.size))
-    return stream, frames
+    return stream
 
 
 def euroc_stream(folder: EurocFolder, left: str, right: str) -> StereoStream:
