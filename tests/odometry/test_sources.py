@@ -260,6 +260,17 @@ def test_no_tf_static_topic(tmp_path: Path) -> None:
     assert err.hint == "give {calib}"
 
 
+def test_calib_file_problems(tmp_path: Path) -> None:
+    log = SmallLog().write(tmp_path / "a.mcap")
+    with pytest.raises(BadInput, match="no such Kalibr camchain") as err:  # the error names the calib file
+        open_vio_input(log, calib=str(tmp_path / "calib_missing.yaml"))
+    assert err.value.path == str(tmp_path / "calib_missing.yaml")
+    (tmp_path / "imu.yaml").write_text(IMU_YAML)
+    with pytest.raises(BadInput, match=r"imu\.yaml: no 'cam0' in the Kalibr camchain"):
+        open_vio_input(log, calib=str(tmp_path / "imu.yaml"))
+    _bad(log, "no synthetic truth", calib="truth")
+
+
 def test_missing_path() -> None:
     with pytest.raises(BadInput, match="no such file"):
         open_vio_input("/nonexistent/log.mcap")
