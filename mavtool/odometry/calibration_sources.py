@@ -210,6 +210,11 @@ def kalibr_imu_params(imu: KalibrImu) -> ImuParams:
 
 # ------------------------------------------------------------------------------ EuRoC
 
+def euroc_mav0(path: Path) -> Path:
+    """The ``mav0`` folder of a EuRoC folder given as the folder holding it or as ``mav0`` itself."""
+    return path / "mav0" if (path / "mav0").is_dir() else path
+
+
 _EUROC_MODELS = {"radial-tangential": "radtan", "equidistant": "equidistant", "none": "radtan"}
 
 
@@ -219,7 +224,7 @@ def euroc_calibration(folder: EurocFolder, left: str, right: str, time_shift: fl
     for name in (left, right):
         c = folder.cameras[name]
         coeffs = c.distortion if c.distortion_model != "none" else np.zeros(4)
-        where = folder.path / "mav0" / name / "sensor.yaml"
+        where = euroc_mav0(folder.path) / name / "sensor.yaml"
         models.append(_camera_model(c.width, c.height, c.intrinsics, _EUROC_MODELS[c.distortion_model], coeffs, where,
                                     None, f"EuRoC {name}"))
     T_B_I = folder.imu.T_B_S
@@ -233,4 +238,4 @@ def euroc_imu_params(folder: EurocFolder) -> ImuParams | None:
     n = folder.imu.noise
     if not n:
         return None
-    return imu_noise(folder.path / "mav0" / "imu0" / "sensor.yaml", n)
+    return imu_noise(euroc_mav0(folder.path) / "imu0" / "sensor.yaml", n)

@@ -99,6 +99,28 @@ class VioInput:
     truth: TruthStates | None
     topics: dict[str, str] = field(default_factory=dict)
 
+    def summary(self) -> dict[str, Any]:
+        """What was read, JSON-ready: topics, pair and sample counts, the calibration's source and numbers."""
+        c = self.calibration
+        t = np.asarray(self.imu.t)
+        cams = {side: {"width": m.camera.width, "height": m.camera.height, "fx": m.camera.fx, "fy": m.camera.fy,
+                       "cx": m.camera.cx, "cy": m.camera.cy, "model": m.model, "coeffs": list(m.coeffs)}
+                for side, m in (("left", c.left), ("right", c.right))}
+        return {
+            "path": self.path,
+            "topics": dict(self.topics),
+            "stereo_pairs": len(self.stereo),
+            "dropped_unpaired": self.stereo.dropped_unpaired,
+            "imu_samples": int(t.size),
+            "imu_rate_hz": float((t.size - 1) / (t[-1] - t[0])) if t.size > 1 and t[-1] > t[0] else None,
+            "calibration": {"source": c.source, "time_shift_s": c.time_shift, "baseline_m": c.baseline,
+                            "T_I_C1": c.T_I_C1.tolist(), "T_C1_C2": c.T_C1_C2.tolist(), **cams},
+            "imu_noise": None if self.imu_params is None else {
+                "gyro_white": self.imu_params.gyro_white, "gyro_walk": self.imu_params.gyro_walk,
+                "accel_white": self.imu_params.accel_white, "accel_walk": self.imu_params.accel_walk},
+            "truth": self.truth is not None,
+        }
+
 
 # ------------------------------------------------------------------------------ IMU
 
@@ -117,7 +139,8 @@ def _gap_check(series: ImuSeries, path: str) -> None:
 def imu_samples(streams: ImuStreams, R_G_A: FloatArray | None = None) -> ImuSamples:
     """The filter's IMU samples of ``streams``: checked (NaN, magnitude, order, gaps), on the gyro
     stamps within the accelerometer's span, the accelerometer linearly interpolated onto them
-    and rotated by ``R_G_A`` (gyro frame <- accel frame) when given."""
+    and rotated by ``R_G_A`` (gyro frame <- accel frame) when given (the lever arm between the two
+    sensors of one IMU chip is neglected)."""
     path = streams.source
     united = streams.united_topic is not None
     out = []
@@ -291,12 +314,13 @@ def _open_euroc(path: Path, left_topic: str | None, right_topic: str | None, cal
         calibration = cs.kalibr_calibration(read_camchain(calib), time_shift)
     imu_params = cs.kalibr_imu_params(read_imu_yaml(imu_calib)) if imu_calib is not None else cs.euroc_imu_params(folder)
     imu = folder.imu
-    streams = table_streams(str(path / "mav0" / "imu0" / "data.csv"), imu.t_ns, imu.accel, imu.gyro)
+    mav0 = cs.euroc_mav0(path)
+    streams = table_streams(str(mav0 / "imu0" / "data.csv"), imu.t_ns, imu.accel, imu.gyro)
     stream = euroc_stream(folder, left, right).checked_against(calibration)
     topics = {"left": left, "right": right, "imu": "imu0"}
     truth = _truth_from_euroc(folder)
     if truth is not None:
-        topics["truth"] = "state_groundtruth_estimate0" if (path / "mav0" / "state_groundtruth_estimate0").is_dir() else "gt0"
+        topics["truth"] = "state_groundtruth_estimate0" if (mav0 / "state_groundtruth_estimate0").is_dir() else "gt0"
     return VioInput(str(path), stream, imu_samples(streams), calibration, imu_params, truth, topics)
 
 

@@ -91,6 +91,11 @@ def test_small_log_calibration_chained_through_tf_static(tmp_path: Path) -> None
     assert inp.topics == {"left": LEFT, "right": RIGHT, "accel": ACCEL, "gyro": GYRO, "left_camera_info": INFO1,
                           "right_camera_info": "/camera/infra2/camera_info", "tf_static": "/tf_static"}
     assert inp.truth is None and inp.imu_params is None
+    summary = json.loads(json.dumps(inp.summary()))
+    assert summary["stereo_pairs"] == 8 and summary["dropped_unpaired"] == 0 and summary["imu_samples"] == 399
+    assert summary["imu_rate_hz"] == pytest.approx(400.0, rel=1e-6) and summary["topics"] == inp.topics
+    assert summary["calibration"]["source"] == "log" and summary["calibration"]["left"]["fy"] == 41.0
+    assert summary["imu_noise"] is None and summary["truth"] is False
 
 
 def test_small_log_pairs_in_stamp_order_and_unmatched_dropped(tmp_path: Path) -> None:
@@ -428,6 +433,9 @@ def test_euroc_v1_01_micro(shared_data: Path) -> None:
     # first ground-truth row: p, v as in the csv
     assert np.allclose(truth.p_W_I[0], [0.878895, 2.1834, 0.948427]) and np.allclose(
         truth.v_W[0], [0.00157587, 0.00179383, -0.00231615])
+    # the same folder given as its mav0
+    inner = open_vio_input(folder / "mav0")
+    assert len(inner.stereo) == 95 and inner.topics == inp.topics and np.array_equal(inner.calibration.T_C1_C2, c.T_C1_C2)
 
 
 def test_euroc_with_kalibr_files(shared_data: Path, tmp_path: Path) -> None:
