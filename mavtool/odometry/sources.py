@@ -17,6 +17,11 @@ both imagers of a frame alike); the others are dropped and counted. Images are d
 lazily, one pair at a time, in a read-ahead thread (:func:`mavtool.io.prefetch.prefetched`),
 and checked against the calibration (size, mono8).
 
+Stamps are float64 seconds since the epoch of the log (``sec + nanosec 1e-9``: near 2023 they
+resolve 0.24 us; truth states closer than that keep the first).
+
+Calibration: :mod:`mavtool.odometry.calibration_sources`; pairs: :mod:`mavtool.odometry.stereo_stream`.
+
 Bad input (exit 3, one line naming file, topic and problem): no stereo pair, missing
 camera_info or /tf_static extrinsics, images that do not match the calibration, image or IMU
 stamps going backwards, IMU gaps longer than :data:`GAP_FACTOR` median periods, NaN samples.

@@ -17,7 +17,7 @@ from mavtool.lie import so3_exp
 T0 = 1_700_000_000 * 1_000_000_000
 LEFT, RIGHT = "/camera/infra1/image_rect_raw", "/camera/infra2/image_rect_raw"
 INFO1, INFO2 = "/camera/infra1/camera_info", "/camera/infra2/camera_info"
-ACCEL, GYRO = "/camera/accel/sample", "/camera/gyro/sample"
+ACCEL, GYRO, UNITED = "/camera/accel/sample", "/camera/gyro/sample", "/camera/imu"
 ACCEL_FRAME, GYRO_FRAME = "camera_accel_optical_frame", "camera_gyro_optical_frame"
 LINK = "camera_link"
 CAM = PinholeCamera(48, 32, 40.0, 41.0, 23.5, 15.5)
@@ -57,6 +57,7 @@ class SmallLog:
     gyro_stamps_ns: Any = None  # replacing the gyro stamps
     left_stamps_ns: Any = None  # replacing the left image stamps
     T_link_accel: Any = None  # the accelerometer frame in camera_link when not the gyro's pose
+    united_copy: bool = False  # one /camera/imu topic at the gyro stamps, the last accelerometer value held
     compressed: bool = False  # the images as CompressedImage png (topics .../image_rect_raw/compressed)
     truth_stamps_ns: Any = None  # stamps of /truth/imu_state (T_W_I: x = 0.1 k m, v_W = (k, 0, 0)) when given
     fmt: Format = "mcap"
@@ -81,8 +82,8 @@ class SmallLog:
                 w.add_topic(t, kind)
             for t in (INFO1, INFO2):
                 w.add_topic(t, "sensor_msgs/msg/CameraInfo")
-            w.add_topic(ACCEL, "sensor_msgs/msg/Imu")
-            w.add_topic(GYRO, "sensor_msgs/msg/Imu")
+            for t in ((UNITED,) if self.united_copy else (ACCEL, GYRO)):
+                w.add_topic(t, "sensor_msgs/msg/Imu")
             links = {"infra1": [(LINK, "camera_infra1_frame", T_LINK_INFRA1),
                                 ("camera_infra1_frame", rm.INFRA1_FRAME, T_INFRA1_OPT)],
                      "infra2": [(LINK, "camera_infra2_frame", T_LINK_INFRA2),
@@ -99,8 +100,14 @@ class SmallLog:
             vg = np.zeros((len(tg), 37))
             vg[:, 13:16] = gyr
             # log times increase whatever the header stamps do (a reader sorts by log time)
-            w.write_fixed_batch(ACCEL, ta, ta, ACCEL_FRAME, va)
-            w.write_fixed_batch(GYRO, np.sort(tg), tg, GYRO_FRAME, vg)
+            if self.united_copy:  # realsense-ros unite_imu_method: copy
+                last = np.searchsorted(ta, tg, side="right") - 1
+                ok = last >= 0
+                vg[:, 25:28] = acc[np.maximum(last, 0)]
+                w.write_fixed_batch(UNITED, tg[ok], tg[ok], GYRO_FRAME, vg[ok])
+            else:
+                w.write_fixed_batch(ACCEL, ta, ta, ACCEL_FRAME, va)
+                w.write_fixed_batch(GYRO, np.sort(tg), tg, GYRO_FRAME, vg)
             if self.truth_stamps_ns is not None:
                 ts = np.asarray(self.truth_stamps_ns, dtype=np.int64)
                 w.add_topic("/truth/imu_state", "nav_msgs/msg/Odometry")

@@ -189,6 +189,21 @@ def test_imu_on_gyro_stamps_with_accel_interpolated(tmp_path: Path) -> None:
     assert np.allclose(imu.a, np.array([0.1, -9.8, 0.2]) + 0.001 * frac[:, None], atol=1e-12)
 
 
+def test_united_copy_topic_held_accelerometer_dropped(tmp_path: Path) -> None:
+    """realsense-ros ``copy``: each accelerometer value repeats at the gyro stamps until the next one;
+    it counts at its first appearance, and is interpolated onto the gyro stamps from there."""
+    spec = SmallLog(united_copy=True)
+    imu = open_vio_input(spec.write(tmp_path / "a.mcap")).imu
+    ta, tg = spec.accel_stamps(), spec.gyro_stamps()
+    acc = np.tile([0.1, -9.8, 0.2], (len(ta), 1)) + 0.001 * np.arange(len(ta))[:, None]
+    first = tg[np.searchsorted(tg, ta)[1:]]  # first gyro stamp at or after each accelerometer sample but the first
+    t_first = (first - T0).astype(float)
+    inside = (tg >= first[0]) & (tg <= first[-1])
+    expect = np.stack([np.interp((tg[inside] - T0).astype(float), t_first, acc[1:, j]) for j in range(3)], axis=1)
+    assert np.array_equal(imu.t, tg[inside] // 10**9 + (tg[inside] % 10**9) * 1e-9)
+    assert np.allclose(imu.a, expect, atol=1e-12)
+
+
 def test_kalibr_calibration_and_imu_yaml(tmp_path: Path) -> None:
     log = SmallLog().write(tmp_path / "a.mcap")
     (tmp_path / "chain.yaml").write_text(CAMCHAIN)
