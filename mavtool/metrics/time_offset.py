@@ -14,8 +14,11 @@ Method (docs/methods.md §3.9, "time offset between clocks"):
    ``-max_lag .. +max_lag`` in steps of h (masked sums by FFT, over the overlap only), its
    peak refined by a parabola through the peak and its neighbours.
 3. Fine: the slower trajectory keeps its own samples: rates between samples k and k + s about
-   h apart, for every k (overlapping windows that share no end sample); the faster one is
-   slerp-resampled over the same spans shifted by tau, and the sum of squared differences
+   h apart, for every k (overlapping windows that share no end sample); the faster one, its
+   orientations first averaged over about one step of the slower (a symmetric tangent-space
+   mean: white noise interpolated at a shifted phase would make the cost ripple with the phase
+   by more than the signal's curvature), is slerp-resampled over the same spans shifted by
+   tau, and the sum of squared differences
    ``S(tau) = sum_k (w_slow,k - w_fast(t_k +- tau))^2`` is evaluated at 41 offsets evenly
    within one step h of the coarse peak (on the samples that overlap for all of them). A
    least-squares parabola through S gives a vertex; the same again within h / 4 of it gives
@@ -39,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from mavtool.geometry import FloatArray, rotation_angle
-from mavtool.lie import interpolate_poses
+from mavtool.lie import interpolate_poses, so3_exp, so3_log
 from mavtool.metrics.checks import EvalInputError
 from mavtool.trajectory import Trajectory
 
@@ -198,6 +201,24 @@ def _rates_at(t: FloatArray, T: FloatArray, mid: FloatArray, span: FloatArray) -
     return np.asarray(rotation_angle(np.swapaxes(A[:, :3, :3], -1, -2) @ B[:, :3, :3]) / span, dtype=np.float64)
 
 
+def _smoothed(T: FloatArray, m: int) -> FloatArray:
+    """Poses (n, 4, 4) with each orientation replaced by the tangent-space mean of its 2m + 1
+    neighbours (fewer at the ends): symmetric in time, so it blurs noise without a delay."""
+    if m < 1 or len(T) < 3:
+        return T
+    R = T[:, :3, :3]
+    n = len(R)
+    acc = np.zeros((n, 3))
+    cnt = np.zeros(n)
+    for j in range(-m, m + 1):
+        lo, hi = max(0, -j), min(n, n - j)
+        acc[lo:hi] += so3_log(np.swapaxes(R[lo:hi], -1, -2) @ R[lo + j:hi + j])
+        cnt[lo:hi] += 1.0
+    out = T.copy()
+    out[:, :3, :3] = R @ so3_exp(acc / cnt[:, None])
+    return out
+
+
 def _refine(ref: Trajectory, est: Trajectory, tau0: float, h: float, ncc: float) -> TimeOffset:
     """The SSD parabola within one step of ``tau0``, then within a quarter step of its vertex,
     and the curvature std (module steps 3-4).
@@ -208,7 +229,9 @@ def _refine(ref: Trajectory, est: Trajectory, tau0: float, h: float, ncc: float)
     slow, fast, sign = (est, ref, 1.0) if est_slow else (ref, est, -1.0)
     mid, span, y = _native_rates(slow, h)
     ft, first = np.unique(fast.t, return_index=True)
-    fT = fast.T_W_X[first]
+    # the faster one's orientations averaged over about one step of the slower: interpolating
+    # raw noisy samples at the shifted times makes the cost ripple with the sampling phase
+    fT = _smoothed(fast.T_W_X[first], round(0.5 * median_step(slow) / median_step(fast)) if len(ft) > 1 else 0)
     bracket = sign * np.array([[tau0 - h], [tau0 + h]])
     inside = (mid - 0.5 * span + bracket >= ft[0]).all(axis=0) & (mid + 0.5 * span + bracket <= ft[-1]).all(axis=0)
     mid, span, y = mid[inside], span[inside], y[inside]

@@ -34,6 +34,9 @@ class ImuParams(Params):
             (EuRoC V1_01 at rest with propellers idling: <= 0.013; at take-off 0.07).
         still_accel_std: largest per-axis std of the accelerometer block means in a still
             window, m/s^2 (EuRoC V1_01 at rest: <= 0.14; at take-off 0.5-1).
+        still_image_px: a still window also needs the left images at its start and end to agree:
+            median corner motion below this, pixels (an IMU cannot tell rest from flight at
+            constant velocity).
         init_accel_bias_std: prior std of the accelerometer bias per axis, m/s^2 (a still IMU
             cannot tell it from tilt; BMI055 data sheet zero-g offset ~0.1 m/s^2).
         init_gyro_bias_floor: smallest std given to the initial gyro bias per axis, rad/s.
@@ -44,7 +47,7 @@ class ImuParams(Params):
 
     LIMITS: ClassVar[Mapping[str, str]] = {
         "gyro_white": "> 0", "gyro_walk": "> 0", "accel_white": "> 0", "accel_walk": "> 0",
-        "gravity": "> 0", "still_window": "> 0", "still_block": "> 0", "still_gyro_std": "> 0", "still_accel_std": "> 0",
+        "gravity": "> 0", "still_window": "> 0", "still_block": "> 0", "still_gyro_std": "> 0", "still_accel_std": "> 0", "still_image_px": "> 0",
         "init_accel_bias_std": ">= 0", "init_gyro_bias_floor": ">= 0", "init_velocity_std": ">= 0",
         "init_position_std": ">= 0", "init_yaw_std": ">= 0",
     }
@@ -58,6 +61,7 @@ class ImuParams(Params):
     still_block: float = 0.05
     still_gyro_std: float = 0.02
     still_accel_std: float = 0.2
+    still_image_px: float = 1.0
     init_accel_bias_std: float = 0.1
     init_gyro_bias_floor: float = 1e-4
     init_velocity_std: float = 0.01
