@@ -104,7 +104,7 @@ class FilterParams(Params):
     max_clones: int = 12
     min_track: int = 3
     max_update_features: int = 80
-    feature_sigma_px: float = 0.5
+    feature_sigma_px: float = 0.7
     fej: bool = True
     zupt: bool = True
     zupt_max_disparity_px: float = 0.3

@@ -73,7 +73,7 @@ def test_pose_nees_over_monte_carlo_runs() -> None:
     nees = []
     for seed in range(runs):
         world = make_world(FLIGHT, 4.0, seed=seed, imu_noise=BMI055, pixel_sigma=0.5, n_points=800)
-        _, out = run(world, VioParams())
+        _, out = run(world, VioParams(filter=FilterParams(feature_sigma_px=0.5)))
         o = out[-1]
         e = np.concatenate([o["dth"], o["dp"]])
         nees.append(float(e @ np.linalg.solve(o["P"], e)))
