@@ -321,7 +321,7 @@ def with_overrides(params: P, items: typing.Iterable[str], source: str = "--set"
     """``params`` with ``section.name=value`` (or ``name=value``) overrides; values are YAML scalars."""
     import yaml
 
-    out: Any = params
+    parsed: list[tuple[list[str], Any]] = []
     for item in items:
         key, sep, raw = item.partition("=")
         path = [k.strip() for k in key.split(".")]
@@ -331,10 +331,21 @@ def with_overrides(params: P, items: typing.Iterable[str], source: str = "--set"
             value = yaml_scalar(raw)
         except (yaml.YAMLError, ValueError, TypeError, OverflowError, IndexError, KeyError, AttributeError, RecursionError):
             value = raw
-        try:
-            out = _replace_path(out, path, value)
-        except ParamError as exc:
-            raise exc.within(None, source) from exc
+        parsed.append((path, value))
+    # in the given order; an override refused by a rule between fields (min <= max) is retried
+    # after the others, so "--set a.min=6 --set a.max=10" works in either order
+    out: Any = params
+    while parsed:
+        left, errors = [], []
+        for path, value in parsed:
+            try:
+                out = _replace_path(out, path, value)
+            except ParamError as exc:
+                errors.append(exc)
+                left.append((path, value))
+        if len(left) == len(parsed):
+            raise errors[0].within(None, source) from errors[0]
+        parsed = left
     return typing.cast(P, out)
 
 

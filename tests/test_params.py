@@ -226,3 +226,16 @@ def test_a_required_field_missing_from_a_document() -> None:
     with pytest.raises(ParamError, match="rate_hz = None: is required by NeedsRate"):
         params_from_mapping(NeedsRate, {})
     assert params_from_mapping(NeedsRate, {"rate_hz": 200}).rate_hz == 200.0
+
+
+def test_overrides_bound_by_a_rule_between_fields_apply_in_either_order() -> None:
+    from mavtool.vio.params import VioParams
+
+    for items in (["frontend.min_per_cell=6", "frontend.max_per_cell=10"],
+                  ["frontend.max_per_cell=10", "frontend.min_per_cell=6"]):
+        p = with_overrides(VioParams(), items)
+        assert (p.frontend.min_per_cell, p.frontend.max_per_cell) == (6, 10)
+    with pytest.raises(ParamError, match="min_per_cell"):
+        with_overrides(VioParams(), ["frontend.min_per_cell=6"])
+    with pytest.raises(ParamError, match="nope"):  # the failing override is named, not one that later applied
+        with_overrides(VioParams(), ["frontend.min_per_cell=6", "frontend.nope=1", "frontend.max_per_cell=10"])
