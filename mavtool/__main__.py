@@ -9,6 +9,12 @@ from __future__ import annotations
 import os
 import sys
 
+# mavtool's matrices are small (the VIO's <= 100 x 100): OpenBLAS threads cost more than they
+# give there (mavtool vio on 2 cores: filter median 22 ms with threads, 6 ms without). Before
+# numpy is imported; a value the user set is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 
 def main() -> None:
     from mavtool import interrupt
