@@ -517,10 +517,11 @@ def _log_argv(cmd: str, log: str) -> tuple[str, ...]:
         "plan-replay": ("plan", "replay", log, "--no-jit"),
         "calib-mocap": ("calib-mocap", log, "--quiet"),
         "sysid": ("sysid", log),
+        "vio": ("vio", log, "--quiet"),
     }[cmd]
 
 
-LOG_COMMANDS = ("info", "vio-eval", "allan", "detect", "plan-replay", "calib-mocap", "sysid")
+LOG_COMMANDS = ("info", "vio-eval", "allan", "detect", "plan-replay", "calib-mocap", "sysid", "vio")
 
 #: a valid command line per command (the baseline the bad cases change one thing of)
 BASE: dict[str, tuple[str, ...]] = {
@@ -536,6 +537,7 @@ BASE: dict[str, tuple[str, ...]] = {
     "plan-replay": ("plan", "replay", SO, "--no-jit"),
     "calib-mocap": ("calib-mocap", CAL, "--quiet"),
     "sysid": ("sysid", SYS),
+    "vio": ("vio", VIO, "--calib", "truth", "--quiet"),
 }
 
 
@@ -556,7 +558,7 @@ def cases_bad_logs() -> Iterator[Case]:
             yield Case(f"{cmd}-badlog-{_slug(name)}", "damaged-log", _log_argv(cmd, f"{FX}/bad/{name}"), 3,
                        mentions=(name,))
     # a log of the wrong format (a text file, a trajectory given as a log)
-    for cmd in ("info", "detect", "plan-replay", "calib-mocap", "sysid"):
+    for cmd in ("info", "detect", "plan-replay", "calib-mocap", "sysid", "vio"):
         yield Case(f"{cmd}-badlog-trajectory-as-log", "damaged-log", _log_argv(cmd, GT), 3)
         yield Case(f"{cmd}-badlog-yaml-as-log", "damaged-log", _log_argv(cmd, f"{FX}/cfg_list.yaml"), 3)
 
