@@ -9,6 +9,7 @@ reads as a failed gate.
 
 from __future__ import annotations
 
+import re
 import string
 from collections.abc import Callable
 from os import PathLike
@@ -21,6 +22,16 @@ EXIT_BAD_INPUT = 3
 EXIT_INTERNAL = 4
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
+
+
+_NAME = re.compile(r"\{([a-z_][a-z0-9_]*)\}")
+
+
+def spell_names(text: str, spell: Callable[[str], str | None]) -> str:
+    """``text`` with each ``{name}`` (a library parameter, as in a hint) spelt by ``spell``; a name
+    it cannot spell (None) stays as the bare parameter name. Warnings name their remedies this way
+    so that each command shows its own option (``--rpe-delta``) or the key of its config file."""
+    return _NAME.sub(lambda m: spell(m.group(1)) or m.group(1), text)
 
 
 class BadInput(Exception):

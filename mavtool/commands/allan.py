@@ -43,8 +43,8 @@ def allan(log: str, accel_topic: str | None, gyro_topic: str | None, imu_topic: 
     from mavtool.calib.allan_analysis import AllanParams, allan_from_path
     from mavtool.calib.allan_kalibr import write_kalibr_yaml
     from mavtool.calib.allan_report import result_to_json, summary_tables, write_curve_csv
-    from mavtool.commands.messages import echo_warnings
-    from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.commands.messages import echo_warnings, write_document
+    from mavtool.io.output import Output, guard_outputs
 
     if yaml_path is None and out_dir is not None:
         yaml_path = str(Path(out_dir) / "imu.yaml")
@@ -64,7 +64,7 @@ def allan(log: str, accel_topic: str | None, gyro_topic: str | None, imu_topic: 
     click.echo(summary_tables(result, rostopic))
     echo_warnings(result.warnings)
     if json_path:
-        write_json(json_path, result_to_json(result, rostopic))
+        write_document(json_path, result_to_json(result, rostopic))
     if yaml_path:
         write_kalibr_yaml(yaml_path, result, rostopic)
     if out_dir:

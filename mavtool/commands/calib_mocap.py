@@ -41,9 +41,9 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
     from mavtool.calib.mocap import CalibMocapParams, read_transform_file
     from mavtool.calib.mocap_calibrate import calibrate_mocap, write_calibration_yaml
     from mavtool.calib.mocap_pattern import PatternSpec
-    from mavtool.commands.messages import echo_warnings
+    from mavtool.commands.messages import echo_warnings, write_document
     from mavtool.errors import ParamError, UsageError
-    from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.io.output import Output, guard_outputs
     from mavtool.table import render_table
 
     guard_outputs(
@@ -93,7 +93,7 @@ def calib_mocap(log: Path, image_topic: str | None, camera_body: str | None, lan
                                 [["z = 0", f.rms_before_m, f.rms_after_m, f.n_points, f.n_frames]]))
     echo_warnings(res.warnings)
     if json_path:
-        write_json(json_path, d)
+        write_document(json_path, d)
     if yaml_path:
         write_calibration_yaml(yaml_path, res)
     if out_dir:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import click
 
-from mavtool.commands.messages import echo_warnings
+from mavtool.commands.messages import echo_warnings, write_document
 from mavtool.errors import BadInput
 
 if TYPE_CHECKING:
@@ -118,7 +118,7 @@ def detect(
 ) -> None:
     """Detect obstacles as cubes in the depth images of LOG (U-depth map), track them with a
     Kalman filter, and evaluate against obstacle ground truth when the log has it."""
-    from mavtool.io.output import Output, guard_outputs, make_dirs, write_json
+    from mavtool.io.output import Output, guard_outputs, make_dirs
     from mavtool.params import params_from_yaml, with_overrides
     from mavtool.perception.detection_gates import check_gates
     from mavtool.perception.params import ObstacleParams
@@ -166,7 +166,7 @@ def detect(
     if writer is not None:
         writer.close()
     if json_path is not None:
-        write_json(json_path, run.to_dict())
+        write_document(json_path, run.to_dict())
     if out_dir is not None:
         from mavtool.perception.plots import plot_facades, plot_runtime, plot_topview
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from mavtool.commands.messages import write_document
 from mavtool.commands.options import InputPath
 
 
@@ -19,10 +20,10 @@ def info(log: str, json_path: str | None) -> None:
     name the log itself, a file inside a log folder or the log's sidecar.
     """
     from mavtool.io.log_info import log_summary, render_summary
-    from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.io.output import Output, guard_outputs
 
     guard_outputs([log], [Output("--json", json_path)])
     summary = log_summary(log)
     if json_path:
-        write_json(json_path, summary)
+        write_document(json_path, summary)
     click.echo(render_summary(summary))

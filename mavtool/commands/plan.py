@@ -6,6 +6,7 @@ import math
 
 import click
 
+from mavtool.commands.messages import write_document
 from mavtool.commands.options import InputPath
 
 SCENARIO_NAMES = ("forest", "two-humans", "corridor")
@@ -70,7 +71,7 @@ def sim(
     solver failures; then a summary. --out writes distance_time.png (Fig. 6a),
     distance_hist.png (Fig. 6b), solve_times.png (Fig. 6c) and top_view.png.
     """
-    from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.io.output import Output, guard_outputs
     from mavtool.plan.jit_cache import with_jit
     from mavtool.plan.params import load_plan_params
     from mavtool.plan.run_plots import PLOT_NAMES
@@ -93,7 +94,7 @@ def sim(
                         keep_plans=mcap_path is not None, show_progress=True, perception=perception)
     batch = SimBatch(scenario, solver_name, perception, params, results)
     if json_path:
-        write_json(json_path, batch.to_dict())
+        write_document(json_path, batch.to_dict())
     if mcap_path:
         from mavtool.plan.mcap_out import write_runs_mcap
 
@@ -137,7 +138,7 @@ def replay(log: str, goal: str | None, solver: str | None, jit: bool | None, par
     """
     import numpy as np
 
-    from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.io.output import Output, guard_outputs
     from mavtool.plan.jit_cache import with_jit
     from mavtool.plan.params import load_plan_params
     from mavtool.plan.replay import replay_log, replay_to_json, write_replay_mcap
@@ -156,7 +157,7 @@ def replay(log: str, goal: str | None, solver: str | None, jit: bool | None, par
                      step_progress=lambda it, n: progress(it, n, "plan replay"))
     doc = replay_to_json(res)
     if json_path:
-        write_json(json_path, doc)
+        write_document(json_path, doc)
     if mcap_path:
         write_replay_mcap(mcap_path, res, params.mpc.dt)
     sm = doc["summary"]

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from mavtool.commands.messages import write_document
 from mavtool.sim.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
@@ -85,7 +86,6 @@ def synth(
     if special:
         _special(scenario, out, opts, json_path)
         return
-    from mavtool.io.output import write_json
     from mavtool.sim.generate import synthesize
     from mavtool.sim.log_budget import check_need, scene_need
     from mavtool.sim.scenarios import get_scenario
@@ -111,7 +111,7 @@ def synth(
     )
     click.echo(f"truth: {summary.truth_path}")
     if json_path is not None:
-        write_json(json_path, summary.to_dict())
+        write_document(json_path, summary.to_dict())
 
 
 @contextmanager
@@ -176,7 +176,6 @@ def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | Non
     import importlib
     import time
 
-    from mavtool.io.output import write_json
     from mavtool.io.truth import sidecar_path
     from mavtool.sim.generate import SynthSummary
     from mavtool.sim.log_budget import calib_need, check_need, sysid_need
@@ -208,4 +207,4 @@ def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | Non
     click.echo(render_table(["scenario", "seed", "log s", "wall s", "real-time factor"], [[scenario, opts.seed, duration_s, wall, summary.realtime_factor]]))
     click.echo(f"truth: {summary.truth_path}")
     if json_path is not None:
-        write_json(json_path, summary.to_dict())
+        write_document(json_path, summary.to_dict())

@@ -28,8 +28,8 @@ def sysid(log: Path, cmd_topic: str | None, body: str | None, config: str | None
     stderr and listed under "warnings" in the JSON."""
     from mavtool.calib.sysid import SysidParams, identify, write_model_yaml
     from mavtool.calib.sysid_read import read_sysid_inputs
-    from mavtool.commands.messages import echo_warnings
-    from mavtool.io.output import Output, guard_outputs, write_json
+    from mavtool.commands.messages import echo_warnings, write_document
+    from mavtool.io.output import Output, guard_outputs
     from mavtool.table import render_table
     from mavtool.vehicle.params import TABLE_A3, BebopParams
 
@@ -52,7 +52,7 @@ def sysid(log: Path, cmd_topic: str | None, body: str | None, config: str | None
     click.echo(render_table(["validation", "R^2", "RMSE"], vrows, title=f"held-out {res.n_val} samples (rad, m/s)"))
     echo_warnings(res.warnings)
     if json_path:
-        write_json(json_path, res.to_dict())
+        write_document(json_path, res.to_dict())
     if params_yaml:
         write_model_yaml(params_yaml, res)
     if out_dir:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import click
 
-from mavtool.commands.messages import echo_warnings, say
+from mavtool.commands.messages import echo_warnings, say, write_document
 from mavtool.commands.options import InputPath
 from mavtool.errors import BadInput, UsageError
 
@@ -111,6 +111,7 @@ def log_duration(inp: VioInput) -> float | None:
 @click.option("--mcap-out", type=click.Path(path_type=Path),
               help="Write nav_msgs/Odometry with covariance on /vio/odometry and a nav_msgs/Path on /vio/path (MCAP, Foxglove).")
 @click.option("--eval", "gt", metavar="GT", help="Evaluate against this ground truth as vio-eval does: a trajectory file or LOG:TOPIC (e.g. run.mcap:/truth/imu_state).")
+@click.option("--gt-extrinsic", type=click.Path(), help="With --eval: T_M_C, the left camera in the ground truth's body frame (calib-mocap's output or a synthetic truth JSON); the ground truth is moved to the IMU with it and the VIO's T_I_C1, e.g. to evaluate against the mocap.")
 @click.option("--eval-config", type=click.Path(), help="YAML with vio-eval's evaluation parameters for --eval.")
 @click.option("--fail-ate", type=float, help="Gate (with --eval): exit 1 if the ATE RMSE exceeds this [m].")
 @click.option("--fail-rpe", type=float, help="Gate (with --eval): exit 1 if the mean translational RPE exceeds this [m].")
@@ -127,7 +128,7 @@ def log_duration(inp: VioInput) -> float | None:
 @click.option("--imu-topic", help="United IMU topic (sensor_msgs/Imu with both).  [default: found by role]")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | None, json_path: Path | None,
-        mcap_out: Path | None, gt: str | None, eval_config: str | None, fail_ate: float | None,
+        mcap_out: Path | None, gt: str | None, gt_extrinsic: str | None, eval_config: str | None, fail_ate: float | None,
         fail_rpe: float | None, plot_dir: Path | None, init: str, calib: str | None, imu_calib: str | None,
         time_shift: float | None, left_topic: str | None, right_topic: str | None, accel_topic: str | None,
         gyro_topic: str | None, imu_topic: str | None, quiet: bool) -> None:
@@ -138,23 +139,26 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
     ATE, RPE and scale-error tables.
     """
     from mavtool.commands.vio_eval import resolve_params
+    from mavtool.geometry import se3_inverse
+    from mavtool.io.extrinsics import read_transform
     from mavtool.io.output import Output, guard_outputs
     from mavtool.io.trajsource import source_path
     from mavtool.metrics.trajectory_gates import check_thresholds
     from mavtool.odometry.plots import PLOT_NAMES
 
-    if gt is None and (fail_ate is not None or fail_rpe is not None or eval_config is not None):
-        given = [f for f, v in (("--fail-ate", fail_ate), ("--fail-rpe", fail_rpe), ("--eval-config", eval_config)) if v is not None]
+    if gt is None and (fail_ate is not None or fail_rpe is not None or eval_config is not None or gt_extrinsic is not None):
+        given = [f for f, v in (("--fail-ate", fail_ate), ("--fail-rpe", fail_rpe), ("--eval-config", eval_config),
+                                ("--gt-extrinsic", gt_extrinsic)) if v is not None]
         raise UsageError(f"{', '.join(given)} needs --eval GT (a ground truth to evaluate against)")
     check_thresholds(fail_ate, fail_rpe)
     calib_file = calib if calib is not None and calib != "truth" else None
     guard_outputs(
-        [log, config, calib_file, imu_calib, eval_config, source_path(gt) if gt else None],
+        [log, config, calib_file, imu_calib, eval_config, gt_extrinsic, source_path(gt) if gt else None],
         [Output("--out", out), Output("--json", json_path), Output("--mcap-out", mcap_out, kind="log"),
          Output("--plot", plot_dir, kind="dir", names=PLOT_NAMES)],
     )
     for option, path in (("--config", config), ("--calib", calib_file), ("--imu-calib", imu_calib),
-                         ("--eval-config", eval_config)):
+                         ("--eval-config", eval_config), ("--gt-extrinsic", gt_extrinsic)):
         if path is not None and not Path(path).is_file():
             raise BadInput(path, f"{option}: " + ("is a folder, a file is needed" if Path(path).is_dir() else "no such file"))
     resolve_vio_params(config, overrides, None)  # a bad parameter fails before the log is read
@@ -162,6 +166,7 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
 
     said: list[tuple[str, str]] = []
     gt_traj = load_ground_truth(gt, said) if gt else None  # before the log: a bad GT fails fast
+    T_M_C = read_transform(gt_extrinsic) if gt_extrinsic else None
 
     from mavtool.odometry.run import run_vio_log
     from mavtool.odometry.sources import open_vio_input
@@ -174,6 +179,8 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
     result = run_vio_log(inp, params, init=cast("InitMethod", init), show_progress=not quiet)
     wall = time.perf_counter() - wall0
 
+    if gt_traj is not None and T_M_C is not None:  # T_W_I = T_W_M T_M_C T_C1_I
+        gt_traj = gt_traj.right_multiplied(T_M_C @ se3_inverse(inp.calibration.T_I_C1))
     evaluation = None
     if gt is not None and gt_traj is not None and eval_params is not None:
         evaluation = evaluate_estimate(gt, gt_traj, result.trajectory("vio"), eval_params, log)
@@ -218,10 +225,9 @@ def _write_outputs(result: VioResult, inp: VioInput, wall: float, *, out: Path |
 
         eval_doc = report_dict(gt, gt_traj, [evaluation], eval_params)
     if json_path is not None:
-        from mavtool.io.output import write_json
 
         written["json"] = str(json_path)
-        write_json(json_path, vo.vio_document(result, input_info=input_doc(inp), realtime_info=rt,
+        write_document(json_path, vo.vio_document(result, input_info=input_doc(inp), realtime_info=rt,
                                               eval_doc=eval_doc, outputs=written))
     click.echo(vo.render_summary(result, f"mavtool vio: {inp.path}", rt["factor"]))
     if evaluation is not None and gt_traj is not None and eval_params is not None:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from mavtool.commands.messages import say
+from mavtool.commands.messages import say, write_document
 from mavtool.errors import BadInput, ParamError, UsageError
 
 if TYPE_CHECKING:
@@ -215,9 +215,8 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
 
     click.echo(render_report(gt_traj, results, params))
     if json_path:
-        from mavtool.io.output import write_json
 
-        write_json(json_path, report_dict(gt, gt_traj, results, params))
+        write_document(json_path, report_dict(gt, gt_traj, results, params))
     if plot_dir:
         from mavtool.metrics.trajectory_plots import plot_evaluation
 

@@ -222,7 +222,7 @@ def alignment_warnings(q: AlignQuality, method: str, n_matched: int) -> list[str
     """Warnings of an :class:`AlignQuality` of a window out of ``n_matched`` poses: rotation or scale poorly determined."""
     out: list[str] = []
     what = "the rotation about z" if method == "posyaw" else "the rotation"
-    hint = ("align over more poses with motion (--n-align)" if q.n < n_matched
+    hint = ("align over more poses with motion ({n_align})" if q.n < n_matched
             else "the window holds all matched poses: the trajectory has too little motion for it")
     if q.rot_sigma_deg == float("inf"):
         motion = "move horizontally" if method == "posyaw" else "move off one line"
@@ -248,14 +248,14 @@ def rpe_warnings(n_pairs: int, delta: float, unit: str) -> list[str]:
     if n_pairs >= RPE_MIN_PAIRS:
         return []
     return [f"RPE over {delta:g} {unit} from only {n_pairs} pair{'s' if n_pairs != 1 else ''} (fewer than {RPE_MIN_PAIRS}):"
-            " weak statistics; a shorter --rpe-delta or --all-pairs gives more"]
+            " weak statistics; a shorter {rpe_delta} or {all_pairs} gives more"]
 
 
 def scale_warnings(se: ScaleError, n_matched: int) -> list[str]:
     """Warnings on a scale error over ``n_matched`` associated poses: too few poses, near-zero paths."""
     k = se.k
     if n_matched < k + 1:
-        return [f"no scale error: K = {k} sub-trajectories need at least {k + 1} matched poses, {n_matched} matched (--scale-k)"]
+        return [f"no scale error: K = {k} sub-trajectories need at least {k + 1} matched poses, {n_matched} matched ({{scale_k}})"]
     d_ref = se.ref_lengths
     total = float(d_ref.sum())
     if total <= STILL_M:

@@ -20,12 +20,13 @@ Method (docs/methods.md §3.9, "time offset between clocks"):
    by more than the signal's curvature), is slerp-resampled over the same spans shifted by
    tau, and the sum of squared differences
    ``S(tau) = sum_k (w_slow,k - w_fast(t_k +- tau))^2`` is evaluated at 41 offsets evenly
-   within one step h of the coarse peak (on the samples that overlap for all of them). A
-   least-squares parabola through S gives a vertex; the same again within h / 4 of it gives
-   tau (a fit, not a line search: interpolating noisy samples leaves a ripple in S).
+   within one step h of the coarse peak (on the samples that overlap for all of them); its
+   smallest sample (not on the bracket's edge) is the centre of a least-squares parabola
+   through S within h / 4, whose vertex is tau.
 4. Uncertainty: ``std = sqrt(2 sigma^2 / S'')`` with ``S''`` the last parabola's curvature and
-   ``sigma^2 = S(tau) / (n - 1)`` the residual variance, scaled by ``(1 + rho) / (1 - rho)``
-   for the lag-1 autocorrelation rho of the residuals (fewer independent samples than n).
+   ``sigma^2 = S(tau) / (n - 1)`` the residual variance, scaled by the residuals' integrated
+   autocorrelation time (fewer independent samples than n). An offset whose std exceeds a
+   quarter of the rate window h is refused as not determined.
 
 Errors (:class:`~mavtool.metrics.checks.EvalInputError`): an overlap shorter than
 :data:`MIN_OVERLAP_S`, fewer than :data:`MIN_SAMPLES` rate samples, a ground-truth rate
@@ -59,6 +60,8 @@ MIN_RATE_STD = 0.05
 #: the normalised cross-correlation must reach this at its peak
 MIN_PEAK_NCC = 0.3
 METHOD = "angular-rate xcorr+refine"
+#: an offset whose 1-sigma exceeds this many rate windows h is not determined
+MAX_STD_STEPS = 0.25
 #: offsets the SSD is evaluated at, evenly over +-1 step around the coarse peak
 _N_TAUS = 41
 
@@ -250,18 +253,45 @@ def _refine(ref: Trajectory, est: Trajectory, tau0: float, h: float, ncc: float)
             return float(taus[np.argmin(cost)]), 0.0
         return centre + float(np.clip(-c1 / (2.0 * c2), -0.75 * half, 0.75 * half)), 2.0 * float(c2)
 
-    tau1, _ = vertex(tau0, h)
-    tau, curv = vertex(tau1, 0.25 * h)
+    # a grid search over +-h of the coarse peak (the averaged orientations leave S smooth), then
+    # the parabola within a quarter step of its best sample
+    taus = tau0 + np.linspace(-h, h, _N_TAUS)
+    cost = np.array([float(r @ r) for r in map(residuals, taus)])
+    k = int(np.argmin(cost))
+    if k in (0, _N_TAUS - 1):
+        raise EvalInputError("the time offset is not determined: the angular-rate differences have no minimum within"
+                             f" one rate window ({h * 1e3:.0f} ms) of the correlation peak ({tau0 * 1e3:+.1f} ms)",
+                             hint="give {t_offset} in seconds")
+    tau, curv = vertex(float(taus[k]), 0.25 * h)
     r = residuals(tau)
     n = len(r)
     sigma2 = float(r @ r) / max(n - 1, 1)
-    rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if n > 2 and np.std(r) > 0 else 0.0
     if not curv > 0:
         raise EvalInputError("the time offset is not determined: the angular-rate differences have no minimum near"
                              f" the correlation peak ({tau * 1e3:+.1f} ms; too little rotation over the overlap)",
                              hint="give {t_offset} in seconds")
-    std = float(np.sqrt(2.0 * sigma2 / curv * (1.0 + rho) / (1.0 - rho)))
+    std = float(np.sqrt(2.0 * sigma2 / curv * correlation_time(r)))
+    if std > MAX_STD_STEPS * h:
+        raise EvalInputError(f"the time offset is not determined: {tau * 1e3:+.1f} ms +- {std * 1e3:.1f} ms, more than"
+                             f" {MAX_STD_STEPS:g} of the {h * 1e3:.0f} ms rate window (too little rotation over the overlap)",
+                             hint="give {t_offset} in seconds")
     return TimeOffset(float(tau), std, METHOD, ncc)
+
+
+def correlation_time(r: FloatArray) -> float:
+    """Integrated autocorrelation time of the residuals ``r`` (>= 1): 1 + 2 sum of the
+    autocorrelations up to the first one at or below zero. n samples count as n / tau
+    independent ones (neighbouring rate windows and the averaged orientations correlate them)."""
+    r = np.asarray(r, np.float64) - np.mean(r)
+    n = len(r)
+    if n < 3 or not np.any(r):
+        return 1.0
+    f = np.fft.rfft(r, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n]
+    acf = acf / acf[0]
+    stop = np.flatnonzero(acf[1:] <= 0.0)
+    m = int(stop[0]) + 1 if stop.size else n
+    return float(max(1.0, 1.0 + 2.0 * np.sum(acf[1:m])))
 
 
 __all__ = ["MAX_LAG_S", "METHOD", "MIN_RATE_STD", "RateSeries", "TimeOffset", "estimate_time_offset", "rate_series"]

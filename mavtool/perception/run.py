@@ -265,8 +265,8 @@ def run_detection(
         if truth == "mocap" or (truth == "auto" and not use_markers):
             bodies = obstacle_bodies(log, path, obstacle_sizes, truth_meta, required=truth == "mocap")
         elif obstacle_sizes is not None:
-            why = f"the ground truth is {TRUTH_OBSTACLES}" if use_markers else "--truth is none"
-            run.warnings.append(f"{obstacle_sizes} is not used: {why} (mocap bodies are the truth with --truth mocap)")
+            why = f"the ground truth is {TRUTH_OBSTACLES}" if use_markers else "{truth} is none"
+            run.warnings.append(f"{obstacle_sizes} is not used: {why} (mocap bodies are the truth with {{truth}} mocap)")
         topics = [dtopic] + ([TRUTH_OBSTACLES] if use_markers else []) + ([choice.topic] if choice.topic else [])
         step = ObstaclePerception(camera, par, detect_kernels, track_kernels)
         last_ns: int | None = None

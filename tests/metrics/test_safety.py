@@ -204,7 +204,7 @@ def test_alignment_quality_closed_form(method: str, dof: int) -> None:
     q = alignment_quality(x, y, align(x, y, method, None))  # type: ignore[arg-type]
     assert q.rot_sigma_deg > ALIGN_ROT_SIGMA_WARN_DEG
     (w,) = [w for w in alignment_warnings(q, method, n) if "rotation" in w]
-    assert "window holds all matched poses" in w  # no --n-align hint when the window is everything
+    assert "window holds all matched poses" in w  # no {n_align} hint when the window is everything
 
 
 def test_alignment_on_a_line_is_not_determined() -> None:
@@ -213,7 +213,7 @@ def test_alignment_on_a_line_is_not_determined() -> None:
     q = alignment_quality(p, p, al)
     assert q.rot_sigma_deg == float("inf")
     (w,) = alignment_warnings(q, "se3", 80)
-    assert "do not move off one line" in w and "--n-align" in w
+    assert "do not move off one line" in w and "{n_align}" in w
 
 
 def hover_start(hover_s: float, seed: int) -> tuple[Trajectory, Trajectory]:
@@ -238,7 +238,7 @@ def test_hover_start_warns_and_aligning_over_all_poses_does_not() -> None:
     angle = np.degrees(Rotation.from_matrix(res.alignment.R).magnitude())
     assert angle > 5.0  # the misalignment the issue saw
     (w,) = res.warnings
-    assert "alignment poorly determined" in w and "--n-align" in w
+    assert "alignment poorly determined" in w and "{n_align}" in w
     res = evaluate(gt, est, EvalParams(n_align=None))
     assert res.warnings == ()
     assert np.degrees(Rotation.from_matrix(res.alignment.R).magnitude()) < 0.2
