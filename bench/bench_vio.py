@@ -31,6 +31,8 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from mavtool.vio.result import VioResult  # noqa: E402
+
 GOAL_MEDIAN = 0.22  # median time per pair / frame period
 GOAL_P95 = 0.5  # p95 time per pair / frame period
 GOAL_RTF = 3.0  # log seconds / wall seconds of the whole run
@@ -48,9 +50,9 @@ def pin_one_core() -> str:
 
 def vio_lab_log(cache: Path, duration: float, seed: int) -> Path:
     """The cached vio-lab log of ``duration`` s and ``seed`` (generated when absent)."""
+    from mavtool.io.truth import sidecar_path
     from mavtool.sim.generate import SynthOptions, synthesize
     from mavtool.sim.scenarios import get_scenario
-    from mavtool.io.truth import sidecar_path
 
     out = cache / f"vio-lab-{duration:g}s-seed{seed}.mcap"
     if out.is_file() and sidecar_path(out).is_file():
@@ -65,17 +67,21 @@ def vio_lab_log(cache: Path, duration: float, seed: int) -> Path:
     return out
 
 
-def run(log: Path) -> tuple[object, float, float, float]:
-    """``run_vio_log`` over ``log``: the result, its wall and CPU seconds and the log's length, s."""
-    from mavtool.odometry.input import read_vio_input
+def run(log: Path) -> tuple[VioResult, float, float, float]:
+    """``run_vio_log`` over ``log`` as ``mavtool vio LOG`` runs it (the input's IMU noise densities,
+    init auto): the result, its wall and CPU seconds and the log's length (the IMU record's), s."""
     from mavtool.odometry.run import run_vio_log
+    from mavtool.odometry.sources import open_vio_input
     from mavtool.vio.params import VioParams
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    inp = read_vio_input(log)
-    res = run_vio_log(inp, VioParams())
+    inp = open_vio_input(log)
+    w, h = inp.calibration.left.camera.width, inp.calibration.left.camera.height
+    if (w, h) != RESOLUTION:
+        print(f"note: the log's images are {w}x{h}, not {RESOLUTION[0]}x{RESOLUTION[1]}")
+    res = run_vio_log(inp, VioParams(imu=inp.imu_params) if inp.imu_params else VioParams())
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    return res, wall, cpu, float(inp.duration)
+    return res, wall, cpu, float(inp.imu.t[-1] - inp.imu.t[0])
 
 
 def goal(ok: bool) -> str:
@@ -102,9 +108,9 @@ def main() -> int:
         return 2
     print(f"{pinned}; load average before: {os.getloadavg()[0]:.2f} (other work on the machine lowers the wall-clock numbers)")
     res, wall, cpu, duration = run(log)
-    fe = np.asarray(res.front_end_ms, dtype=np.float64)  # type: ignore[attr-defined]
-    fi = np.asarray(res.filter_ms, dtype=np.float64)  # type: ignore[attr-defined]
-    t = np.asarray(res.t, dtype=np.float64)  # type: ignore[attr-defined]
+    fe = np.asarray(res.front_end_ms, dtype=np.float64)
+    fi = np.asarray(res.filter_ms, dtype=np.float64)
+    t = np.asarray(res.t, dtype=np.float64)
     if t.size < 2:
         print(f"{log}: {t.size} frames processed, nothing to time")
         return 2

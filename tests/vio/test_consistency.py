@@ -112,7 +112,9 @@ def tau_int(x: FloatArray) -> float:
     """Integrated autocorrelation time (samples) of a zero-mean series (Sokal's window)."""
     x = np.asarray(x, dtype=np.float64)
     n = x.size
-    rho = np.correlate(x, x, "full")[n - 1:] / max(float(np.dot(x, x)), 1e-300)
+    spec = np.fft.rfft(x, 2 * n)
+    acov = np.fft.irfft(spec * np.conj(spec), 2 * n)[:n]
+    rho = acov / max(float(acov[0]), 1e-300)
     taus = 1.0 + 2.0 * np.cumsum(rho[1:n // 2])
     window = np.flatnonzero(np.arange(1, n // 2) >= 5.0 * taus)
     tau = taus[window[0]] if window.size else taus[-1] if taus.size else 1.0
