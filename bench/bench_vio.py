@@ -2,15 +2,18 @@
 
 1. Per stereo pair at 424x240: the median and p95 of the processing time (front end + filter,
    ``VioResult.front_end_ms + filter_ms``) over the frame period (the log's, 66.7 ms at 15 Hz);
-   goals median <= 0.22 and p95 <= 0.5. The split between front end and filter is printed.
-2. The whole ``run_vio_log`` over a vio-lab log (reading and decoding the log, initialisation,
-   front end, filter, everything the command does but writing its outputs) as a real-time
-   factor: log seconds / wall seconds; goal >= 3. The CPU-time factor is printed beside it (on a
-   shared machine other jobs lower the wall-clock one).
+   goals median <= 0.22 and p95 <= 0.5. The split between front end and filter is printed. On
+   one core the input's read-ahead thread (decoding the next images) shares the core, so these
+   wall times include its share.
+2. The whole run over a vio-lab log, ``open_vio_input`` + ``run_vio_log`` (reading and decoding
+   the log, initialisation, front end, filter: what ``mavtool vio`` does but writing its
+   outputs), as a real-time factor: log seconds / wall seconds; goal >= 3. The CPU-time factor
+   is printed beside it (on a shared machine other jobs lower the wall-clock one), and the time
+   of opening the input alone.
 
 The process is pinned to one core (``os.sched_setaffinity``; OpenMP, BLAS and OpenCV to one
 thread). Without ``--log`` a vio-lab log of ``--duration`` s (``--seed``) is generated once into
-``--cache`` and reused (60 s takes a few minutes). The goals print PASS or FAIL; the exit code is
+``--cache`` and reused (60 s takes about a minute). The goals print PASS or FAIL; the exit code is
 0 unless ``--strict`` and a goal fails.
 
     python bench/bench_vio.py [--log LOG.mcap] [--duration 60] [--seed 0] [--cache DIR] [--strict]
@@ -67,21 +70,23 @@ def vio_lab_log(cache: Path, duration: float, seed: int) -> Path:
     return out
 
 
-def run(log: Path) -> tuple[VioResult, float, float, float]:
+def run(log: Path) -> tuple[VioResult, float, float, float, float]:
     """``run_vio_log`` over ``log`` as ``mavtool vio LOG`` runs it (the input's IMU noise densities,
-    init auto): the result, its wall and CPU seconds and the log's length (the IMU record's), s."""
+    init auto): the result, its wall and CPU seconds, the wall seconds of opening the input (IMU,
+    truth, calibration, stereo stamps) and the log's length (the IMU record's), s."""
     from mavtool.odometry.run import run_vio_log
     from mavtool.odometry.sources import open_vio_input
     from mavtool.vio.params import VioParams
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
     inp = open_vio_input(log)
+    wall_open = time.perf_counter() - wall0
     w, h = inp.calibration.left.camera.width, inp.calibration.left.camera.height
     if (w, h) != RESOLUTION:
         print(f"note: the log's images are {w}x{h}, not {RESOLUTION[0]}x{RESOLUTION[1]}")
     res = run_vio_log(inp, VioParams(imu=inp.imu_params) if inp.imu_params else VioParams())
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    return res, wall, cpu, float(inp.imu.t[-1] - inp.imu.t[0])
+    return res, wall, cpu, wall_open, float(inp.imu.t[-1] - inp.imu.t[0])
 
 
 def goal(ok: bool) -> str:
@@ -107,7 +112,7 @@ def main() -> int:
         print(f"no such log: {log}")
         return 2
     print(f"{pinned}; load average before: {os.getloadavg()[0]:.2f} (other work on the machine lowers the wall-clock numbers)")
-    res, wall, cpu, duration = run(log)
+    res, wall, cpu, wall_open, duration = run(log)
     fe = np.asarray(res.front_end_ms, dtype=np.float64)
     fi = np.asarray(res.filter_ms, dtype=np.float64)
     t = np.asarray(res.t, dtype=np.float64)
@@ -123,7 +128,8 @@ def main() -> int:
         print(f"{name:<18} {med:>10.2f} {p95:>8.2f} {med / period_ms:>14.3f} {p95 / period_ms:>11.3f}")
     med_r, p95_r = float(np.median(total)) / period_ms, float(np.percentile(total, 95)) / period_ms
     rtf, rtf_cpu = duration / wall, duration / cpu
-    print(f"\nwhole run_vio_log: {wall:.1f} s wall, {cpu:.1f} s CPU -> real-time factor {rtf:.2f} (CPU {rtf_cpu:.2f})")
+    print(f"\nwhole run: {wall:.1f} s wall, {cpu:.1f} s CPU -> real-time factor {rtf:.2f} (CPU {rtf_cpu:.2f});"
+          f" of the wall time opening the input {wall_open:.1f} s, run_vio_log {wall - wall_open:.1f} s")
     checks = [
         (f"median per pair / period {med_r:.3f} <= {GOAL_MEDIAN}", med_r <= GOAL_MEDIAN),
         (f"p95 per pair / period {p95_r:.3f} <= {GOAL_P95}", p95_r <= GOAL_P95),
