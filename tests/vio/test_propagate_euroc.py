@@ -55,7 +55,7 @@ import pytest
 from scipy.stats import chi2
 
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix
-from mavtool.io.euroc import EurocImu, EurocTruth, read_euroc
+from mavtool.io.euroc import EurocTruth, read_euroc
 from mavtool.lie import so3_log
 from mavtool.vio.params import ImuParams
 from mavtool.vio.propagate import ImuSamples, propagate
@@ -77,7 +77,6 @@ class Flight:
     t: FloatArray  # GT stamps
     R: FloatArray  # (n, 3, 3) R_W_I
     truth: EurocTruth
-    raw: EurocImu
 
     def state(self, k: int) -> ImuState:
         tr = self.truth
@@ -109,13 +108,14 @@ def euroc(shared_data: Path) -> tuple[Flight, ImuParams]:
         pytest.skip("euroc/V1_02_imu_gt_40s or V1_01_easy_micro is absent from the shared data")
     f = read_euroc(folder, cameras=())
     assert f.truth is not None and f.truth.v is not None
-    np.testing.assert_array_equal(f.imu.T_B_S, np.eye(4))  # the GT body frame is the IMU's
-    n = read_euroc(still, cameras=()).imu.noise  # the same ADIS16448's imu0/sensor.yaml
+    adis = read_euroc(still, cameras=()).imu  # the same ADIS16448's imu0/sensor.yaml
+    np.testing.assert_array_equal(adis.T_B_S, np.eye(4))  # EuRoC's body frame is the IMU's
+    n = adis.noise
     params = ImuParams(gyro_white=n["gyroscope_noise_density"], gyro_walk=n["gyroscope_random_walk"],
                        accel_white=n["accelerometer_noise_density"], accel_walk=n["accelerometer_random_walk"])
     t0 = f.imu.t_ns[0]
     imu = ImuSamples((f.imu.t_ns - t0) * 1e-9, f.imu.gyro, f.imu.accel)
-    return Flight(imu, (f.truth.t_ns - t0) * 1e-9, quat_wxyz_to_matrix(f.truth.q_wxyz), f.truth, f.imu), params
+    return Flight(imu, (f.truth.t_ns - t0) * 1e-9, quat_wxyz_to_matrix(f.truth.q_wxyz), f.truth), params
 
 
 def _gt_error_model(fl: Flight, params: ImuParams) -> GtErrors:
