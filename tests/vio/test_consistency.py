@@ -23,6 +23,10 @@ mean NEES over all frames is taken as chi2(dof * sum N_eff) / sum N_eff and must
 2.5 and 97.5 % quantiles. Yaw growth: the mean yaw NEES of the runs' last thirds over that of
 their first thirds must stay below the 95 % quantile of F(nu_last, nu_first), nu = sum N_eff of
 the thirds (a consistent filter has mean 1 in both).
+
+Power: a covariance 4x too small or too large in the feature noise, or propagation without
+process noise, fails these tests; first-estimate Jacobians on or off do not show here (their
+NEES agree to 0.01 on these runs and on a 60 s run).
 """
 
 from __future__ import annotations
