@@ -25,8 +25,8 @@ their first thirds must stay below the 95 % quantile of F(nu_last, nu_first), nu
 the thirds (a consistent filter has mean 1 in both).
 
 Power: a covariance 4x too small or too large in the feature noise, or propagation without
-process noise, fails these tests; first-estimate Jacobians on or off do not show here (their
-NEES agree to 0.01 on these runs and on a 60 s run).
+process noise, fails these tests; first-estimate Jacobians on or off do not show here (mean
+NEES within 0.1 of each other on these runs, within 0.05 on a 60 s run).
 """
 
 from __future__ import annotations
