@@ -11,8 +11,13 @@ thirds of the flight.
     python bench/vio_accuracy.py                       # 5 seeds x emitter off/on, 60 s (~25 min)
     python bench/vio_accuracy.py --seeds 0 --duration 20 --emitter off
 
+Time offset: the estimate's stamps shifted by 30 ms, ``--t-offset auto``'s estimator
+(:func:`mavtool.metrics.time_offset.estimate_time_offset`) against the log's mocap must find
+the shift within 3 ms.
+
 Prints one row per run and the goal checks: RPE(0.5 s) <= 0.03 m, ATE <= 0.15 m, scale error
-<= 0.02, no reset; with the emitter on, ATE within 2x of the same seed's emitter-off run.
+<= 0.02, time-offset error <= 3 ms, no reset; with the emitter on, ATE within 2x of the same
+seed's emitter-off run.
 """
 
 from __future__ import annotations
@@ -27,15 +32,19 @@ import numpy as np
 from mavtool.geometry import quat_wxyz_to_matrix
 from mavtool.io.poses import read_pose_topic
 from mavtool.lie import so3_log
+from mavtool.metrics.time_offset import estimate_time_offset
 from mavtool.metrics.trajectory_eval import EvalParams, evaluate
 from mavtool.odometry.run import run_vio_log
 from mavtool.odometry.sources import open_vio_input
 from mavtool.sim.generate import SynthOptions, synthesize
 from mavtool.sim.scenarios import get_scenario
+from mavtool.trajectory import Trajectory
 from mavtool.vio.params import VioParams
 from mavtool.vio.result import VioResult
 
-GOALS = {"rpe": 0.03, "ate": 0.15, "scale": 0.02}
+GOALS = {"rpe": 0.03, "ate": 0.15, "scale": 0.02, "offset_err_ms": 3.0}
+#: the known shift put on the estimate's stamps for --t-offset auto to find against the mocap, s
+SHIFT_S = 0.030
 
 
 def make_log(cache: Path, seed: int, duration: float, emitter: str) -> Path:
@@ -72,8 +81,12 @@ def run_one(log: Path) -> dict[str, float | int]:
     gt = read_pose_topic(log, "/truth/imu_state")
     ev = evaluate(gt, res.trajectory(), EvalParams()).to_dict()
     rt = res.runtime_ms()
+    mocap = read_pose_topic(log, "/vrpn_client_node/mav/pose")
+    shifted = Trajectory.from_matrices(res.t + SHIFT_S, res.T_W_I())
+    off = estimate_time_offset(mocap, shifted)
     return {
-        "frames": len(res), "resets": len(res.resets),
+        "frames": len(res), "resets": len(res.resets), "offset_err_ms": 1e3 * abs(off.value + SHIFT_S),
+        "offset_std_ms": 1e3 * off.std,
         "ate": ev["ate"]["trans"]["rmse"], "rpe": ev["rpe"]["trans"]["mean"],
         "scale": ev["scale_error"]["mean"], "ms_median": float(rt["median"] or 0.0),
         **nees(res, log),
@@ -91,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = ["off", "on"] if args.emitter == "both" else [args.emitter]
     rows: dict[tuple[int, str], dict[str, float | int]] = {}
     head = (f"{'seed':>4} {'emitter':>7} {'frames':>6} {'resets':>6} {'ATE m':>8} {'RPE m':>8} {'scale':>7} "
-            f"{'NEES rot':>8} {'NEES pos':>8} {'yaw first':>9} {'yaw last':>8} {'ms/pair':>7}")
+            f"{'NEES rot':>8} {'NEES pos':>8} {'yaw first':>9} {'yaw last':>8} {'dt err ms':>9} {'dt std':>6} {'ms/pair':>7}")
     print(head)
     for seed in args.seeds:
         for em in settings:
@@ -99,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             rows[(seed, em)] = r
             print(f"{seed:>4} {em:>7} {r['frames']:>6} {r['resets']:>6} {r['ate']:>8.4f} {r['rpe']:>8.4f} {r['scale']:>7.4f} "
                   f"{r['nees_rot']:>8.2f} {r['nees_pos']:>8.2f} {r['yaw_nees_first']:>9.2f} {r['yaw_nees_last']:>8.2f} "
-                  f"{r['ms_median']:>7.1f}", flush=True)
+                  f"{r['offset_err_ms']:>9.2f} {r['offset_std_ms']:>6.2f} {r['ms_median']:>7.1f}", flush=True)
     ok = True
     for (seed, em), r in rows.items():
         for key, goal in GOALS.items():

@@ -95,5 +95,11 @@ def detect_on_grid(image: NDArray[np.uint8], tracked_uv: NDArray[np.floating], p
     if not np.any(have < params.min_per_cell):
         return np.zeros((0, 2))
     mask = detection_mask(shape, tracked_uv, params.min_distance, params.border)
+    # only the cells that need new features are searched
+    h, w = shape
+    rr = np.minimum(np.arange(h) * params.grid_rows // h, params.grid_rows - 1)
+    cc = np.minimum(np.arange(w) * params.grid_cols // w, params.grid_cols - 1)
+    needed = (have < params.min_per_cell).reshape(params.grid_rows, params.grid_cols)
+    mask[~needed[rr[:, None], cc[None, :]]] = 0
     uv, resp = corners(image, mask, params)
     return uv[select_per_cell(uv, resp, tracked_uv, shape, params)]

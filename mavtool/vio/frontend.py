@@ -58,7 +58,7 @@ def build_pyramid(image: NDArray[np.uint8], params: FrontEndParams) -> Pyramid:
 
 
 def klt(pyr0: Pyramid, pyr1: Pyramid, uv0: NDArray[np.floating], guess: NDArray[np.floating] | None,
-        params: FrontEndParams, shape: tuple[int, int]) -> tuple[NDArray[np.float32], BoolArray]:
+        params: FrontEndParams, shape: tuple[int, int], top_level: int | None = None) -> tuple[NDArray[np.float32], BoolArray]:
     """Pyramidal Lucas-Kanade from image 0 to image 1 on given pyramids: (n, 2) pixels in image 1
     (float32) and the (n,) mask of points tracked, under ``klt_max_error`` and inside the image.
 
@@ -68,6 +68,8 @@ def klt(pyr0: Pyramid, pyr1: Pyramid, uv0: NDArray[np.floating], guess: NDArray[
     that level's images, so the pyramids built once per image serve every tracking call.
     A point failing on a coarse level keeps its estimate; the status is that of level 0.
     ``guess``: initial positions in image 1; None (or NaN rows) starts at ``uv0``.
+    ``top_level``: the coarsest level used (None: the pyramids' top; 0 when the guess is already
+    within the window, as in the back-check).
     """
     p0 = np.asarray(uv0, np.float32).reshape(-1, 2)
     n = p0.shape[0]
@@ -78,6 +80,8 @@ def klt(pyr0: Pyramid, pyr1: Pyramid, uv0: NDArray[np.floating], guess: NDArray[
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, params.klt_iterations, params.klt_epsilon)
     win = (params.klt_window, params.klt_window)
     top = min(len(pyr0), len(pyr1)) - 1
+    if top_level is not None:
+        top = max(0, min(top, top_level))
     est = g / np.float32(2 ** top)
     status = np.zeros(n, bool)
     err = np.full(n, np.inf, np.float32)
@@ -163,7 +167,8 @@ def match_stereo(left: CameraModel, right: CameraModel, T_C2_C1: FloatArray, pyr
             guess[use] = np.asarray(prior, np.float64).reshape(-1, 2)[todo[use]]
         uv_t, ok_t = klt(pyr_l, pyr_r, uv_left[todo], guess, params, shape)
         if params.back_check:
-            uv_back, ok_b = klt(pyr_r, pyr_l, uv_t, uv_left[todo], params, shape)
+            # started at the left point itself: a good match returns at once, level 0 suffices
+            uv_back, ok_b = klt(pyr_r, pyr_l, uv_t, uv_left[todo], params, shape, top_level=0)
             err = np.linalg.norm(uv_back.astype(np.float64) - uv_left[todo], axis=1)
             ok_t &= ok_b & (err < params.back_check_threshold)
         ok_t &= epipolar_distance(xy1[todo], right.undistort(uv_t), T_C2_C1) < params.epipolar_threshold / right.focal

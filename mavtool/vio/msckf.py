@@ -156,10 +156,10 @@ class Msckf:
         disp = feature_motion(self.last_frame, frame)
         if disp is None or np.median(disp) > fp.zupt_max_disparity_px:
             return False
-        sel = (imu.t >= self.x.t - 0.1) & (imu.t <= self.x.t)
-        if not sel.any():
+        lo, hi = np.searchsorted(imu.t, (self.x.t - 0.1, self.x.t), side="right")
+        if hi <= lo:
             return False
-        w = np.asarray(imu.w, np.float64)[sel] - self.x.b_g
+        w = imu.w[lo:hi] - self.x.b_g
         return bool(np.linalg.norm(w.mean(axis=0)) <= fp.zupt_max_gyro)
 
     def _zero_velocity_update(self) -> None:

@@ -71,20 +71,38 @@ class ImuSamples:
     w: FloatArray
     a: FloatArray
 
-    def between(self, t0: float, t1: float) -> ImuSamples:
-        """The nodes t0, the samples strictly inside (t0, t1), t1; inputs at t0, t1 interpolated."""
+    def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=np.float64)
         if t.size < 2 or np.any(np.diff(t) <= 0):
             raise BadInput(None, "IMU stamps must be increasing (at least two samples)")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "w", np.asarray(self.w, dtype=np.float64))
+        object.__setattr__(self, "a", np.asarray(self.a, dtype=np.float64))
+
+    def between(self, t0: float, t1: float) -> ImuSamples:
+        """The nodes t0, the samples strictly inside (t0, t1), t1; inputs at t0, t1 interpolated.
+
+        Cost: the samples of [t0, t1] only (two binary searches), not the whole record."""
+        t = self.t
         if t1 < t0 or t0 < t[0] or t1 > t[-1]:
             raise BadInput(None, f"IMU samples [{t[0]:.6f}, {t[-1]:.6f}] s do not cover [{t0:.6f}, {t1:.6f}] s")
-        inside = (t > t0) & (t < t1)
-        tn = np.concatenate([[t0], t[inside], [t1]]) if t1 > t0 else np.array([t0])
+        lo = max(int(np.searchsorted(t, t0, side="right")) - 1, 0)
+        hi = min(int(np.searchsorted(t, t1, side="left")) + 1, t.size)
+        ts, ws, As = t[lo:hi], self.w[lo:hi], self.a[lo:hi]
+        inside = (ts > t0) & (ts < t1)
+        tn = np.concatenate([[t0], ts[inside], [t1]]) if t1 > t0 else np.array([t0])
 
         def at(x: FloatArray) -> FloatArray:
-            return np.stack([np.interp(tn, t, x[:, j]) for j in range(3)], axis=1)
+            return np.stack([np.interp(tn, ts, x[:, j]) for j in range(3)], axis=1)
 
-        return ImuSamples(tn, at(np.asarray(self.w, dtype=np.float64)), at(np.asarray(self.a, dtype=np.float64)))
+        return ImuSamples.__new__(ImuSamples)._init(tn, at(ws), at(As))
+
+    def _init(self, t: FloatArray, w: FloatArray, a: FloatArray) -> ImuSamples:
+        """Fill a new instance without the increasing-stamps check (nodes of a checked record)."""
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "w", w)
+        object.__setattr__(self, "a", a)
+        return self
 
 
 @dataclass(frozen=True)

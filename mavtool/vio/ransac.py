@@ -9,9 +9,11 @@ normalised image plane, ``|x2 . l| / sqrt(l_x^2 + l_y^2)``. The line passes thro
 rotation-compensated ``y1``, so a point that did not move after rotation compensation is an
 inlier of every hypothesis (pure rotation keeps everything consistent with the gyro).
 
-The best hypothesis (most inliers) is refined by least squares over its inliers (the
-right singular vector of the stacked ``a_i`` with the smallest singular value) and the
-inliers are recounted once.
+Hypotheses are scored :data:`CHUNK` at a time until, with the best inlier ratio w so far,
+(1 - w^2)^k <= 1 - :data:`CONFIDENCE` after k of them (at most ``iterations``). The best
+hypothesis (most inliers) is refined by least squares over its inliers (the right singular
+vector of the stacked ``a_i`` with the smallest singular value) and the inliers are recounted
+once.
 """
 
 from __future__ import annotations
@@ -21,6 +23,11 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+
+#: hypotheses scored at a time, and the probability of having drawn one all-inlier pair before stopping
+CHUNK = 16
+CONFIDENCE = 0.999
 
 
 def _homogeneous(x: NDArray[np.floating]) -> FloatArray:
@@ -67,8 +74,19 @@ def two_point_ransac(x1: NDArray[np.floating], x2: NDArray[np.floating], R_21: F
     if t.shape[0] == 0:
         # every pair degenerate: no point moved after rotation compensation
         return np.linalg.norm(y1[:, :2] / y1[:, 2:3] - h2[:, :2], axis=1) < threshold
-    inl = epipolar_distance(t, y1, h2) < threshold
-    best = inl[int(np.argmax(inl.sum(axis=1)))]
+    # hypotheses in chunks, stopping once the best inlier ratio w makes another all-inlier pair
+    # unlikely to be missed: (1 - w^2)^k <= 1 - CONFIDENCE after k hypotheses
+    best = np.zeros(n, bool)
+    done = 0
+    while done < t.shape[0]:
+        inl = epipolar_distance(t[done:done + CHUNK], y1, h2) < threshold
+        done += inl.shape[0]
+        cand = inl[int(np.argmax(inl.sum(axis=1)))]
+        if cand.sum() > best.sum():
+            best = cand
+        w = best.mean()
+        if w >= 1.0 or (w > 0.0 and done >= np.log(1.0 - CONFIDENCE) / np.log(1.0 - w * w)):
+            break
     if best.sum() >= 2:
         _, _, vt = np.linalg.svd(a[best], full_matrices=False)
         refined = epipolar_distance(vt[-1][None, :], y1, h2)[0] < threshold

@@ -258,9 +258,8 @@ def test_samples_that_do_not_cover_the_interval_are_bad_input() -> None:
     s = _constant(np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.1, 20)
     with pytest.raises(BadInput, match="do not cover"):
         propagate(_state(), s, 0.2, PRM)
-    back = ImuSamples(s.t[::-1].copy(), s.w, s.a)
-    with pytest.raises(BadInput, match="increasing"):
-        propagate(_state(), back, 0.05, PRM)
+    with pytest.raises(BadInput, match="increasing"):  # checked once, where the record is built
+        ImuSamples(s.t[::-1].copy(), s.w, s.a)
 
 
 def test_Q_d_against_van_loan_for_constant_F() -> None:
