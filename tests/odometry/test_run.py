@@ -16,14 +16,15 @@ from mavtool.io.poses import read_pose_topic
 from mavtool.metrics.time_offset import estimate_time_offset
 from mavtool.odometry.run import run_vio_log
 from mavtool.odometry.sources import open_vio_input
+from mavtool.params import params_from_yaml
 from mavtool.sim.generate import SynthOptions, synthesize
 from mavtool.sim.scenarios import get_scenario
 from mavtool.trajectory import Trajectory
-from mavtool.vio.frontend_params import FrontEndParams
 from mavtool.vio.params import VioParams
 from mavtool.vio.result import VioResult
 
 SECONDS = 10.0
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -75,8 +76,8 @@ def test_euroc_standing_still(shared_data: Path) -> None:
     """V1_01_easy_micro: the MAV stands on the floor for its 95 frames."""
     folder = shared_data / "euroc" / "V1_01_easy_micro"
     inp = open_vio_input(folder)
-    # 752 x 480 images: a denser grid than the 424 x 240 defaults (tests/vio/test_frontend_euroc.py)
-    params = dataclasses.replace(VioParams(), frontend=FrontEndParams(grid_rows=5, grid_cols=6, min_per_cell=6, max_per_cell=10))
+    # 752 x 480 images: the shipped EuRoC configuration, a denser grid than the 424 x 240 defaults
+    params = params_from_yaml(VioParams, REPO / "data" / "config" / "vio_euroc.yaml")
     if inp.imu_params is not None:
         params = dataclasses.replace(params, imu=inp.imu_params)
     res = run_vio_log(inp, params, init="auto")
