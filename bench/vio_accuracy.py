@@ -22,25 +22,30 @@ seed's emitter-off run.
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-from pathlib import Path
+import os
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # as mavtool's CLI does
+    os.environ.setdefault(_var, "1")
 
-from mavtool.geometry import quat_wxyz_to_matrix
-from mavtool.io.poses import read_pose_topic
-from mavtool.lie import so3_log
-from mavtool.metrics.time_offset import estimate_time_offset
-from mavtool.metrics.trajectory_eval import EvalParams, evaluate
-from mavtool.odometry.run import run_vio_log
-from mavtool.odometry.sources import open_vio_input
-from mavtool.sim.generate import SynthOptions, synthesize
-from mavtool.sim.scenarios import get_scenario
-from mavtool.trajectory import Trajectory
-from mavtool.vio.params import VioParams
-from mavtool.vio.result import VioResult
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from mavtool.geometry import quat_wxyz_to_matrix  # noqa: E402
+from mavtool.io.poses import read_pose_topic  # noqa: E402
+from mavtool.lie import so3_log  # noqa: E402
+from mavtool.metrics.time_offset import estimate_time_offset  # noqa: E402
+from mavtool.metrics.trajectory_eval import EvalParams, evaluate  # noqa: E402
+from mavtool.odometry.run import run_vio_log  # noqa: E402
+from mavtool.odometry.sources import open_vio_input  # noqa: E402
+from mavtool.sim.generate import SynthOptions, synthesize  # noqa: E402
+from mavtool.sim.scenarios import get_scenario  # noqa: E402
+from mavtool.trajectory import Trajectory  # noqa: E402
+from mavtool.vio.params import VioParams  # noqa: E402
+from mavtool.vio.result import VioResult  # noqa: E402
 
 GOALS = {"rpe": 0.03, "ate": 0.15, "scale": 0.02, "offset_err_ms": 3.0}
 #: the known shift put on the estimate's stamps for --t-offset auto to find against the mocap, s

@@ -8,7 +8,9 @@ message types read in bulk these decoders take only the needed fields:
 - :func:`cube_rows_cdr`: visualization_msgs/MarkerArray of CUBE markers (the obstacle truth;
   the ROS 2 Humble layout and the older Foxy/Galactic one),
 - :func:`imu_layout_candidates` / :func:`decode_imu_block`: sensor_msgs/Imu in blocks, CDR or
-  ROS 1 (the layout is fixed once the frame_id length is).
+  ROS 1 (the layout is fixed once the frame_id length is);
+- :func:`odometry_layout_candidates` / :func:`decode_odometry_block`: nav_msgs/Odometry (the
+  synthetic truth's IMU states) in blocks, the same way.
 
 Each checks the layout it relies on and returns None (or no candidate) when the payload is
 not such a message filling its bytes exactly: the caller then decodes it generically.
@@ -220,3 +222,48 @@ def decode_imu_block(raws: list[bytes], layout: ImuLayout) -> tuple[IntArray, Fl
     nsec = np.ascontiguousarray(buf[:, 8:12]).view("<u4").ravel().astype(np.int64)
     d = np.ascontiguousarray(buf[:, layout.doubles_at :]).view("<f8")
     return sec * 1_000_000_000 + nsec, d[:, _ACCEL_AT : _ACCEL_AT + 3], d[:, _GYRO_AT : _GYRO_AT + 3]
+
+
+# ---------------------------------------------------------------- nav_msgs/Odometry
+# header, child_frame_id, then 85 float64: pose (position 3, orientation xyzw 4), its covariance
+# 36, twist (linear 3, angular 3), its covariance 36; fixed once both frame ids' lengths are.
+_ODOM_DOUBLES = 85
+_ODOM_LINEAR_AT = 43
+
+
+def odometry_layout_candidates(raw: bytes) -> list[ImuLayout]:
+    """Fixed layouts of a nav_msgs/Odometry payload consistent with the size of ``raw`` (CDR
+    little-endian and ROS 1); the layout's ``doubles_at`` is where the 85 doubles start."""
+    out: list[ImuLayout] = []
+    if len(raw) < 20:
+        return out
+    (n1,) = struct.unpack_from("<I", raw, 12)
+    # ROS 1: seq, sec, nsec, frame_id (u32 length + bytes), child_frame_id (same), doubles packed
+    k = 16 + n1
+    if k + 4 <= len(raw):
+        (n2,) = struct.unpack_from("<I", raw, k)
+        if len(raw) == k + 4 + n2 + 8 * _ODOM_DOUBLES:
+            out.append(ImuLayout("ros1", len(raw), k + 4 + n2))
+    # CDR LE: strings carry their NUL, the second length aligned to 4, the doubles to 8 (from byte 4)
+    if raw[:4] == b"\x00\x01\x00\x00":
+        k = 16 + n1
+        k += (-(k - 4)) % 4
+        if k + 4 <= len(raw):
+            (n2,) = struct.unpack_from("<I", raw, k)
+            k2 = k + 4 + n2
+            k2 += (-(k2 - 4)) % 8
+            if len(raw) == k2 + 8 * _ODOM_DOUBLES:
+                out.append(ImuLayout("cdr", len(raw), k2))
+    return out
+
+
+def decode_odometry_block(raws: list[bytes], layout: ImuLayout) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
+    """(stamp ns (n,), position (n, 3) m, orientation (n, 4) wxyz, twist.linear (n, 3)) of same-size
+    nav_msgs/Odometry payloads ``raws`` with ``layout`` (covariances are not read)."""
+    buf = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), layout.size)
+    sec_dtype = "<i4" if layout.family == "cdr" else "<u4"
+    sec = np.ascontiguousarray(buf[:, 4:8]).view(sec_dtype).ravel().astype(np.int64)
+    nsec = np.ascontiguousarray(buf[:, 8:12]).view("<u4").ravel().astype(np.int64)
+    d = np.ascontiguousarray(buf[:, layout.doubles_at :]).view("<f8")
+    q_wxyz = d[:, [6, 3, 4, 5]]
+    return sec * 1_000_000_000 + nsec, d[:, 0:3], q_wxyz, d[:, _ODOM_LINEAR_AT : _ODOM_LINEAR_AT + 3]

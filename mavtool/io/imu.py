@@ -192,6 +192,48 @@ def choose_topics(
     raise BadInput(path, "no sensor_msgs/Imu topic in the log", hint="give {imu_topic} or {accel_topic}/{gyro_topic}")
 
 
+class ImuCollector:
+    """The accel and gyro samples of a log's IMU topics, fed message by message (:meth:`add`) by
+    a pass over the log that may read other topics too; :meth:`streams` gives the result.
+
+    Topics as :func:`choose_topics` picks them, checked (sensor_msgs/Imu, with messages).
+    ``fast``: decode fixed-layout payloads in blocks (:mod:`mavtool.io.cdr`); False sends
+    every message through the generic decoder.
+    """
+
+    def __init__(self, log: Any, accel_topic: str | None = None, gyro_topic: str | None = None,
+                 imu_topic: str | None = None, fast: bool = True) -> None:
+        a_t, g_t, u_t = choose_topics(log, accel_topic, gyro_topic, imu_topic)
+        self.topics = [t for t in dict.fromkeys((a_t, g_t, u_t)) if t is not None]
+        for t in self.topics:
+            mt = log.topics[t].msgtype
+            if mt != IMU_TYPE:
+                raise BadInput(log.path, f"message type is {mt or 'unknown'}, expected {IMU_TYPE}", t)
+            if log.topics[t].count == 0:
+                raise BadInput(log.path, "topic has no messages", t)
+        self.accel_src = a_t if a_t is not None else u_t
+        self.gyro_src = g_t if g_t is not None else u_t
+        self.united = u_t
+        self.count = sum(log.topics[t].count for t in self.topics)
+        self.path = str(log.path)
+        self._accs = {t: _TopicAccumulator(t, log.topics[t].count, t == self.accel_src, t == self.gyro_src, fast)
+                      for t in self.topics}
+
+    def add(self, msg: Any) -> None:
+        """One message of one of :attr:`topics` (as the log stores it: topic, raw payload)."""
+        self._accs[msg.topic].add(msg)
+
+    def streams(self) -> ImuStreams:
+        arrays = {t: acc.arrays() for t, acc in self._accs.items()}
+
+        def series(sensor: str, topic: str) -> ImuSeries:
+            t, a, g = arrays[topic]
+            return ImuSeries(sensor, topic, t, a if sensor == "accel" else g)
+
+        assert self.accel_src is not None and self.gyro_src is not None
+        return ImuStreams(self.path, series("accel", self.accel_src), series("gyro", self.gyro_src), self.united)
+
+
 def read_imu_log(
     path: str | Path,
     accel_topic: str | None = None,
@@ -200,39 +242,17 @@ def read_imu_log(
     show_progress: bool = False,
     fast: bool = True,
 ) -> ImuStreams:
-    """Stream accel and gyro samples out of a log (one pass over the wanted topics).
-
-    Topics as :func:`choose_topics` picks them. ``fast``: decode fixed-layout payloads in
-    blocks (:mod:`mavtool.io.cdr`); False sends every message through the generic decoder.
-    """
+    """Stream accel and gyro samples out of a log (one pass over the wanted topics, :class:`ImuCollector`)."""
     from mavtool.io.log import open_log
     from mavtool.progress import progress
 
     with open_log(path) as log:
-        a_t, g_t, u_t = choose_topics(log, accel_topic, gyro_topic, imu_topic)
-        wanted = [t for t in dict.fromkeys((a_t, g_t, u_t)) if t is not None]
-        for t in wanted:
-            mt = log.topics[t].msgtype
-            if mt != IMU_TYPE:
-                raise BadInput(log.path, f"message type is {mt or 'unknown'}, expected {IMU_TYPE}", t)
-            if log.topics[t].count == 0:
-                raise BadInput(log.path, "topic has no messages", t)
-        accel_src = a_t if a_t is not None else u_t
-        gyro_src = g_t if g_t is not None else u_t
-        accs = {t: _TopicAccumulator(t, log.topics[t].count, t == accel_src, t == gyro_src, fast) for t in wanted}
-        total = sum(log.topics[t].count for t in wanted)
-        stream: Iterator[Any] = log.messages(wanted)
-        for msg in progress(stream, length=total, label="reading IMU", enabled=show_progress):
-            accs[msg.topic].add(msg)
-        arrays = {t: acc.arrays() for t, acc in accs.items()}
-    src = str(path)
-
-    def series(sensor: str, topic: str) -> ImuSeries:
-        t, a, g = arrays[topic]
-        return ImuSeries(sensor, topic, t, a if sensor == "accel" else g)
-
-    assert accel_src is not None and gyro_src is not None
-    return ImuStreams(src, series("accel", accel_src), series("gyro", gyro_src), u_t)
+        col = ImuCollector(log, accel_topic, gyro_topic, imu_topic, fast)
+        col.path = str(path)
+        stream: Iterator[Any] = log.messages(col.topics)
+        for msg in progress(stream, length=col.count, label="reading IMU", enabled=show_progress):
+            col.add(msg)
+    return col.streams()
 
 
 def read_imu(

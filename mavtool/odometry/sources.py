@@ -38,8 +38,9 @@ import numpy as np
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray, quat_wxyz_to_matrix, se3
 from mavtool.io import truth as io_truth
+from mavtool.io.cdr import decode_odometry_block, odometry_layout_candidates
 from mavtool.io.euroc import EurocFolder, is_euroc_folder, read_euroc
-from mavtool.io.imu import ImuSeries, ImuStreams, choose_topics, read_imu_log, table_streams
+from mavtool.io.imu import ImuCollector, ImuSeries, ImuStreams, choose_topics, table_streams
 from mavtool.io.imu_checks import check_finite, check_magnitude, remove_duplicates, stamp_report
 from mavtool.io.kalibr import read_camchain, read_imu_yaml
 from mavtool.io.log import Log, open_log
@@ -171,27 +172,57 @@ def imu_samples(streams: ImuStreams, R_G_A: FloatArray | None = None) -> ImuSamp
 
 
 class _TruthRows:
-    """Rows (stamp ns, p_W_I, q_W_I wxyz, v_W) of decoded /truth/imu_state messages
-    (nav_msgs/Odometry: pose T_W_I, twist.linear v in W; :mod:`mavtool.io.truth`)."""
+    """Rows (stamp ns, p_W_I, q_W_I wxyz, v_W) of /truth/imu_state messages (nav_msgs/Odometry:
+    pose T_W_I, twist.linear v in W; :mod:`mavtool.io.truth`), fed as stored; fixed-layout
+    payloads are decoded in blocks (:mod:`mavtool.io.cdr`), each block's layout confirmed on its
+    first message against the generic decoder, others one by one."""
+
+    BLOCK = 4096
 
     def __init__(self, path: Any) -> None:
         self.path = path
-        self.rows: list[tuple[int, float, float, float, float, float, float, float, float, float, float]] = []
+        self.rows: list[FloatArray] = []
+        self.t_ns: list[np.ndarray] = []
+        self._pending: list[Any] = []
 
-    def __call__(self, msg: Any) -> None:
+    def __call__(self, m: Any) -> None:
+        self._pending.append(m)
+        if len(self._pending) >= self.BLOCK:
+            self.flush()
+
+    def _generic(self, m: Any) -> tuple[int, list[float]]:
         try:
+            msg = m.decode()
             p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
-            self.rows.append((stamp_ns(msg.header), p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z))
+            return stamp_ns(msg.header), [p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z]
         except (AttributeError, BadInput) as exc:
             raise BadInput(self.path, f"not a nav_msgs/Odometry truth state ({exc})", io_truth.IMU_STATE) from exc
 
+    def flush(self) -> None:
+        msgs, self._pending = self._pending, []
+        if not msgs:
+            return
+        t0, ref = self._generic(msgs[0])
+        size = len(msgs[0].raw)
+        for cand in odometry_layout_candidates(msgs[0].raw):
+            t, p, q, v = decode_odometry_block([msgs[0].raw], cand)
+            if int(t[0]) == t0 and np.concatenate([p[0], q[0], v[0]]).tolist() == ref and all(len(m.raw) == size for m in msgs):
+                t, p, q, v = decode_odometry_block([m.raw for m in msgs], cand)
+                self.t_ns.append(t)
+                self.rows.append(np.concatenate([p, q, v], axis=1))
+                return
+        rows = [self._generic(m) for m in msgs]
+        self.t_ns.append(np.array([r[0] for r in rows], dtype=np.int64))
+        self.rows.append(np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 10))
 
-def _truth_from_log(log: Log, rows: list[tuple[Any, ...]]) -> TruthStates | None:
+
+def _truth_from_log(log: Log, rows: _TruthRows) -> TruthStates | None:
     """The truth states of the rows of :class:`_TruthRows`; None when there are none."""
     topic = io_truth.IMU_STATE
-    if not rows:
+    rows.flush()
+    if not rows.rows:
         return None
-    t_ns = np.array([r[0] for r in rows], dtype=np.int64)
+    t_ns = np.concatenate(rows.t_ns)
     back = np.flatnonzero(np.diff(t_ns) <= 0)
     if back.size:
         i = int(back[0]) + 1
@@ -200,7 +231,7 @@ def _truth_from_log(log: Log, rows: list[tuple[Any, ...]]) -> TruthStates | None
     # float64 second near the epoch: the first of each is kept
     t = np.asarray(ns_to_s(t_ns), dtype=np.float64)
     keep = np.concatenate([[True], np.diff(t) > 0])
-    a = np.array([r[1:] for r in rows], dtype=np.float64)[keep]
+    a = np.concatenate(rows.rows)[keep]
     q = a[:, 3:7] / np.linalg.norm(a[:, 3:7], axis=1, keepdims=True)
     return TruthStates(t[keep], quat_wxyz_to_matrix(q), a[:, :3].copy(), a[:, 7:10].copy(), f"{log.path}: {topic}")
 
@@ -291,11 +322,13 @@ def _open_log(path: Path, left_topic: str | None, right_topic: str | None, accel
             assert chain is not None
             calibration = cs.kalibr_calibration(chain, time_shift)
         truth_rows = _TruthRows(log.path)
-        stream = scan_log(log, left, right, {io_truth.IMU_STATE: truth_rows})
-        truth = _truth_from_log(log, truth_rows.rows)
+        imu = ImuCollector(log, a_t, g_t, u_t)
+        imu.path = str(path)
+        stream = scan_log(log, left, right, {io_truth.IMU_STATE: truth_rows, **{t: imu.add for t in imu.topics}})
+        truth = _truth_from_log(log, truth_rows)
         if truth is not None:
             topics["truth"] = io_truth.IMU_STATE
-    streams = read_imu_log(path, a_t, g_t, u_t)
+    streams = imu.streams()
     stream = stream.checked_against(calibration)
     return VioInput(str(path), stream, imu_samples(streams, R_G_A), calibration, imu_params, truth, topics)
 

@@ -172,17 +172,18 @@ def _log_reader(path: Path, left: str, right: str, stamps_ns: NDArray[np.int64],
 
 def scan_log(log: Log, left: str, right: str, also: Mapping[str, Callable[[Any], None]] | None = None
              ) -> StereoStream:
-    """One pass over the image topics: the stream of their matched pairs. The decoded messages of
-    the topics of ``also`` (those in the log) go to their callbacks in the same pass."""
+    """One pass over the image topics: the stream of their matched pairs. The messages of the
+    topics of ``also`` (those in the log; as stored, :class:`mavtool.io.log_base.Message`) go to
+    their callbacks in the same pass, so the log is read once."""
     path = log.path
     t: dict[str, list[int]] = {left: [], right: []}
     log_t: dict[str, list[int]] = {left: [], right: []}
     extra = {k: f for k, f in (also or {}).items() if k in log.topics and k not in (left, right)}
     for m in log.messages([left, right, *extra]):
-        msg = m.decode()
         if m.topic in extra:
-            extra[m.topic](msg)
+            extra[m.topic](m)
             continue
+        msg = m.decode()
         t[m.topic].append(_stamp(msg, path, m.topic))
         log_t[m.topic].append(m.log_time_ns)
     tl, tr = (np.array(t[x], dtype=np.int64) for x in (left, right))

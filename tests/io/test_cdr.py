@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from mavtool.io.cdr import cube_rows_cdr, decode_imu_block, imu_layout_candidates, pose_stamped_cdr
+from mavtool.io.cdr import (
+    cube_rows_cdr,
+    decode_imu_block,
+    decode_odometry_block,
+    imu_layout_candidates,
+    odometry_layout_candidates,
+    pose_stamped_cdr,
+)
 
 HUMBLE = get_typestore(Stores.ROS2_HUMBLE)
 FOXY = get_typestore(Stores.ROS2_FOXY)
@@ -146,3 +153,46 @@ def test_imu_layout_refuses_other_sizes() -> None:
     raw = bytes(HUMBLE.serialize_cdr(_imu(HUMBLE, rng, 4, False), "sensor_msgs/msg/Imu"))
     assert imu_layout_candidates(raw[:-8]) == [] and imu_layout_candidates(raw + bytes(8)) == []
     assert imu_layout_candidates(raw[:10]) == []
+
+
+# ---------------------------------------------------------------- Odometry
+def _odometry(store: Any, rng: np.random.Generator, frame_len: int, child_len: int, ros1: bool) -> Any:
+    T = store.types
+    pose = T["geometry_msgs/msg/Pose"](position=_vec(T, "geometry_msgs/msg/Point", rng.normal(size=3)),
+                                       orientation=_vec(T, "geometry_msgs/msg/Quaternion", rng.normal(size=4)))
+    twist = T["geometry_msgs/msg/Twist"](linear=_vec(T, "geometry_msgs/msg/Vector3", rng.normal(size=3)),
+                                         angular=_vec(T, "geometry_msgs/msg/Vector3", rng.normal(size=3)))
+    return T["nav_msgs/msg/Odometry"](
+        header=_header(T, rng, frame_len, ros1), child_frame_id="qrstuvwxyzabcdef"[:child_len],
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=rng.normal(size=36)),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=rng.normal(size=36)),
+    )
+
+
+@pytest.mark.parametrize("family", ["cdr", "ros1"])
+@pytest.mark.parametrize(("frame_len", "child_len"), [(0, 0), (1, 3), (5, 16), (7, 2), (12, 9)])
+def test_odometry_block_matches_rosbags(family: str, frame_len: int, child_len: int) -> None:
+    store = NOETIC if family == "ros1" else HUMBLE
+    name = "nav_msgs/msg/Odometry"
+    rng = np.random.default_rng(10 * frame_len + child_len)
+    msgs = [_odometry(store, rng, frame_len, child_len, family == "ros1") for _ in range(20)]
+    ser = store.serialize_ros1 if family == "ros1" else store.serialize_cdr
+    deser = store.deserialize_ros1 if family == "ros1" else store.deserialize_cdr
+    raws = [bytes(ser(m, name)) for m in msgs]
+    layouts = [c for c in odometry_layout_candidates(raws[0]) if c.family == family]
+    assert len(layouts) == 1 and layouts[0].size == len(raws[0])
+    t, p, q, v = decode_odometry_block(raws, layouts[0])
+    refs = [deser(r, name) for r in raws]
+    assert t.tolist() == [r.header.stamp.sec * 1_000_000_000 + r.header.stamp.nanosec for r in refs]
+    assert p.tolist() == [[r.pose.pose.position.x, r.pose.pose.position.y, r.pose.pose.position.z] for r in refs]
+    o = [r.pose.pose.orientation for r in refs]
+    assert q.tolist() == [[x.w, x.x, x.y, x.z] for x in o]
+    assert v.tolist() == [[r.twist.twist.linear.x, r.twist.twist.linear.y, r.twist.twist.linear.z] for r in refs]
+
+
+def test_odometry_layout_refuses_other_sizes() -> None:
+    rng = np.random.default_rng(6)
+    raw = bytes(HUMBLE.serialize_cdr(_odometry(HUMBLE, rng, 5, 3, False), "nav_msgs/msg/Odometry"))
+    assert odometry_layout_candidates(raw[:-8]) == [] and odometry_layout_candidates(raw + bytes(8)) == []
+    imu = bytes(HUMBLE.serialize_cdr(_imu(HUMBLE, rng, 4, False), "sensor_msgs/msg/Imu"))
+    assert odometry_layout_candidates(imu) == []
