@@ -234,7 +234,7 @@ def _refine(ref: Trajectory, est: Trajectory, tau0: float, h: float, ncc: float)
     ft, first = np.unique(fast.t, return_index=True)
     # the faster one's orientations averaged over about one step of the slower: interpolating
     # raw noisy samples at the shifted times makes the cost ripple with the sampling phase
-    fT = _smoothed(fast.T_W_X[first], round(0.5 * median_step(slow) / median_step(fast)) if len(ft) > 1 else 0)
+    fT = _smoothed(fast.T_W_X[first], round(median_step(slow) / median_step(fast)) if len(ft) > 1 else 0)
     bracket = sign * np.array([[tau0 - h], [tau0 + h]])
     inside = (mid - 0.5 * span + bracket >= ft[0]).all(axis=0) & (mid + 0.5 * span + bracket <= ft[-1]).all(axis=0)
     mid, span, y = mid[inside], span[inside], y[inside]
