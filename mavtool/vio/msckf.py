@@ -128,8 +128,9 @@ class Msckf:
         return camera_rotation(R_I0_I1, self.calib.T_I_C1[:3, :3])
 
     # -- the step ------------------------------------------------------------------------------
-    def step(self, frame: StereoFrame, imu: ImuSamples, t0_ms: float | None = None) -> StepReport:
-        """Everything after propagation for one front-end frame (the state must be at its time)."""
+    def step(self, frame: StereoFrame, imu: ImuSamples, propagation_ms: float = 0.0) -> StepReport:
+        """Everything after propagation for one front-end frame (the state must be at its time);
+        ``propagation_ms`` (the time :meth:`propagate` took) is added to the reported filter time."""
         tic = time.perf_counter()
         fp = self.params.filter
         zupt = fp.zupt and self._still(frame, imu)
@@ -148,7 +149,7 @@ class Msckf:
             self._reset()
         else:
             self._last_good = self.x
-        ms = 1e3 * (time.perf_counter() - tic) + (t0_ms or 0.0)
+        ms = 1e3 * (time.perf_counter() - tic) + propagation_ms
         return StepReport(used, gated, zupt, reason, ms)
 
     def _still(self, frame: StereoFrame, imu: ImuSamples) -> bool:
