@@ -70,13 +70,16 @@ def initial_from_state(state: ImuState, params: VioParams, method: str = "state"
     ``init_velocity_std``, gyro bias ``filter.init_gyro_bias_std``, accelerometer bias
     ``init_accel_bias_std``."""
     ip, fp = params.imu, params.filter
+    P0 = diagonal_prior(ip.init_yaw_std, fp.init_gyro_bias_std, ip.init_velocity_std, ip.init_accel_bias_std,
+                        ip.init_position_std)
+    return Initial(state, P0, method)
+
+
+def diagonal_prior(theta: float, b_g: float, v: float, b_a: float, p: float) -> FloatArray:
+    """(15, 15) diagonal covariance of the IMU error with these per-axis stds (rad, rad/s, m/s, m/s^2, m)."""
     d = np.zeros(IMU_DIM)
-    d[THETA] = ip.init_yaw_std**2
-    d[BG] = fp.init_gyro_bias_std**2
-    d[VEL] = ip.init_velocity_std**2
-    d[BA] = ip.init_accel_bias_std**2
-    d[POS] = ip.init_position_std**2
-    return Initial(state, np.diag(d), method)
+    d[THETA], d[BG], d[VEL], d[BA], d[POS] = theta**2, b_g**2, v**2, b_a**2, p**2
+    return np.diag(d)
 
 
 @dataclass(frozen=True)
@@ -262,13 +265,8 @@ class Msckf:
         g = self._last_good
         self.x = ImuState(self.x.t, g.R, g.b_g, g.v, g.b_a, g.p)
         self.x_fe = self.x
-        d = np.zeros(IMU_DIM)
-        d[THETA] = fp.reset_attitude_std**2
-        d[BG] = fp.init_gyro_bias_std**2
-        d[VEL] = fp.reset_velocity_std**2
-        d[BA] = ip.init_accel_bias_std**2
-        d[POS] = ip.init_position_std**2
-        self.P = np.diag(d)
+        self.P = diagonal_prior(fp.reset_attitude_std, fp.init_gyro_bias_std, fp.reset_velocity_std,
+                                ip.init_accel_bias_std, ip.init_position_std)
         self.clones, self.clones_fe = [], []
         self.table = FeatureTable.empty()
 
