@@ -103,3 +103,21 @@ def detect_on_grid(image: NDArray[np.uint8], tracked_uv: NDArray[np.floating], p
     mask[~needed[rr[:, None], cc[None, :]]] = 0
     uv, resp = corners(image, mask, params)
     return uv[select_per_cell(uv, resp, tracked_uv, shape, params)]
+
+
+def prune_per_cell(uv: NDArray[np.floating], ids: NDArray[np.int64], shape: tuple[int, int], params: FrontEndParams) -> NDArray[np.bool_]:
+    """(n,) mask of the tracked features kept: at most ``max_tracked_per_cell`` per grid cell, the
+    longest-tracked first (smallest id); 0 keeps all. Tracks gather where the image content moves
+    to, and every one costs KLT, RANSAC and update time."""
+    n = int(np.asarray(ids).size)
+    cap = params.max_tracked_per_cell
+    if cap <= 0 or n == 0:
+        return np.ones(n, bool)
+    cell = cell_index(uv, shape, params.grid_rows, params.grid_cols)
+    order = np.lexsort((np.asarray(ids), cell))
+    cs = cell[order]
+    rank = np.arange(n) - np.searchsorted(cs, cs, side="left")
+    keep = np.zeros(n, bool)
+    keep[order[rank < cap]] = True
+    return keep
+

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from mavtool.errors import BadInput
 from mavtool.geometry import skew
-from mavtool.vio.features import detect_on_grid
+from mavtool.vio.features import detect_on_grid, prune_per_cell
 from mavtool.vio.frontend_params import FrontEndParams
 from mavtool.vio.ransac import two_point_ransac
 from mavtool.vio.undistort import CameraModel
@@ -253,6 +253,8 @@ class StereoFrontEnd:
             # the right camera turns by R_C2_C1 R R_C2_C1^T between the frames
             R_r = self.T_C2_C1[:3, :3] @ R @ self.T_C2_C1[:3, :3].T
             ids, uv, uv_r = ids[ok], uv_new[ok], predict_rotation(self.right, uv_r[ok], R_r).astype(np.float32)
+            keep = prune_per_cell(uv, ids, self.shape, p)
+            ids, uv, uv_r = ids[keep], uv[keep], uv_r[keep]
         t2 = time.perf_counter()
         fresh = detect_on_grid(left_img, uv, p).astype(np.float32)
         new_ids = np.arange(self._next_id, self._next_id + fresh.shape[0], dtype=np.int64)

@@ -22,6 +22,8 @@ class FrontEndParams(Params):
         grid_cols: columns of the detection grid (4 x 5 cells of ~85 x 60 px at 424 x 240).
         min_per_cell: a cell with fewer tracked features than this is topped up by detection.
         max_per_cell: at most this many features per cell after a top-up (strongest response first).
+        max_tracked_per_cell: at most this many tracked features per cell, the longest-tracked
+            first (0: no limit); tracks crowd where the image content moves to.
         detector: ``"fast"`` (FAST-9 corners, response = FAST score) or ``"gftt"`` (Shi-Tomasi
             minimum eigenvalue, response = that eigenvalue).
         fast_threshold: FAST intensity threshold (grey levels, 0..255).
@@ -59,6 +61,7 @@ class FrontEndParams(Params):
         "grid_cols": ">= 1",
         "min_per_cell": ">= 0",
         "max_per_cell": ">= 1",
+        "max_tracked_per_cell": ">= 0",
         "fast_threshold": "(0, 255]",
         "gftt_quality": "(0, 1)",
         "min_distance": ">= 0",
@@ -82,6 +85,7 @@ class FrontEndParams(Params):
     grid_cols: int = 5
     min_per_cell: int = 3
     max_per_cell: int = 5
+    max_tracked_per_cell: int = 8
     detector: Literal["fast", "gftt"] = "fast"
     fast_threshold: int = 10
     gftt_quality: float = 0.01

@@ -84,3 +84,16 @@ def test_no_new_corner_near_a_tracked_feature() -> None:
     assert uv.shape[0] > 50
     cheb = np.abs(uv[:, None, :] - tracked[None, :, :]).max(axis=2)
     assert cheb.min() > P.min_distance - 0.5
+
+
+def test_prune_per_cell_keeps_the_longest_tracks() -> None:
+    from mavtool.vio.features import prune_per_cell
+
+    shape = (240, 424)
+    p = dataclasses.replace(P, grid_rows=2, grid_cols=2, max_tracked_per_cell=2)
+    # cell 0 (top left): ids 7, 3, 9; cell 1 (top right): 5; cell 3 (bottom right): 8, 1, 4, 2
+    uv = np.array([[10, 10], [20, 30], [100, 50], [300, 40], [400, 200], [300, 150], [250, 230], [220, 121]], float)
+    ids = np.array([7, 3, 9, 5, 8, 1, 4, 2])
+    keep = prune_per_cell(uv, ids, shape, p)
+    assert sorted(ids[keep].tolist()) == [1, 2, 3, 5, 7]
+    assert prune_per_cell(uv, ids, shape, dataclasses.replace(p, max_tracked_per_cell=0)).all()
