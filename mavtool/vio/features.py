@@ -101,7 +101,14 @@ def detect_on_grid(image: NDArray[np.uint8], tracked_uv: NDArray[np.floating], p
     cc = np.minimum(np.arange(w) * params.grid_cols // w, params.grid_cols - 1)
     needed = (have < params.min_per_cell).reshape(params.grid_rows, params.grid_cols)
     mask[~needed[rr[:, None], cc[None, :]]] = 0
-    uv, resp = corners(image, mask, params)
+    # the detector runs on the bounding box of those cells (plus the corner test's 3 px radius)
+    rows_in, cols_in = np.flatnonzero(needed.any(axis=1)), np.flatnonzero(needed.any(axis=0))
+    y0 = max(0, rows_in[0] * h // params.grid_rows - 3)
+    y1 = min(h, -(-(rows_in[-1] + 1) * h // params.grid_rows) + 3)
+    x0 = max(0, cols_in[0] * w // params.grid_cols - 3)
+    x1 = min(w, -(-(cols_in[-1] + 1) * w // params.grid_cols) + 3)
+    uv, resp = corners(np.ascontiguousarray(image[y0:y1, x0:x1]), np.ascontiguousarray(mask[y0:y1, x0:x1]), params)
+    uv = uv + (x0, y0)
     return uv[select_per_cell(uv, resp, tracked_uv, shape, params)]
 
 

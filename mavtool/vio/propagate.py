@@ -13,8 +13,8 @@ orientation/velocity/position blocks written from the step's end points so that 
 Jacobians (Li & Mourikis 2013) keep the 4-dim unobservable subspace exact.
 
 Cost: the per-sample arrays (rotations, increments, Jacobians) are batched; the loop over the
-samples between two frames does one 3x3 product (the rotation chain) and two 15x15 products
-(the transition and noise accumulation) per sample.
+samples between two frames does one 3x3 product (the rotation chain) per sample, and the
+transitions and noises are composed pairwise in log2(n) batched levels.
 """
 
 from __future__ import annotations
@@ -210,12 +210,26 @@ def propagate(
     D = np.zeros((IMU_DIM, IMU_DIM))
     D[:12, :12] = noise_density(params)
     Qs = 0.5 * (Phis @ D @ np.swapaxes(Phis, -1, -2) + D) * st.dt[:, None, None]
-    Phi = np.eye(IMU_DIM)
-    Q = np.zeros((IMU_DIM, IMU_DIM))
-    for k in range(st.dt.size):
-        Phi = Phis[k] @ Phi
-        Q = Phis[k] @ Q @ Phis[k].T + Qs[k]
+    Phi, Q = _compose(Phis, Qs)
     return Propagation(end, Phi, 0.5 * (Q + Q.T))
+
+
+def _compose(Phis: FloatArray, Qs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The steps' (Phi_k, Q_k), first to last, as one: Phi = Phi_n ... Phi_1 and
+    Q = sum_k (Phi_n ... Phi_k+1) Q_k (...)^T. Composing neighbours pairwise, (Phi_b, Q_b) after
+    (Phi_a, Q_a) = (Phi_b Phi_a, Phi_b Q_a Phi_b^T + Q_b), is associative: log2(n) batched levels
+    instead of n products."""
+    while Phis.shape[0] > 1:
+        m = Phis.shape[0] // 2
+        a, b = slice(0, 2 * m, 2), slice(1, 2 * m, 2)
+        Pb = Phis[b]
+        P2 = Pb @ Phis[a]
+        Q2 = Pb @ Qs[a] @ np.swapaxes(Pb, -1, -2) + Qs[b]
+        if Phis.shape[0] % 2:
+            P2 = np.concatenate([P2, Phis[-1:]])
+            Q2 = np.concatenate([Q2, Qs[-1:]])
+        Phis, Qs = P2, Q2
+    return Phis[0], Qs[0]
 
 
 def propagate_covariance(P_full: FloatArray, Phi: FloatArray, Q_d: FloatArray) -> FloatArray:

@@ -51,7 +51,7 @@ class TriangulationParams:
     min_depth: float = 0.1
     min_parallax: float = 0.01
     max_rms: float = 0.005
-    max_iter: int = 10
+    max_iter: int = 5
     tol: float = 1e-6
 
     def __post_init__(self) -> None:
