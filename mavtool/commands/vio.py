@@ -117,7 +117,7 @@ def log_duration(inp: VioInput) -> float | None:
 @click.option("--fail-rpe", type=float, help="Gate (with --eval): exit 1 if the mean translational RPE exceeds this [m].")
 @click.option("--plot", "plot_dir", type=click.Path(path_type=Path), help="Write PNG plots (trajectory, uncertainty, features, runtime) into this folder.")
 @click.option("--init", type=click.Choice(["auto", "static", "truth"]), default="auto", show_default=True,
-              help="Start at rest from the IMU (static), from the true state of a synthetic log (truth), or static when the IMU has a still window, else truth (auto).")
+              help="Start at rest from the IMU (static), from the true state of a synthetic log (truth), or static when the IMU has a still window in which the images do not move either, else truth (auto).")
 @click.option("--calib", metavar="PATH|truth", help="Camera calibration: a Kalibr camchain yaml, or 'truth' (the synthetic truth sidecar).  [default: from the log]")
 @click.option("--imu-calib", type=click.Path(), help="Kalibr imu.yaml: the IMU noise densities.")
 @click.option("--time-shift", type=float, help="t_imu = t_cam + shift [s].  [default: from the calibration, else 0]")
