@@ -66,7 +66,7 @@ def nees(res: VioResult, log: Path) -> dict[str, float]:
     j = np.clip(np.searchsorted(gt.t, res.t), 0, len(gt.t) - 1)
     R_t = quat_wxyz_to_matrix(gt.q_W_X[j])
     p_t = gt.p_W[j]
-    dth = np.stack([so3_log(Re.T @ Rt) for Re, Rt in zip(res.R_W_I, R_t, strict=True)])
+    dth = so3_log(np.swapaxes(res.R_W_I, -1, -2) @ R_t)
     dp = p_t - res.p_W_I
     P = res.cov_pose
     n_th = np.einsum("ni,nij,nj->n", dth, np.linalg.inv(P[:, :3, :3]), dth)

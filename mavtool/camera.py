@@ -53,6 +53,11 @@ T_C1_C2.setflags(write=False)
 D435I_LEFT = (212.13645, 211.83443, 212.85793, 119.22672, (0.00182, -0.00354, 0.00023, 0.00034))
 D435I_RIGHT = (212.30128, 211.99693, 213.30177, 119.82929, (0.00169, -0.00604, 0.00013, 0.00075))
 
+#: Table A-1 (thesis App. A-1), the D435i's Bosch BMI055 IMU by Allan variance: white-noise and
+#: bias random-walk densities of the accelerometer (m/s^2/sqrt(Hz), m/s^3/sqrt(Hz)) and the gyro
+#: (rad/s/sqrt(Hz), rad/s^2/sqrt(Hz))
+D435I_IMU_NOISE = {"accel_white": 1.317e-3, "accel_walk": 3.163e-4, "gyro_white": 1.143e-4, "gyro_walk": 3.013e-6}
+
 #: rotation of the optical frame C (x right, y down, z forward) in the FLU body frame B
 #: (columns: C's axes in B); treat as read-only
 R_B_C: FloatArray = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])

@@ -49,24 +49,6 @@ def resolve_vio_params(config: str | None, overrides: tuple[str, ...], imu_from_
     return with_overrides(params, overrides, source="--set")
 
 
-def load_ground_truth(spec: str, said: list[tuple[str, str]]) -> Trajectory:
-    """The ground truth of ``--eval`` (a trajectory file or LOG:TOPIC, as vio-eval reads it),
-    checked; numerical warnings go to ``said``."""
-    from mavtool.commands.vio_eval import bad_input
-    from mavtool.diagnostics import numeric_warnings
-    from mavtool.io.trajsource import load_trajectory
-    from mavtool.metrics.checks import EvalInputError, check_poses
-
-    with numeric_warnings() as numeric:
-        traj = load_trajectory(spec, None, None)
-    try:
-        check_poses(traj, "ref")
-    except EvalInputError as exc:
-        raise bad_input(spec, exc.problem, exc.hint) from exc
-    said += [("warning", f"{spec}: {w}") for w in numeric]
-    return traj
-
-
 def evaluate_estimate(gt_spec: str, gt: Trajectory, est: Trajectory, params: EvalParams, log: Path) -> EstimateResult:
     """vio-eval's protocol on the estimate (the IMU frame) of the run over ``log`` against the ground truth."""
     from mavtool.commands.vio_eval import bad_input
@@ -138,7 +120,7 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
     stereo pair (front end and filter) and the real-time factor; with --eval GT also vio-eval's
     ATE, RPE and scale-error tables.
     """
-    from mavtool.commands.vio_eval import resolve_params
+    from mavtool.commands.vio_eval import load_checked, resolve_params
     from mavtool.geometry import se3_inverse
     from mavtool.io.extrinsics import read_transform
     from mavtool.io.output import Output, guard_outputs
@@ -165,7 +147,7 @@ def vio(log: Path, config: str | None, overrides: tuple[str, ...], out: Path | N
     eval_params = resolve_params(eval_config, {})[0] if gt else None
 
     said: list[tuple[str, str]] = []
-    gt_traj = load_ground_truth(gt, said) if gt else None  # before the log: a bad GT fails fast
+    gt_traj = load_checked(gt, None, None, "ref", said) if gt else None  # before the log: a bad GT fails fast
     T_M_C = read_transform(gt_extrinsic) if gt_extrinsic else None
 
     from mavtool.odometry.run import run_vio_log

@@ -102,7 +102,7 @@ def bad_input(spec: str, problem: str, hint: str | None = None) -> BadInput:
     return BadInput(path, problem, spec[len(str(path)) + 1:], hint=hint)
 
 
-def _load(spec: str, fmt: str | None, times: str | None, side: Side, said: list[tuple[str, str]]) -> Trajectory:
+def load_checked(spec: str, fmt: str | None, times: str | None, side: Side, said: list[tuple[str, str]]) -> Trajectory:
     """The trajectory of ``spec``, checked (BadInput naming its file); numerical warnings go to ``said``."""
     from mavtool.diagnostics import numeric_warnings
     from mavtool.io.trajsource import load_trajectory
@@ -193,7 +193,7 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     T_gt = read_transform(gt_extrinsic) if gt_extrinsic else None
     T_est = read_transform(est_extrinsic) if est_extrinsic else None
     said: list[tuple[str, str]] = []  # notes and warnings, printed once nothing can fail any more
-    gt_traj = _load(gt, file_fmt, gt_times, "ref", said)
+    gt_traj = load_checked(gt, file_fmt, gt_times, "ref", said)
     if T_gt is not None:
         gt_traj = gt_traj.right_multiplied(T_gt)
     if not gt_traj.stamped:
@@ -201,7 +201,7 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
         said += [("note", note)] if note else []
     ests = []
     for spec in estimates:  # every input read before any work: a bad file fails fast, alone
-        est = _load(spec, file_fmt, None, "est", said)
+        est = load_checked(spec, file_fmt, None, "est", said)
         ests.append(est.right_multiplied(T_est) if T_est is not None else est)
     results = []
     for k, (spec, est) in enumerate(zip(estimates, ests, strict=True)):

@@ -27,6 +27,7 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
+from mavtool.io.extrinsics import check_rigid
 
 #: distortion models of EuRoC / Kalibr sensor files this reader passes on
 DISTORTION_MODELS = ("radial-tangential", "equidistant", "none")
@@ -132,11 +133,7 @@ def _numbers(f: Path, doc: dict[str, Any], key: str, n: int | None = None) -> Fl
 def _T_BS(f: Path, doc: dict[str, Any]) -> FloatArray:
     t = doc.get("T_BS")
     data = t.get("data") if isinstance(t, dict) else None
-    T = _numbers(f, {"T_BS.data": data}, "T_BS.data", 16).reshape(4, 4)
-    R = T[:3, :3]
-    if not np.allclose(T[3], [0, 0, 0, 1]) or not np.allclose(R @ R.T, np.eye(3), atol=1e-5):
-        raise BadInput(f, "T_BS is not a rigid transform")
-    return T
+    return check_rigid(_numbers(f, {"T_BS.data": data}, "T_BS.data", 16).reshape(4, 4), f, "T_BS")
 
 
 def _csv(f: Path, cols: int, what: str) -> np.ndarray:

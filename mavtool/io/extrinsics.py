@@ -43,13 +43,22 @@ def parse_transform(data: Any, source: str | os.PathLike[str], keys: tuple[str, 
         T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
     if T.shape != (4, 4):
         raise BadInput(source, f"transform must be a 4x4 (or 3x4) matrix, got shape {T.shape}")
+    return check_rigid(T, source)
+
+
+def check_rigid(T: FloatArray, source: str | os.PathLike[str] | None, what: str | None = None) -> FloatArray:
+    """``T`` (4, 4) when it is a finite rigid transform, else BadInput naming ``source`` (and ``what``)."""
+    T = np.asarray(T, dtype=np.float64)
+    name = f"{what}: " if what else ""
+    if T.shape != (4, 4):
+        raise BadInput(source, f"{name}transform must be a 4x4 matrix, got shape {T.shape}")
     if not np.isfinite(T).all():
-        raise BadInput(source, "transform has a NaN or infinite entry")
+        raise BadInput(source, f"{name}transform has a NaN or infinite entry")
     R = T[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=ORTHONORMAL_ATOL) or np.linalg.det(R) < 0:
-        raise BadInput(source, "not a rigid transform (rotation part not orthonormal)")
+        raise BadInput(source, f"{name}not a rigid transform (rotation part not orthonormal)")
     if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
-        raise BadInput(source, "not a rigid transform (last row must be 0 0 0 1)")
+        raise BadInput(source, f"{name}not a rigid transform (last row must be 0 0 0 1)")
     return T
 
 

@@ -31,6 +31,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from mavtool.camera import D435I_IMU_NOISE
 from mavtool.params import Params
 from mavtool.sim.motion import BodyState, G, MavMotion
 
@@ -51,10 +52,10 @@ class ImuNoise(Params):
         "accel_bias_init_std": ">= 0", "gyro_bias_init_std": ">= 0",
     }
 
-    accel_white: float = 1.317e-3
-    accel_walk: float = 3.163e-4
-    gyro_white: float = 1.143e-4
-    gyro_walk: float = 3.013e-6
+    accel_white: float = D435I_IMU_NOISE["accel_white"]
+    accel_walk: float = D435I_IMU_NOISE["accel_walk"]
+    gyro_white: float = D435I_IMU_NOISE["gyro_white"]
+    gyro_walk: float = D435I_IMU_NOISE["gyro_walk"]
     accel_bias_init_std: float = 0.02
     gyro_bias_init_std: float = 2e-3
 

@@ -15,22 +15,9 @@ import numpy as np
 
 from mavtool.errors import BadInput
 from mavtool.geometry import FloatArray
+from mavtool.io.extrinsics import check_rigid
 from mavtool.vio.stereo_model import StereoRig
 from mavtool.vio.undistort import CameraModel
-
-#: a hand-written extrinsic's rotation rounded to ~5 decimals still passes
-ORTHONORMAL_ATOL = 1e-4
-
-
-def _rigid(T: FloatArray, name: str, source: str) -> FloatArray:
-    T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise BadInput(source or None, f"{name} is not a finite 4x4 matrix")
-    R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=ORTHONORMAL_ATOL) or np.linalg.det(R) <= 0 \
-            or not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0)):
-        raise BadInput(source or None, f"{name} is not a rigid transform")
-    return T.copy()
 
 
 @dataclass(frozen=True)
@@ -52,8 +39,9 @@ class StereoCalibration:
     source: str = ""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "T_I_C1", _rigid(self.T_I_C1, "T_I_C1 (left camera in the IMU frame)", self.source))
-        object.__setattr__(self, "T_C1_C2", _rigid(self.T_C1_C2, "T_C1_C2 (right camera in the left one)", self.source))
+        src = self.source or None
+        object.__setattr__(self, "T_I_C1", check_rigid(self.T_I_C1, src, "T_I_C1 (left camera in the IMU frame)").copy())
+        object.__setattr__(self, "T_C1_C2", check_rigid(self.T_C1_C2, src, "T_C1_C2 (right camera in the left one)").copy())
         if not np.isfinite(self.time_shift):
             raise BadInput(self.source or None, f"camera-IMU time shift {self.time_shift} is not finite")
         object.__setattr__(self, "time_shift", float(self.time_shift))

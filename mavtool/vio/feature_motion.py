@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from mavtool.geometry import FloatArray
+from mavtool.geometry import FloatArray, rotation_angle
 from mavtool.vio.features import detect_on_grid
 from mavtool.vio.frontend import StereoFrame, build_pyramid, klt
 from mavtool.vio.frontend_params import FrontEndParams
@@ -33,7 +33,7 @@ def fixed_fraction(frame: StereoFrame, R_C0_C1: FloatArray, focal: float, min_tr
     the camera turned by at least MIN_ROTATION_PX worth of image motion (``R_C0_C1``, ``focal`` in
     pixels): features fixed to the camera. None when the rotation is too small to tell or fewer
     than ``min_tracks`` features were tracked."""
-    angle = float(np.arccos(np.clip(0.5 * (np.trace(R_C0_C1) - 1.0), -1.0, 1.0)))
+    angle = float(rotation_angle(R_C0_C1))
     if angle * focal < MIN_ROTATION_PX or frame.klt_tracks < min_tracks:
         return None
     return frame.still_tracks / frame.klt_tracks

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+from mavtool.camera import D435I_IMU_NOISE
 from mavtool.params import Params
 from mavtool.vio.frontend_params import FrontEndParams
 from mavtool.vio.triangulate import TriangulationParams
@@ -19,7 +20,7 @@ class ImuParams(Params):
     """IMU noise model of the filter and the static-initialisation settings.
 
     Defaults: the D435i's Bosch BMI055 densities identified in thesis Table A-1
-    (docs/methods.md §1.2; the same values as :class:`mavtool.sim.imu_model.ImuNoise`).
+    (docs/methods.md §1.2, :data:`mavtool.camera.D435I_IMU_NOISE`, as the generator's).
 
     Attributes:
         gyro_white: gyroscope white-noise density N_g, rad/s/sqrt(Hz).
@@ -52,10 +53,10 @@ class ImuParams(Params):
         "init_position_std": ">= 0", "init_yaw_std": ">= 0",
     }
 
-    gyro_white: float = 1.143e-4
-    gyro_walk: float = 3.013e-6
-    accel_white: float = 1.317e-3
-    accel_walk: float = 3.163e-4
+    gyro_white: float = D435I_IMU_NOISE["gyro_white"]
+    gyro_walk: float = D435I_IMU_NOISE["gyro_walk"]
+    accel_white: float = D435I_IMU_NOISE["accel_white"]
+    accel_walk: float = D435I_IMU_NOISE["accel_walk"]
     gravity: float = 9.81
     still_window: float = 1.0
     still_block: float = 0.05
