@@ -133,7 +133,8 @@ def _numbers(f: Path, doc: dict[str, Any], key: str, n: int | None = None) -> Fl
 def _T_BS(f: Path, doc: dict[str, Any]) -> FloatArray:
     t = doc.get("T_BS")
     data = t.get("data") if isinstance(t, dict) else None
-    return check_rigid(_numbers(f, {"T_BS.data": data}, "T_BS.data", 16).reshape(4, 4), f, "T_BS")
+    # EuRoC writes its transforms to 12 digits: the tighter tolerance its reader always had
+    return check_rigid(_numbers(f, {"T_BS.data": data}, "T_BS.data", 16).reshape(4, 4), f, "T_BS", atol=1e-5)
 
 
 def _csv(f: Path, cols: int, what: str) -> np.ndarray:

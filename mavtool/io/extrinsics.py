@@ -46,8 +46,10 @@ def parse_transform(data: Any, source: str | os.PathLike[str], keys: tuple[str, 
     return check_rigid(T, source)
 
 
-def check_rigid(T: FloatArray, source: str | os.PathLike[str] | None, what: str | None = None) -> FloatArray:
-    """``T`` (4, 4) when it is a finite rigid transform, else BadInput naming ``source`` (and ``what``)."""
+def check_rigid(T: FloatArray, source: str | os.PathLike[str] | None, what: str | None = None,
+                atol: float = ORTHONORMAL_ATOL) -> FloatArray:
+    """``T`` (4, 4) when it is a finite rigid transform (``R R^T = I`` within ``atol``, no reflection,
+    last row 0 0 0 1), else BadInput naming ``source`` (and ``what``)."""
     T = np.asarray(T, dtype=np.float64)
     name = f"{what}: " if what else ""
     if T.shape != (4, 4):
@@ -55,7 +57,7 @@ def check_rigid(T: FloatArray, source: str | os.PathLike[str] | None, what: str 
     if not np.isfinite(T).all():
         raise BadInput(source, f"{name}transform has a NaN or infinite entry")
     R = T[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=ORTHONORMAL_ATOL) or np.linalg.det(R) < 0:
+    if not np.allclose(R @ R.T, np.eye(3), atol=atol) or np.linalg.det(R) < 0:
         raise BadInput(source, f"{name}not a rigid transform (rotation part not orthonormal)")
     if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
         raise BadInput(source, f"{name}not a rigid transform (last row must be 0 0 0 1)")
