@@ -34,6 +34,8 @@ class BebopParams(Params):
         k_vz, k_phi, k_theta: static gains of the vertical-speed, roll and pitch loops (-, > 0).
         tau_vz, tau_phi, tau_theta: their first-order time constants (s, > 0).
         a_x, a_y: linear drag coefficients in the yaw-aligned frame (1/s, >= 0).
+        delay_vz, delay_phi, delay_theta, delay_wz: input delay of each channel (s, >= 0): the
+            command sent at t acts from t + delay on (0: the thesis's model, no delay).
         g: gravity (m/s^2, > 0).
     """
 
@@ -41,6 +43,7 @@ class BebopParams(Params):
         "k_vz": "> 0", "k_phi": "> 0", "k_theta": "> 0",
         "tau_vz": "> 0", "tau_phi": "> 0", "tau_theta": "> 0",
         "a_x": ">= 0", "a_y": ">= 0",
+        "delay_vz": "[0, 1]", "delay_phi": "[0, 1]", "delay_theta": "[0, 1]", "delay_wz": "[0, 1]",
         "g": "> 0",
     }
 
@@ -52,6 +55,10 @@ class BebopParams(Params):
     tau_theta: float = 0.2386
     a_x: float = 0.1840
     a_y: float = 0.2007
+    delay_vz: float = 0.0
+    delay_phi: float = 0.0
+    delay_theta: float = 0.0
+    delay_wz: float = 0.0
     g: float = 9.81
 
     def fastest_rate(self) -> tuple[str, float]:
