@@ -1,61 +1,71 @@
-"""Platform identification of the Bebop 2 model (App. A-4, docs/methods.md §2, Table A-3).
+"""Platform identification of the Bebop 2 model (App. A-4, docs/methods.md §2.5, Table A-3)
+from one or more logs of velocity commands and mocap poses.
 
-From logged velocity commands (converted to model inputs with the input limits ``u_max``,
-:mod:`mavtool.vehicle.cmd_vel`) and mocap poses of the body (marker frame taken as the
-body frame B, FLU), read by :mod:`mavtool.calib.sysid_read`:
+1. Each log (:mod:`mavtool.calib.sysid_logs`): commands converted with the command scaling
+   ``u_max`` and held with the driver's timeout ``cmd_timeout_s`` (:mod:`mavtool.calib.sysid_windows`);
+   commanded spans; per channel (vz, phi, theta, wz) the spans in which its command varies.
+2. Each channel is fitted jointly from every fit log that excites it, over its commanded
+   spans plus ``settle_s``: first-order loop with input delay (K, tau, d) by output-error least
+   squares (:mod:`mavtool.calib.sysid_delay`). A channel no log excites is not identified.
+3. Drag A_x, A_y: linear least squares of the horizontal equation (:mod:`mavtool.calib.sysid_fit`)
+   over the fit windows of the logs whose forward / left velocity varies (``min_speed_range_mps``).
+4. Identifiability per parameter (:mod:`mavtool.calib.sysid_rules`): not identified values are
+   reported as None with their reason.
+5. Validation per channel: the fitted first-order model with its delay simulated from the
+   measured start of each commanded window, on the ``validate`` logs when given, else on the
+   held-out last ``validation_fraction`` of each fit log's commanded time
+   (:mod:`mavtool.calib.sysid_validate`).
 
-1. Smoothing splines of the positions give the velocity; attitude (phi, theta, psi) from
-   ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (the model's convention,
-   :func:`mavtool.vehicle.dynamics.attitude_matrix`), splined likewise (``cutoff_hz``).
-2. First-order loops (K, tau) for vz, phi and theta: output-error least squares of the
-   exact zero-order-hold response on a ``grid_dt_s`` grid.
-3. Drag A_x, A_y: linear least squares of the horizontal equation, every term through the
-   slower smoothing spline (``drag_cutoff_hz``).
-4. 95 % confidence intervals inflated by the residuals' integrated autocorrelation.
-5. Validation on the held-out end of the log: the full model (numpy RK4 of
-   :mod:`mavtool.vehicle.dynamics`) simulated from the measured state over windows of
-   ``validation_horizon_s``, R^2 and RMSE of vz, phi, theta and the yaw-frame velocities.
-
-Steps 1-4 are :mod:`mavtool.calib.sysid_fit`. Units: s, m, m/s, rad.
+Units: s, m, m/s, rad, rad/s.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
-from dataclasses import dataclass
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from mavtool.calib.sysid_fit import (
-    TAU_BOUNDS,
-    ChannelFit,
-    Smoothed,
-    fit_drag_from_measurements,
-    fit_first_order,
-    smooth_measurements,
-    yaw_frame,
-    zoh,
+from mavtool.calib.sysid_delay import Segment, fit_delayed
+from mavtool.calib.sysid_fit import TAU_BOUNDS, drag_rows, fit_drag
+from mavtool.calib.sysid_logs import (
+    CHANNELS,
+    LogData,
+    all_commands_zero,
+    channel_windows,
+    n_samples,
+    prepare_log,
+    segments,
 )
 from mavtool.calib.sysid_read import SysidInputs
+from mavtool.calib.sysid_rules import NO_EXCITATION, not_identified, reasons_for
+from mavtool.calib.sysid_validate import validate_channel
+from mavtool.calib.sysid_windows import extend_uncut, in_windows, split_held_out
 from mavtool.diagnostics import collect_numeric_warnings
 from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray
 from mavtool.params import Params, params_from_yaml
 from mavtool.resources import require_memory
-from mavtool.vehicle.params import BEBOP_LIMITS, TABLE_A3, BebopParams, table_a3_name
+from mavtool.vehicle.params import BEBOP_LIMITS, TABLE_A3, BebopParams
 
-#: fewest pose samples of the fit part and of the held-out part
+__all__ = ["TAU_BOUNDS", "SysidParams", "SysidResult", "identify", "identify_logs", "write_model_yaml"]
+
+#: fewest samples of a channel's fit windows and of its held-out part
 MIN_FIT_SAMPLES = 50
 MIN_VALIDATION_SAMPLES = 10
-#: |normalised command| above which a cmd_vel value is not a bebop_autonomy command
-MAX_COMMAND = 10.0
-#: step of the validation simulation (s)
-VALIDATION_DT = 0.01
-#: bytes per point of the zero-order-hold grid (stamps, 4 inputs, one simulated response, interpolation)
-_GRID_BYTES = 64
+#: physical ranges of the command scaling (what a normalised command of 1 may mean)
+MAX_TILT_DEG, MAX_VZ, MAX_YAW_RATE_DEG = 35.0, 6.0, 360.0
+#: bytes per point of a simulation grid (cell inputs, two responses, their integral)
+_GRID_BYTES = 48
+#: parameter names per channel
+CHANNEL_PARAMS = {"vz": ("K_vz", "tau_vz"), "phi": ("K_phi", "tau_phi"), "theta": ("K_theta", "tau_theta"),
+                  "wz": ("K_wz", "tau_wz")}
+PARAM_NAMES = ("K_vz", "K_phi", "K_theta", "tau_vz", "tau_phi", "tau_theta", "A_x", "A_y", "K_wz", "tau_wz")
+DELAY_NAMES = tuple(f"delay_{c}" for c in CHANNELS)
 
 
 @dataclass(frozen=True)
@@ -63,19 +73,33 @@ class SysidParams(Params):
     """Identification settings.
 
     ``u_max`` = (tilt rad, tilt rad, vz m/s, yaw rate rad/s) that a normalised command of 1
-    means (default: the planner's input limits, MpcParams.u_max; tilts below pi/2).
-    ``validation_fraction``: share of the log (at its end) held out for validation, in (0, 1);
-    ``validation_horizon_s``: length of each validation window simulated from the measured
-    state (s); ``grid_dt_s``: step of the zero-order-hold simulation of the first-order loops
-    (s, at most 0.1 s so that the 0.2-0.3 s time constants are resolved); ``cutoff_hz``: cut-off
-    of the smoothing splines of position and attitude; ``drag_cutoff_hz``: the slower cut-off of
-    the drag regression (not above ``cutoff_hz``), both in [0.01, 1000] Hz;
-    ``min_attitude_range_deg`` / ``min_speed_range_mps``: below both, the log has no motion;
-    ``g``: gravity (m/s^2).
+    means (bebop_autonomy's max tilt, max vertical speed, max rotation speed; default: the
+    planner's input limits 12 deg, 1 m/s, 90 deg/s); tilts in (0, 35] deg, vz in (0, 6] m/s,
+    yaw rate in (0, 360] deg/s.
+    ``cmd_timeout_s``: a command holds at most this long without a newer one, then the input is
+    hover (default 0.2 s: bebop_autonomy's ``cmd_vel_timeout``).
+    ``settle_s``: how long after a commanded span its fit window goes on (s; default 0: after the
+    stream stops the autopilot brakes, its attitude is not the response to a zero command, and
+    the span already ends ``cmd_timeout_s`` after the last command).
+    ``max_delay_s``: upper bound of the input delays (s, (0, 1]); ``delay_resolution_s``: a delay
+    whose 95 % half-width is below max(|delay|, this) is identified (s).
+    ``validation_fraction``: share of each fit log's commanded time (at its end) held out for
+    validation when no validation logs are given, in (0, 1);
+    ``validation_horizon_s``: unused by the first-order validation, kept for configuration files;
+    ``grid_dt_s``: step of the simulation of the first-order loops (s, at most 0.1 s);
+    ``cutoff_hz``: cut-off of the smoothing splines (initial values, validation traces);
+    ``drag_cutoff_hz``: the slower cut-off of the drag regression (not above ``cutoff_hz``), both in
+    [0.01, 1000] Hz; ``min_attitude_range_deg`` / ``min_speed_range_mps``: below both, the log has
+    no motion; a horizontal velocity (yaw frame) varying less than ``min_speed_range_mps`` in a
+    log does not excite its drag coefficient there; ``g``: gravity (m/s^2).
     """
 
     LIMITS: ClassVar[Mapping[str, str]] = {
         "u_max": "> 0",
+        "cmd_timeout_s": "> 0",
+        "settle_s": ">= 0",
+        "max_delay_s": "(0, 1]",
+        "delay_resolution_s": ">= 0",
         "validation_fraction": "(0, 1)",
         "validation_horizon_s": "> 0",
         "grid_dt_s": "(0, 0.1]",
@@ -87,6 +111,10 @@ class SysidParams(Params):
     }
 
     u_max: tuple[float, float, float, float] = BEBOP_LIMITS.u_max
+    cmd_timeout_s: float = 0.2
+    settle_s: float = 0.0
+    max_delay_s: float = 0.5
+    delay_resolution_s: float = 0.01
     validation_fraction: float = 0.25
     validation_horizon_s: float = 5.0
     grid_dt_s: float = 0.001
@@ -99,6 +127,11 @@ class SysidParams(Params):
     def check(self) -> None:
         self.require(self.u_max[0] < np.pi / 2 and self.u_max[1] < np.pi / 2, "u_max",
                      "the two tilt limits (rad) must be below pi/2")
+        self.require(max(self.u_max[:2]) <= math.radians(MAX_TILT_DEG) * (1 + 1e-12), "u_max",
+                     f"tilt limits (rad) in (0, {math.radians(MAX_TILT_DEG):.4g}] ({MAX_TILT_DEG:g} deg): was it given in degrees?")
+        self.require(self.u_max[2] <= MAX_VZ, "u_max", f"the vertical speed limit (m/s) must be in (0, {MAX_VZ:g}]")
+        self.require(self.u_max[3] <= math.radians(MAX_YAW_RATE_DEG) * (1 + 1e-12), "u_max",
+                     f"the yaw rate limit (rad/s) must be in (0, {math.radians(MAX_YAW_RATE_DEG):.4g}] ({MAX_YAW_RATE_DEG:g} deg/s)")
         self.require(self.drag_cutoff_hz <= self.cutoff_hz, "drag_cutoff_hz",
                      f"must be <= cutoff_hz ({self.cutoff_hz:g} Hz): the drag regression is the slower smoother")
 
@@ -108,13 +141,25 @@ class SysidParams(Params):
         ParamError naming the file and the key for a bad value."""
         return params_from_yaml(cls, path)
 
+    def command_scaling(self) -> dict[str, float]:
+        """What a command of 1 means: max tilt (deg; roll and pitch), max vz (m/s), max yaw rate (deg/s)."""
+        return {"max_tilt_deg": math.degrees(self.u_max[0]), "max_tilt_pitch_deg": math.degrees(self.u_max[1]),
+                "max_vz": float(self.u_max[2]), "max_yaw_rate_deg": math.degrees(self.u_max[3])}
+
 
 @dataclass(frozen=True)
 class SysidResult:
-    """Identified parameters, CIs, validation metrics and the traces for the plots."""
+    """Identified parameters (None: not identified), CIs, validation metrics and the traces for the plots.
 
-    params: dict[str, float]
-    ci95: dict[str, float]
+    ``params`` / ``ci95``: Table A-3's eight and the yaw-rate loop's K_wz, tau_wz (``ci95`` also the
+    delays); ``delay_s``: per channel; ``identified`` / ``reasons``: per parameter (delays as
+    delay_<channel>), reasons of those not identified; ``validation``: per channel R^2 and RMSE;
+    ``t_trace`` / ``measured`` / ``predicted``: per channel the validation traces (windows end
+    to end, NaN between them; ``t_val`` is used for channels without their own times).
+    """
+
+    params: dict[str, float | None]
+    ci95: dict[str, float | None]
     fit_rms: dict[str, float]
     validation: dict[str, dict[str, float]]
     n_fit: int
@@ -123,183 +168,268 @@ class SysidResult:
     measured: dict[str, FloatArray]
     predicted: dict[str, FloatArray]
     warnings: tuple[str, ...] = ()
-    """One-line texts on what makes the result weak (a loop barely excited, a time constant at
-    its fit bound, a validation channel without variation, repeated stamps, numerics)."""
+    """One-line texts on what makes the result weak (a validation channel without variation,
+    repeated stamps, numerics)."""
+    identified: dict[str, bool] = field(default_factory=dict)
+    reasons: dict[str, str] = field(default_factory=dict)
+    delay_s: dict[str, float | None] = field(default_factory=dict)
+    command_scaling: dict[str, float] = field(default_factory=dict)
+    t_trace: dict[str, FloatArray] = field(default_factory=dict)
+    logs: tuple[dict[str, Any], ...] = ()
+    g: float = 9.81
 
-    def bebop_params(self, g: float = 9.81) -> BebopParams:
-        """The fitted values as the vehicle's model parameters."""
-        return BebopParams.from_table_a3(self.params, g=g)
+    def model_fields(self) -> dict[str, float]:
+        """The identified values as :class:`~mavtool.vehicle.params.BebopParams` fields (only those)."""
+        out = {f: float(v) for name, f in TABLE_A3.items() if (v := self.params.get(name)) is not None}
+        out.update({f"delay_{c}": float(d) for c, d in self.delay_s.items() if d is not None})
+        return out
+
+    def not_identified_fields(self) -> list[str]:
+        """The BebopParams fields the data did not determine (plan keeps its defaults for them)."""
+        have = self.model_fields()
+        return [f for f in (*TABLE_A3.values(), *DELAY_NAMES) if f not in have]
+
+    def bebop_params(self, g: float | None = None) -> BebopParams:
+        """The identified values on the model's defaults (what plan flies with the --params-yaml)."""
+        return BebopParams(**self.model_fields(), g=self.g if g is None else g)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "params": self.params,
             "ci95": self.ci95,
+            "identified": self.identified,
+            "reasons": self.reasons,
+            "delay_s": self.delay_s,
+            "command_scaling": self.command_scaling,
             "validation": self.validation,
             "fit_rms": self.fit_rms,
             "samples": {"fit": self.n_fit, "validation": self.n_val},
             "model": dataclasses.asdict(self.bebop_params()),
+            "logs": list(self.logs),
             "warnings": list(self.warnings),
         }
 
 
-def identify(inp: SysidInputs, params: SysidParams = SysidParams(), source: str | None = None, topic: str | None = None) -> SysidResult:
-    """Fit the 8 parameters; validate on the last ``validation_fraction`` of the log.
+def _weak_fits(values: dict[str, float], ci: dict[str, float]) -> list[str]:
+    """One line per value that is not identified (:func:`mavtool.calib.sysid_rules.not_identified`)."""
+    return [f"{k} = {values[k]:.4g}: not identified: {r}" for k, r in reasons_for(values, ci).items()]
 
-    ``warnings`` of the result name what makes it weak (see :class:`SysidResult`); numpy's
-    RuntimeWarnings end up there too instead of on stderr.
+
+@dataclass(frozen=True)
+class LogIn:
+    """One log's inputs with its name (for messages) and mocap topic."""
+
+    inputs: SysidInputs
+    source: str
+    topic: str | None = None
+
+
+def identify(inp: SysidInputs, params: SysidParams = SysidParams(), source: str | None = None, topic: str | None = None) -> SysidResult:
+    """:func:`identify_logs` of one log, validated on its held-out end."""
+    return identify_logs([LogIn(inp, str(source), topic)], (), params)
+
+
+def identify_logs(fit: Sequence[LogIn], validate: Sequence[LogIn] = (), params: SysidParams = SysidParams()) -> SysidResult:
+    """Fit every channel some ``fit`` log excites; validate on ``validate`` (or the held-out ends).
+
+    ``warnings`` of the result name what makes it weak; numpy's RuntimeWarnings end up there too.
 
     Raises:
-        BadInput: too few samples (in all, in the fit or the held-out part), no motion / no
-            excitation in the data, or identified values the model cannot take.
+        BadInput: a log with too few samples or no motion, no channel excited in any fit log,
+            a held-out part too short, or identified values the model cannot take.
         ParamError: a ``grid_dt_s`` whose simulation grid does not fit in memory.
     """
     numeric: list[str] = []
     notes: list[str] = []
-    with collect_numeric_warnings(numeric, str(source)):
-        res = _identify(inp, params, source, topic, notes)
+    with collect_numeric_warnings(numeric, str(fit[0].source) if fit else None):
+        res = _identify(fit, validate, params, notes)
     return dataclasses.replace(res, warnings=(*notes, *numeric))
 
 
-def _weak_fits(values: dict[str, float], ci: dict[str, float]) -> list[str]:
-    """Warnings for time constants at their fit bounds and for values whose 95 % CI exceeds them."""
-    out = []
-    for k in ("tau_vz", "tau_phi", "tau_theta"):
-        lo, hi = TAU_BOUNDS
-        if values[k] <= lo * (1 + 1e-6) or values[k] >= hi * (1 - 1e-6):
-            out.append(f"{k} = {values[k]:.4g} s lies at the bound of the fit ({lo:g}-{hi:g} s): not identified")
-    for k in TABLE_A3:
-        if not ci[k] < abs(values[k]):
-            out.append(f"{k} = {values[k]:.4g} +- {ci[k]:.3g} (95 %): the log excites it too little to tell it from 0")
-    return out
+def _prepare(items: Sequence[LogIn], params: SysidParams, notes: list[str]) -> list[LogData]:
+    return [prepare_log(it.inputs, params.u_max, params.cutoff_hz, params.cmd_timeout_s, params.min_attitude_range_deg,
+                        params.min_speed_range_mps, it.source, it.topic, notes) for it in items]
 
 
-def _identify(inp: SysidInputs, params: SysidParams, source: str | None, topic: str | None, notes: list[str]) -> SysidResult:
-    later = np.concatenate([[True], np.diff(inp.t) > 0])
-    if not later.all():  # stamps never go backwards (checked when read); repeated ones keep the first pose
-        notes.append(f"{int((~later).sum())} poses repeat the stamp of the previous one: the first of each is used")
-        inp = dataclasses.replace(inp, t=inp.t[later], p_W=inp.p_W[later], R_W_B=inp.R_W_B[later])
-    t0 = inp.t[0]
-    t = inp.t - t0
-    if len(t) < 50 or len(inp.t_cmd) < 10:
-        raise BadInput(source, f"too little data for identification ({len(t)} poses, {len(inp.t_cmd)} commands)", topic)
-    sm = smooth_measurements(t, inp.p_W, inp.R_W_B, params.cutoff_hz)
-    att_range = np.rad2deg(np.ptp(sm.att[:, :2], axis=0))
-    v_range = np.ptp(sm.v, axis=0)
-    if att_range.max() < params.min_attitude_range_deg and v_range.max() < params.min_speed_range_mps:
-        raise BadInput(source, f"commands without motion: attitude range {att_range.max():.2g} deg, speed range {v_range.max():.2g} m/s", topic)
-    t_cmd = inp.t_cmd - t0
-    if not np.any(np.abs(inp.u[:, :3]) > 1e-6):
-        raise BadInput(source, "commands are all zero: nothing to identify", topic)
-    t_split = t[0] + (1.0 - params.validation_fraction) * (t[-1] - t[0])
-    fit = t <= t_split
-    n_fit, n_val = int(fit.sum()), int((~fit).sum())
-    if n_fit < MIN_FIT_SAMPLES or n_val < MIN_VALIDATION_SAMPLES:
-        raise BadInput(source, f"validation_fraction {params.validation_fraction:g} leaves {n_fit} poses to fit and {n_val} "
-                               f"to validate (need {MIN_FIT_SAMPLES} and {MIN_VALIDATION_SAMPLES}): change it or give a longer log",
-                       topic)
-    t_held = t[~fit]
-    if t_held[-1] - t_held[0] <= 2 * VALIDATION_DT:
-        raise BadInput(source, f"the held-out part spans {t_held[-1] - t_held[0]:.3g} s: too short to validate "
-                               "(raise validation_fraction or give a longer log)", topic)
-    n_grid = (t_split - t[0]) / params.grid_dt_s
+def _identify(fit_in: Sequence[LogIn], val_in: Sequence[LogIn], params: SysidParams, notes: list[str]) -> SysidResult:
+    fit_logs = _prepare(fit_in, params, notes)
+    val_logs = _prepare(val_in, params, notes)
+    first = fit_logs[0]
+    if all_commands_zero(fit_logs):
+        raise BadInput(first.source, "commands are all zero: nothing to identify", first.topic)
+    if not any(lg.excites(ch) for lg in fit_logs for ch in CHANNELS):
+        raise BadInput(first.source, f"no channel ({', '.join(CHANNELS)}) varies its command in any commanded span: "
+                                     "nothing to identify", first.topic)
+    held_out = not val_logs
+    # windows per channel and log: (fit windows, validation windows)
+    fit_w: dict[str, list[tuple[LogData, FloatArray]]] = {ch: [] for ch in CHANNELS}
+    val_w: dict[str, list[tuple[LogData, FloatArray]]] = {ch: [] for ch in CHANNELS}
+    for lg in fit_logs:
+        for ch in CHANNELS:
+            if not lg.excites(ch):
+                continue
+            cmd_w, ext_w = channel_windows(lg, ch, params.settle_s)
+            if held_out:
+                f_w, h_w = split_held_out(cmd_w, params.validation_fraction)
+                fit_w[ch].append((lg, extend_uncut(f_w, cmd_w, ext_w)))
+                val_w[ch].append((lg, h_w))
+            else:
+                fit_w[ch].append((lg, ext_w))
+    for lg in val_logs:
+        for ch in CHANNELS:
+            if lg.excites(ch):
+                val_w[ch].append((lg, channel_windows(lg, ch, 0.0)[0]))
+    total = sum(float(np.sum(w[:, 1] - w[:, 0])) for ch in CHANNELS for _, w in fit_w[ch])
+    n_grid = total / params.grid_dt_s
     require_memory(n_grid * _GRID_BYTES, "grid_dt_s", params.grid_dt_s,
-                   f"the {n_grid:.3g}-point simulation grid over the {t_split - t[0]:.4g} s fit part")
-    grid = np.arange(t[0], t_split, params.grid_dt_s)
-    u_grid = zoh(t_cmd, inp.u, grid)
-    fits: dict[str, ChannelFit] = {}
-    for name, col, y in (("vz", 2, sm.v[:, 2]), ("phi", 0, sm.att[:, 0]), ("theta", 1, sm.att[:, 1])):
-        if np.ptp(u_grid[:, col]) < 1e-9:
-            raise BadInput(source, f"no {name} command excitation in the fit part of the log", topic)
-        fits[name] = fit_first_order(grid, u_grid[:, col], t[fit], y[fit])
-    drag = fit_drag_from_measurements(sm, inp.p_W, fit, params.drag_cutoff_hz, params.g)
-    values = {
-        "K_vz": fits["vz"].values[0], "tau_vz": fits["vz"].values[1],
-        "K_phi": fits["phi"].values[0], "tau_phi": fits["phi"].values[1],
-        "K_theta": fits["theta"].values[0], "tau_theta": fits["theta"].values[1],
-        "A_x": drag.values[0], "A_y": drag.values[1],
-    }
-    ci = {
-        "K_vz": fits["vz"].ci95[0], "tau_vz": fits["vz"].ci95[1],
-        "K_phi": fits["phi"].ci95[0], "tau_phi": fits["phi"].ci95[1],
-        "K_theta": fits["theta"].ci95[0], "tau_theta": fits["theta"].ci95[1],
-        "A_x": drag.ci95[0], "A_y": drag.ci95[1],
-    }
-    params_out = {k: float(values[k]) for k in TABLE_A3}
-    ci_out = {k: float(ci[k]) for k in TABLE_A3}
-    rms = {"vz_mps": fits["vz"].rms, "phi_rad": fits["phi"].rms, "theta_rad": fits["theta"].rms,
-           "a_horizontal_mps2": drag.rms}
-    bad = [k for k in TABLE_A3 if not np.isfinite(params_out[k])]
-    if bad:
-        raise BadInput(source, f"the fit gave no finite value for {', '.join(bad)}: the data do not determine the model", topic)
+                   f"the {n_grid:.3g}-point simulation grids over the {total:.4g} s of fit windows")
+
+    values: dict[str, float] = {}
+    ci: dict[str, float] = {}
+    reasons: dict[str, str] = {}
+    rms: dict[str, float] = {}
+    fitted: dict[str, tuple[float, float, float]] = {}
+    n_fit = n_val = 0
+    for ch in CHANNELS:
+        kname, tname = CHANNEL_PARAMS[ch]
+        dname = f"delay_{ch}"
+        segs: list[Segment] = [s for lg, w in fit_w[ch] for s in segments(lg, ch, w)]
+        if not fit_w[ch]:
+            reasons.update(dict.fromkeys((kname, tname, dname), NO_EXCITATION))
+            continue
+        if held_out:
+            nv = sum(n_samples(segments(lg, ch, w)) for lg, w in val_w[ch])
+            if n_samples(segs) < MIN_FIT_SAMPLES or nv < MIN_VALIDATION_SAMPLES:
+                lg = fit_w[ch][0][0]
+                raise BadInput(lg.source, f"validation_fraction {params.validation_fraction:g} leaves {n_samples(segs)} {ch} samples "
+                                          f"to fit and {nv} to validate (need {MIN_FIT_SAMPLES} and {MIN_VALIDATION_SAMPLES}): "
+                                          "change it or give a longer log", lg.topic)
+        elif n_samples(segs) < MIN_FIT_SAMPLES:
+            reasons.update(dict.fromkeys((kname, tname, dname), f"{n_samples(segs)} samples in its commanded windows "
+                                                                f"(fewer than {MIN_FIT_SAMPLES})"))
+            continue
+        cf = fit_delayed(segs, params.grid_dt_s, params.max_delay_s)
+        K, tau, d = (float(v) for v in cf.values)
+        fitted[ch] = (K, tau, d)
+        values.update({kname: K, tname: tau, dname: d})
+        ci.update({kname: float(cf.ci95[0]), tname: float(cf.ci95[1]), dname: float(cf.ci95[2])})
+        rms[ch] = cf.rms
+        n_fit += n_samples(segs)
+    _drag(fit_w, params, values, ci, reasons, rms)
+    for k in values:
+        if k not in reasons:
+            r = not_identified(k, values[k], ci[k], params.max_delay_s, params.delay_resolution_s)
+            if r is not None:
+                reasons[k] = r
+    out_params: dict[str, float | None] = {k: (values[k] if k in values and k not in reasons else None) for k in PARAM_NAMES}
+    delays: dict[str, float | None] = {c: (values[f"delay_{c}"] if f"delay_{c}" not in reasons else None) for c in CHANNELS}
+    _check_model(out_params, delays, params, first)
+    validation: dict[str, dict[str, float]] = {}
+    t_trace: dict[str, FloatArray] = {}
+    meas: dict[str, FloatArray] = {}
+    pred: dict[str, FloatArray] = {}
+    for ch, (K, tau, d) in fitted.items():
+        segs = [s for lg, w in val_w[ch] for s in segments(lg, ch, w)]
+        if not segs:
+            notes.append(f"validation: no {'--validate' if not held_out else 'held-out'} window excites {ch}: not validated")
+            continue
+        v = validate_channel(segs, K, tau, d, params.grid_dt_s, params.cutoff_hz)
+        validation[ch] = {"r2": v.r2, "rmse": v.rmse}
+        if not np.isfinite(v.r2):
+            notes.append(f"validation: {ch} does not vary in the validation windows: R^2 undefined")
+        t_trace[ch], meas[ch], pred[ch] = v.t, v.measured, v.predicted
+        n_val += v.n
+    names = (*PARAM_NAMES, *DELAY_NAMES)
+    return SysidResult(
+        params=out_params,
+        ci95={k: (ci[k] if k in ci else None) for k in names},
+        fit_rms=rms,
+        validation=validation,
+        n_fit=n_fit,
+        n_val=n_val,
+        t_val=next(iter(t_trace.values()), np.zeros(0)),
+        measured=meas,
+        predicted=pred,
+        identified={k: k not in reasons and k in values for k in names},
+        reasons={k: reasons[k] for k in names if k in reasons},
+        delay_s=delays,
+        command_scaling=params.command_scaling(),
+        t_trace=t_trace,
+        logs=tuple(_log_summary(lg, role) for role, lgs in (("fit", fit_logs), ("validate", val_logs)) for lg in lgs),
+        g=params.g,
+    )
+
+
+def _drag(fit_w: Mapping[str, list[tuple[LogData, FloatArray]]], params: SysidParams, values: dict[str, float],
+          ci: dict[str, float], reasons: dict[str, str], rms: dict[str, float]) -> None:
+    """A_x, A_y from the fit windows (union over the channels) of the logs whose yaw-frame velocities vary."""
+    from mavtool.calib.sysid_fit import yaw_frame
+
+    per_log: dict[int, tuple[LogData, list[FloatArray]]] = {}
+    for ch in CHANNELS:
+        for lg, w in fit_w[ch]:
+            per_log.setdefault(id(lg), (lg, []))[1].append(w)
+    ys, Xs = [], []
+    excited: np.ndarray = np.zeros(2, dtype=bool)
+    for lg, ws in per_log.values():
+        sel = in_windows(lg.t, np.concatenate(ws))
+        if sel.sum() < MIN_FIT_SAMPLES:
+            continue
+        vY = yaw_frame(lg.sm.att[:, 2], lg.sm.v)[sel]
+        exc = np.ptp(vY, axis=0) >= params.min_speed_range_mps
+        if not exc.any():
+            continue
+        excited |= exc
+        y, X = drag_rows(lg.sm, lg.p_W, sel, params.drag_cutoff_hz, params.g)
+        ys.append(y)
+        Xs.append(X)
+    for name, exc_i in zip(("A_x", "A_y"), excited.tolist(), strict=True):
+        if not exc_i:
+            reasons[name] = NO_EXCITATION
+    if not excited.any():
+        return
+    cols = np.flatnonzero(excited)
+    fd = fit_drag(np.concatenate(ys), np.concatenate(Xs)[:, cols])
+    for j, col in enumerate(cols.tolist()):
+        values[("A_x", "A_y")[col]], ci[("A_x", "A_y")[col]] = float(fd.values[j]), float(fd.ci95[j])
+    rms["a_horizontal_mps2"] = fd.rms
+
+
+def _check_model(p: Mapping[str, float | None], delays: Mapping[str, float | None], params: SysidParams, lg: LogData) -> None:
+    """BadInput for identified values the model does not take (a negative gain: another command convention?)."""
+    fields = {f: float(v) for name, f in TABLE_A3.items() if (v := p.get(name)) is not None}
+    fields.update({f"delay_{c}": float(d) for c, d in delays.items() if d is not None})
     try:
-        model = BebopParams.from_table_a3(params_out, g=params.g)
+        BebopParams(**fields, g=params.g)
     except ParamError as exc:
-        if exc.key not in TABLE_A3.values():
-            raise  # g: a parameter of this identification, not a result
-        name = table_a3_name(exc.key)
-        raise BadInput(source, f"identified {name} = {exc.value!r}, which the model does not take ({exc.allowed}): "
-                               "are the commands in the bebop_autonomy convention?", topic) from exc
-    notes.extend(_weak_fits(params_out, ci_out))
-    t_val, meas, pred = validate(sm, t_cmd, inp.u, ~fit, model, params)
-    val = {}
-    for k in meas:
-        e = pred[k] - meas[k]
-        ss = float(np.sum((meas[k] - meas[k].mean()) ** 2))
-        if not ss > 0:
-            notes.append(f"validation: {k} does not vary in the held-out part: R^2 undefined")
-        val[k] = {"r2": 1.0 - float(e @ e) / ss if ss > 0 else float("nan"), "rmse": float(np.sqrt(np.mean(e**2)))}
-    return SysidResult(params_out, ci_out, rms, val, n_fit, n_val, t_val, meas, pred)
+        if exc.key == "g":
+            raise
+        name = next((n for n, f in TABLE_A3.items() if f == exc.key), exc.key)
+        raise BadInput(lg.source, f"identified {name} = {exc.value!r}, which the model does not take ({exc.allowed}): "
+                                  "are the commands in the bebop_autonomy convention?", lg.topic) from exc
+    for k in ("K_wz",):
+        v = p.get(k)
+        if v is not None and not v > 0:
+            raise BadInput(lg.source, f"identified {k} = {v!r}, which the model does not take (> 0): "
+                                      "are the commands in the bebop_autonomy convention?", lg.topic)
 
 
-def validate(
-    sm: Smoothed, t_cmd: FloatArray, u: FloatArray, sel: np.ndarray, model: BebopParams, params: SysidParams
-) -> tuple[FloatArray, dict[str, FloatArray], dict[str, FloatArray]]:
-    """Simulate the full model over consecutive windows of the held-out part, each started
-    from the measured state; returns times and measured / predicted traces (vz, phi, theta,
-    v_fwd, v_left). All windows are stepped together (a batch of states per time step)."""
-    from mavtool.vehicle.dynamics import rk4_step
-
-    t = sm.t[sel]
-    dt = VALIDATION_DT
-    # a window longer than the held-out part is cut at its end anyway (steps past t[-1] are dropped)
-    n_steps = max(min(round(params.validation_horizon_s / dt), int(np.ceil((t[-1] - t[0]) / dt)) + 1), 1)
-    starts = np.arange(t[0], t[-1] - dt, n_steps * dt)
-    if starts.size == 0:
-        raise BadInput(None, f"the held-out part ({t[-1] - t[0]:.3g} s) is shorter than one {dt:g} s step: nothing to validate")
-    X0 = np.concatenate([
-        np.stack([np.interp(starts, sm.t, sm.p[:, i]) for i in range(3)], 1),
-        np.stack([np.interp(starts, sm.t, sm.v[:, i]) for i in range(3)], 1),
-        np.stack([np.interp(starts, sm.t, sm.att[:, i]) for i in range(3)], 1),
-    ], axis=1)
-    X = np.empty((n_steps + 1, len(starts), 9))
-    X[0] = X0
-    for k in range(n_steps):  # time steps of all windows at once
-        X[k + 1] = rk4_step(X[k], zoh(t_cmd, u, starts + k * dt), dt, model)
-    tt = starts[None, :] + dt * np.arange(n_steps + 1)[:, None]
-    keep = (tt <= t[-1]).ravel()
-    tt_f = tt.ravel()[keep]
-    Xf = X.reshape(-1, 9)[keep]
-    order = np.argsort(tt_f, kind="stable")
-    tt_f, Xf = tt_f[order], Xf[order]
-    vY_pred = yaw_frame(Xf[:, 8], Xf[:, 3:5])
-    vY_meas = yaw_frame(sm.att[:, 2], sm.v)
-    meas = {
-        "vz": np.interp(tt_f, sm.t, sm.v[:, 2]),
-        "phi": np.interp(tt_f, sm.t, sm.att[:, 0]),
-        "theta": np.interp(tt_f, sm.t, sm.att[:, 1]),
-        "v_fwd": np.interp(tt_f, sm.t, vY_meas[:, 0]),
-        "v_left": np.interp(tt_f, sm.t, vY_meas[:, 1]),
-    }
-    pred = {"vz": Xf[:, 5], "phi": Xf[:, 6], "theta": Xf[:, 7], "v_fwd": vY_pred[:, 0], "v_left": vY_pred[:, 1]}
-    return tt_f, meas, pred
+def _log_summary(lg: LogData, role: str) -> dict[str, Any]:
+    return {"path": lg.source, "role": role, "commanded_s": float(np.sum(lg.spans[:, 1] - lg.spans[:, 0])),
+            "spans": len(lg.spans), "excited": [ch for ch in CHANNELS if lg.excites(ch)]}
 
 
 def write_model_yaml(path: str | Path, result: SysidResult) -> None:
-    """The fitted model as the planner's parameter YAML (section ``model``, :class:`~mavtool.vehicle.params.BebopParams` keys)."""
+    """The identified values as the planner's parameter YAML (section ``model``,
+    :class:`~mavtool.vehicle.params.BebopParams` keys), with a comment naming those not identified."""
     import yaml
 
     from mavtool.io.output import atomic_write
 
+    missing = result.not_identified_fields()
     with atomic_write(path) as fh:
-        fh.write("# mavtool sysid: Bebop 2 model parameters (Table A-3 layout), loadable by load_plan_params\n")
-        yaml.safe_dump({"model": dataclasses.asdict(result.bebop_params())}, fh, sort_keys=False)
+        fh.write("# mavtool sysid: Bebop 2 model parameters (Table A-3 names as BebopParams fields), loadable by load_plan_params\n")
+        fh.write("# command scaling: " + ", ".join(f"{k} {v:g}" for k, v in result.command_scaling.items()) + "\n")
+        if missing:
+            fh.write(f"# not identified (plan keeps its defaults): {', '.join(missing)}\n")
+        yaml.safe_dump({"model": result.model_fields()}, fh, sort_keys=False)

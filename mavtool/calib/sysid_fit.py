@@ -44,8 +44,7 @@ def first_order_response(u: FloatArray, y0: float, K: float, tau: float, dt: flo
     from scipy.signal import lfilter
 
     a = np.exp(-dt / tau)
-    y, _ = lfilter([0.0, (1 - a) * K], [1.0, -a], u, zi=[a * y0])
-    y[0] = y0
+    y, _ = lfilter([0.0, (1 - a) * K], [1.0, -a], u, zi=[y0])
     return np.asarray(y)
 
 
@@ -87,10 +86,11 @@ def fit_first_order(t_grid: FloatArray, u_grid: FloatArray, t_meas: FloatArray, 
     uu = np.interp(t_meas, t_grid, u_grid)
     k0 = float(uu @ y_meas) / max(float(uu @ uu), 1e-12) or 1.0
     sol = least_squares(resid, [k0, 0.3], bounds=([-np.inf, TAU_BOUNDS[0]], [np.inf, TAU_BOUNDS[1]]), x_scale=[1.0, 0.1])
-    return _with_ci(sol.x, sol.jac, sol.fun)
+    return ci_from_jacobian(sol.x, sol.jac, sol.fun)
 
 
-def _with_ci(x: FloatArray, J: FloatArray, res: FloatArray) -> ChannelFit:
+def ci_from_jacobian(x: FloatArray, J: FloatArray, res: FloatArray) -> ChannelFit:
+    """Estimates ``x`` with 95 % half-widths from the Jacobian ``J`` (m, k) and residuals ``res`` (m,) (module docstring)."""
     n, k = J.shape
     s2 = float(res @ res) / max(n - k, 1)
     cov = np.linalg.pinv(J.T @ J) * s2 * _inflation(res)
@@ -100,7 +100,7 @@ def _with_ci(x: FloatArray, J: FloatArray, res: FloatArray) -> ChannelFit:
 def fit_drag(y: FloatArray, X: FloatArray) -> ChannelFit:
     """(A_x, A_y) of ``y = X (A_x, A_y)`` by linear least squares (y (m,), X (m, 2))."""
     A = np.asarray(np.linalg.lstsq(X, y, rcond=None)[0], dtype=np.float64)
-    return _with_ci(A, X, y - X @ A)
+    return ci_from_jacobian(A, X, y - X @ A)
 
 
 @dataclass(frozen=True)
@@ -139,9 +139,9 @@ def smooth_measurements(t: FloatArray, p_W: FloatArray, R_W_B: FloatArray, cutof
     return Smoothed(t, P, V, A, E)
 
 
-def fit_drag_from_measurements(sm: Smoothed, p_W: FloatArray, fit: np.ndarray, drag_cutoff_hz: float, g: float) -> ChannelFit:
-    """(A_x, A_y) from the horizontal equation in W over the samples ``fit`` (bool (n,)), every
-    term smoothed at ``drag_cutoff_hz`` (Hz); ``g`` gravity (m/s^2), ``p_W`` (n, 3) raw positions (m)."""
+def drag_rows(sm: Smoothed, p_W: FloatArray, sel: np.ndarray, drag_cutoff_hz: float, g: float) -> tuple[FloatArray, FloatArray]:
+    """Rows (y (2m,), X (2m, 2)) of the horizontal equation in W at the samples ``sel`` (bool (n,)),
+    every term smoothed at ``drag_cutoff_hz`` (Hz); ``g`` gravity (m/s^2), ``p_W`` (n, 3) raw positions (m)."""
     t, fc = sm.t, drag_cutoff_hz
     phi, theta, psi = sm.att[:, 0], sm.att[:, 1], sm.att[:, 2]
     c, s = np.cos(psi), np.sin(psi)
@@ -153,9 +153,14 @@ def fit_drag_from_measurements(sm: Smoothed, p_W: FloatArray, fit: np.ndarray, d
     y, X = [], []
     for i in range(2):
         acc = smooth(t, p_W[:, i], fc, 2)[2]
-        y.append(smooth(t, tilt_W[i], fc)[0][fit] - acc[fit])
-        X.append(np.stack([smooth(t, reg_x[i], fc)[0][fit], smooth(t, reg_y[i], fc)[0][fit]], axis=1))
-    return fit_drag(np.concatenate(y), np.concatenate(X))
+        y.append(smooth(t, tilt_W[i], fc)[0][sel] - acc[sel])
+        X.append(np.stack([smooth(t, reg_x[i], fc)[0][sel], smooth(t, reg_y[i], fc)[0][sel]], axis=1))
+    return np.concatenate(y), np.concatenate(X)
+
+
+def fit_drag_from_measurements(sm: Smoothed, p_W: FloatArray, fit: np.ndarray, drag_cutoff_hz: float, g: float) -> ChannelFit:
+    """(A_x, A_y) from the horizontal equation in W over the samples ``fit`` (:func:`drag_rows`)."""
+    return fit_drag(*drag_rows(sm, p_W, fit, drag_cutoff_hz, g))
 
 
 def yaw_frame(psi: FloatArray, v: FloatArray) -> FloatArray:
