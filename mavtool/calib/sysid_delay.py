@@ -15,7 +15,7 @@ with ``u`` the held command (:mod:`mavtool.calib.sysid_windows`), gain K, time c
   quotient of consecutive raw samples, compared with the mean of the simulated y over the same
   interval (the difference of its running integral), so no smoothing enters the fit.
 - Fit: output-error least squares in (K, tau, d). A grid over (d, tau) with K in closed form
-  (the output is affine in K) gives the start; ``scipy.optimize.least_squares`` refines it
+  (the output is affine in K, simulated with a step of ``START_DT_S``) gives the start; ``scipy.optimize.least_squares`` refines it
   within ``tau`` in ``TAU_BOUNDS`` and ``d`` in ``[0, max_delay]``. Because the delay is its own
   parameter, the latency is not absorbed into tau.
 - 95 % intervals from the Jacobian and the residual variance, widened by the residuals'
@@ -38,6 +38,8 @@ from mavtool.geometry import FloatArray
 #: the start grid of the fit: delays every DELAY_STEP_S up to the bound, time constants (s)
 DELAY_STEP_S = 0.02
 TAU_START = np.geomspace(0.02, 3.0, 16)
+#: simulation step of the start grid (s; the cell means keep it exact for piecewise-constant commands)
+START_DT_S = 0.005
 
 
 @dataclass(frozen=True)
@@ -129,7 +131,7 @@ def fit_delayed(segs: Sequence[Segment], dt: float, max_delay: float) -> Channel
     """(K, tau, d) of one channel from its segments; ``dt`` the simulation step (s), ``max_delay`` (s) the delay's bound."""
     from scipy.optimize import least_squares
 
-    x0 = _start(segs, dt, max_delay)
+    x0 = _start(segs, max(dt, START_DT_S), max_delay)
     lo = np.array([-np.inf, TAU_BOUNDS[0], 0.0])
     hi = np.array([np.inf, TAU_BOUNDS[1], max_delay])
     x0 = np.clip(x0, lo + 1e-12 * (hi - lo).clip(max=1.0), hi)

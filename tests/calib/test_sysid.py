@@ -62,9 +62,13 @@ def test_cli_recovers_parameters_within_3_percent(tmp_path: Path, seed: int) -> 
     d = json.loads(js.read_text())
     for k, v in truth["params"].items():
         assert d["params"][k] == pytest.approx(v, rel=0.03), k
-        assert d["ci95"][k] > 0
-    for ch in ("vz", "phi", "theta", "v_fwd", "v_left"):
+        assert d["ci95"][k] > 0 and d["identified"][k] is True
+    # this generator flies no latency and no yaw-rate lag: delays near 0, K_wz = 1, tau_wz at its fit bound
+    for ch in ("vz", "phi", "theta", "wz"):
         assert d["validation"][ch]["r2"] > 0.9, ch
+        assert abs(d["delay_s"][ch]) < 0.005, ch
+    assert d["params"]["K_wz"] == pytest.approx(1.0, rel=0.03)
+    assert d["params"]["tau_wz"] is None and "fit bound" in d["reasons"]["tau_wz"]
     loaded = load_plan_params(ym).model
     assert loaded.k_phi == pytest.approx(d["params"]["K_phi"]) and loaded.a_y == pytest.approx(d["params"]["A_y"])
     assert load_plan_params(tmp_path / "plots" / "model_params.yaml").model == loaded
