@@ -10,8 +10,8 @@ and compares with the truth (``<log>.truth.json``). Goals:
 - all four train logs in one run (validated on the four test logs): every K, tau within 3 %;
 - drag from ``synth sysid --channel all``: A_x, A_y within 5 %.
 
-The yaw-rate loop's truth is read from the sidecar (K_wz / tau_wz under ``params``, ``model``
-or ``yaw``); when the generator flies no yaw-rate lag (``dpsi/dt = wz_d``) the goal is K_wz = 1
+The yaw-rate loop's truth is read from the sidecar (K_wz / tau_wz under ``params``, ``model``,
+``yaw_rate`` or ``yaw``); when the generator flies no yaw-rate lag (``dpsi/dt = wz_d``) the goal is K_wz = 1
 and tau_wz not identified (at its fit bound).
 
 Usage::
@@ -58,7 +58,7 @@ def synth(out: Path, channel: str, seed: int, delay_ms: float | None) -> dict[st
 
 def truth_value(truth: dict[str, Any], name: str) -> float | None:
     """A model value of the truth sidecar by its Table A-3 name or BebopParams field, or None."""
-    for section in ("params", "model", "yaw"):
+    for section in ("params", "model", "yaw_rate", "yaw"):
         sec = truth.get(section) or {}
         for key in (name, FIELDS.get(name, name)):
             if isinstance(sec, dict) and key in sec:
@@ -73,7 +73,7 @@ def truth_delay(truth: dict[str, Any], channel: str) -> float | None:
 
 def scaling_args(truth: dict[str, Any]) -> list[str]:
     """The sysid options that say what the generator's command of 1 meant."""
-    sc = truth.get("command_scaling")
+    sc = truth.get("command_scaling") or truth.get("input_limits")
     if isinstance(sc, dict) and "max_tilt_deg" in sc:
         return ["--max-tilt-deg", f"{sc['max_tilt_deg']!r}", "--max-vz", f"{sc['max_vz']!r}",
                 "--max-yaw-rate-deg", f"{sc['max_yaw_rate_deg']!r}"]

@@ -12,7 +12,7 @@ from one or more logs of velocity commands and mocap poses.
 4. Identifiability per parameter (:mod:`mavtool.calib.sysid_rules`): not identified values are
    reported as None with their reason.
 5. Validation per channel: the fitted first-order model with its delay simulated from the
-   measured start of each commanded window, on the ``validate`` logs when given, else on the
+   measured start of each commanded window (pieces of at most ``validation_horizon_s``), on the ``validate`` logs when given, else on the
    held-out last ``validation_fraction`` of each fit log's commanded time
    (:mod:`mavtool.calib.sysid_validate`).
 
@@ -44,7 +44,7 @@ from mavtool.calib.sysid_logs import (
 from mavtool.calib.sysid_read import SysidInputs
 from mavtool.calib.sysid_rules import NO_EXCITATION, not_identified, reasons_for
 from mavtool.calib.sysid_validate import validate_channel
-from mavtool.calib.sysid_windows import extend_uncut, in_windows, split_held_out
+from mavtool.calib.sysid_windows import chunk_windows, extend_uncut, in_windows, split_held_out
 from mavtool.diagnostics import collect_numeric_warnings
 from mavtool.errors import BadInput, ParamError
 from mavtool.geometry import FloatArray
@@ -85,7 +85,8 @@ class SysidParams(Params):
     whose 95 % half-width is below max(|delay|, this) is identified (s).
     ``validation_fraction``: share of each fit log's commanded time (at its end) held out for
     validation when no validation logs are given, in (0, 1);
-    ``validation_horizon_s``: unused by the first-order validation, kept for configuration files;
+    ``validation_horizon_s``: longest validation simulation (s): longer validation windows are cut
+    into pieces of at most this, each simulated from its measured start;
     ``grid_dt_s``: step of the simulation of the first-order loops (s, at most 0.1 s);
     ``cutoff_hz``: cut-off of the smoothing splines (initial values, validation traces);
     ``drag_cutoff_hz``: the slower cut-off of the drag regression (not above ``cutoff_hz``), both in
@@ -329,7 +330,7 @@ def _identify(fit_in: Sequence[LogIn], val_in: Sequence[LogIn], params: SysidPar
     meas: dict[str, FloatArray] = {}
     pred: dict[str, FloatArray] = {}
     for ch, (K, tau, d) in fitted.items():
-        segs = [s for lg, w in val_w[ch] for s in segments(lg, ch, w)]
+        segs = [s for lg, w in val_w[ch] for s in segments(lg, ch, chunk_windows(w, params.validation_horizon_s))]
         if not segs:
             notes.append(f"validation: no {'--validate' if not held_out else 'held-out'} window excites {ch}: not validated")
             continue

@@ -13,7 +13,7 @@ with ``u`` the held command (:mod:`mavtool.calib.sysid_windows`), gain K, time c
 - Measurements: a *level* (phi, theta: the attitude at the mocap stamps) is compared with the
   simulated y at those stamps; a *rate* (vz, wz: derived from positions / yaw) is the difference
   quotient of consecutive raw samples, compared with the mean of the simulated y over the same
-  interval (the difference of its running integral), so no smoothing enters the fit.
+  interval (the difference of its running integral, exact per cell), so no smoothing enters the fit.
 - Fit: output-error least squares in (K, tau, d). A grid over (d, tau) with K in closed form
   (the output is affine in K, simulated with a step of ``START_DT_S``) gives the start; ``scipy.optimize.least_squares`` refines it
   within ``tau`` in ``TAU_BOUNDS`` and ``d`` in ``[0, max_delay]``. Because the delay is its own
@@ -69,12 +69,10 @@ def _grid(seg: Segment, dt: float) -> FloatArray:
     return np.asarray(seg.t0 + dt * np.arange(n + 1), dtype=np.float64)
 
 
-def _sample(seg: Segment, grid: FloatArray, y: FloatArray) -> FloatArray:
-    """The simulated grid output ``y`` as the segment measures it (levels or interval means)."""
+def _sample(seg: Segment, grid: FloatArray, y: FloatArray, Y: FloatArray) -> FloatArray:
+    """The simulated grid output ``y`` (running integral ``Y``) as the segment measures it (levels or interval means)."""
     if not seg.rate:
         return np.interp(seg.t_lo, grid, y)
-    dt = grid[1] - grid[0]
-    Y = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * dt)])  # trapezoid integral on the grid
     return (np.interp(seg.t_hi, grid, Y) - np.interp(seg.t_lo, grid, Y)) / (seg.t_hi - seg.t_lo)
 
 
@@ -89,7 +87,12 @@ def _parts(seg: Segment, grid: FloatArray, tau: float, delay: float) -> tuple[Fl
     unit[0] = 0.0
     unit[1:] = lfilter([1 - a], [1.0, -a], u)
     free = seg.y0 * np.exp(-(grid - grid[0]) / tau)
-    return _sample(seg, grid, free), _sample(seg, grid, unit)
+    if not seg.rate:
+        return _sample(seg, grid, free, free), _sample(seg, grid, unit, unit)
+    # exact integrals over each cell: free y0 tau (1 - e^(-t/tau)); driven u dt + (y_i - u) tau (1 - a)
+    F = seg.y0 * tau * (1.0 - np.exp(-(grid - grid[0]) / tau))
+    U = np.concatenate([[0.0], np.cumsum(u * dt + (unit[:-1] - u) * tau * (1 - a))])
+    return _sample(seg, grid, free, F), _sample(seg, grid, unit, U)
 
 
 def simulate(seg: Segment, K: float, tau: float, delay: float, dt: float) -> FloatArray:

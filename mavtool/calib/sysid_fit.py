@@ -1,13 +1,10 @@
-"""The fitting steps of the Bebop 2 identification (:mod:`mavtool.calib.sysid`): smoothing, the
-first-order loops, the drag and the confidence intervals.
+"""Fitting steps of the Bebop 2 identification (:mod:`mavtool.calib.sysid`): smoothing, the drag
+and the confidence intervals (the first-order loops: :mod:`mavtool.calib.sysid_delay`).
 
 - Smoothing splines (scipy ``make_smoothing_spline``) of position and attitude. The spline's
   weight is set from a cut-off frequency: with sample spacing h the sum of squares is about
   ``(1/h) int (y - f)^2 dt``, so the smoother's response is ``1 / (1 + lam h (2 pi f)^4)`` and
   ``lam = 1 / (h (2 pi f_c)^4)`` (scipy's GCV choice is O(n^2) here).
-- First-order loops (K, tau): output-error least squares of the exact zero-order-hold
-  response of ``tau y' = K u - y`` (simulated on a uniform grid with ``scipy.signal.lfilter``,
-  from the measured initial value) against the measurement.
 - Drag A_x, A_y: linear least squares of the model's horizontal equation in W,
   ``Rz(psi) a_tilt - dv_W/dt = A_x e_fwd v_fwd + A_y e_left v_left`` (a_tilt from the measured
   attitude, e_fwd / e_left the yaw frame's axes), with every term passed through the same
@@ -32,22 +29,6 @@ from mavtool.vehicle.dynamics import euler_from_matrix
 TAU_BOUNDS = (1e-3, 10.0)
 
 
-def zoh(t_cmd: FloatArray, u: FloatArray, t: FloatArray) -> FloatArray:
-    """Commands held from their stamp on, sampled at ``t`` (before the first command: 0)."""
-    k = np.searchsorted(t_cmd, t, side="right") - 1
-    out = np.where((k >= 0)[:, None] if u.ndim == 2 else k >= 0, u[np.clip(k, 0, None)], 0.0)
-    return np.asarray(out)
-
-
-def first_order_response(u: FloatArray, y0: float, K: float, tau: float, dt: float) -> FloatArray:
-    """Exact ZOH response of ``tau y' = K u - y`` on a uniform grid (u[k] held over [k, k+1))."""
-    from scipy.signal import lfilter
-
-    a = np.exp(-dt / tau)
-    y, _ = lfilter([0.0, (1 - a) * K], [1.0, -a], u, zi=[y0])
-    return np.asarray(y)
-
-
 def _inflation(res: FloatArray) -> float:
     """Integrated autocorrelation 1 + 2 sum rho_k (up to the first rho_k < 0.05) of residuals, >= 1."""
     r = res - res.mean()
@@ -69,24 +50,6 @@ class ChannelFit:
     values: FloatArray
     ci95: FloatArray
     rms: float
-
-
-def fit_first_order(t_grid: FloatArray, u_grid: FloatArray, t_meas: FloatArray, y_meas: FloatArray) -> ChannelFit:
-    """(K, tau) of ``tau y' = K u - y`` by output-error least squares (scipy least_squares)."""
-    from scipy.optimize import least_squares
-
-    dt = float(t_grid[1] - t_grid[0])
-    y0 = float(y_meas[0])
-
-    def resid(th: FloatArray) -> FloatArray:
-        y = first_order_response(u_grid, y0, th[0], th[1], dt)
-        return np.interp(t_meas, t_grid, y) - y_meas
-
-    # start: static gain from the regression y ~ K u, tau 0.3 s
-    uu = np.interp(t_meas, t_grid, u_grid)
-    k0 = float(uu @ y_meas) / max(float(uu @ uu), 1e-12) or 1.0
-    sol = least_squares(resid, [k0, 0.3], bounds=([-np.inf, TAU_BOUNDS[0]], [np.inf, TAU_BOUNDS[1]]), x_scale=[1.0, 0.1])
-    return ci_from_jacobian(sol.x, sol.jac, sol.fun)
 
 
 def ci_from_jacobian(x: FloatArray, J: FloatArray, res: FloatArray) -> ChannelFit:
@@ -156,11 +119,6 @@ def drag_rows(sm: Smoothed, p_W: FloatArray, sel: np.ndarray, drag_cutoff_hz: fl
         y.append(smooth(t, tilt_W[i], fc)[0][sel] - acc[sel])
         X.append(np.stack([smooth(t, reg_x[i], fc)[0][sel], smooth(t, reg_y[i], fc)[0][sel]], axis=1))
     return np.concatenate(y), np.concatenate(X)
-
-
-def fit_drag_from_measurements(sm: Smoothed, p_W: FloatArray, fit: np.ndarray, drag_cutoff_hz: float, g: float) -> ChannelFit:
-    """(A_x, A_y) from the horizontal equation in W over the samples ``fit`` (:func:`drag_rows`)."""
-    return fit_drag(*drag_rows(sm, p_W, fit, drag_cutoff_hz, g))
 
 
 def yaw_frame(psi: FloatArray, v: FloatArray) -> FloatArray:

@@ -126,3 +126,13 @@ def extend_uncut(windows: FloatArray, commanded: FloatArray, extended: FloatArra
     uncut = commanded[k, 1] == out[:, 1]
     out[uncut, 1] = extended[k[uncut], 1]
     return out
+
+
+def chunk_windows(windows: FloatArray, horizon: float) -> FloatArray:
+    """``windows`` (m, 2) cut into consecutive pieces of at most ``horizon`` s."""
+    out = []
+    for a, b in windows:  # windows, not samples
+        n = max(int(np.ceil((b - a) / horizon - 1e-9)), 1)
+        edges = np.linspace(a, b, n + 1)
+        out.append(np.stack([edges[:-1], edges[1:]], axis=1))
+    return np.concatenate(out) if out else np.zeros((0, 2))

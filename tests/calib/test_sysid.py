@@ -1,4 +1,4 @@
-"""Platform identification (mavtool sysid): conventions, first-order fits, CLI on synthetic flights.
+"""Platform identification (mavtool sysid): the delayed first-order loop, CLI on synthetic flights.
 
 Truth: the synthetic log flies the vehicle model (mavtool.vehicle.dynamics) with Table A-3 values
 changed per test, so a fit that just returned the table would fail.
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -15,33 +16,62 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mavtool.calib.sysid_fit import first_order_response, fit_first_order, zoh
+from mavtool.calib.sysid_delay import Segment, fit_delayed, simulate
+from mavtool.calib.sysid_windows import held_input
 from mavtool.cli import cli
 from mavtool.plan.params import load_plan_params
 from mavtool.sim.sysid_log import write_sysid_log
 from mavtool.vehicle.params import TABLE_A3, BebopParams
 
 
-def test_first_order_step_response_closed_form() -> None:
-    dt, K, tau = 0.001, 1.3, 0.25
-    u = np.ones(3000)
-    y = first_order_response(u, 0.0, K, tau, dt)
-    t = np.arange(3000) * dt
-    np.testing.assert_allclose(y, K * (1 - np.exp(-t / tau)), atol=1e-12)
-    # zero-order hold of commands from their stamps on
-    np.testing.assert_allclose(zoh(np.array([0.0, 1.0]), np.array([2.0, 3.0]), np.array([-0.1, 0.5, 1.0, 7.0])), [0, 2, 3, 3])
+def _closed_form(t_sw: np.ndarray, vals: np.ndarray, y0: float, K: float, tau: float, t: np.ndarray) -> np.ndarray:
+    """Exact response of tau y' = K u - y to u = vals[i] on [t_sw[i], t_sw[i+1]) (0 before t_sw[0]) from y(0) = y0."""
+    s = np.concatenate([[0.0], t_sw])
+    v = np.concatenate([[0.0], vals])
+    y_sw = np.empty(len(s))
+    y_sw[0] = y0
+    for i in range(1, len(s)):  # one step per switch
+        y_sw[i] = v[i - 1] * K + (y_sw[i - 1] - v[i - 1] * K) * math.exp(-(s[i] - s[i - 1]) / tau)
+    j = np.searchsorted(s, t, side="right") - 1
+    return v[j] * K + (y_sw[j] - v[j] * K) * np.exp(-(t - s[j]) / tau)
 
 
-def test_fit_first_order_recovers_parameters() -> None:
+def test_delayed_first_order_simulation_is_the_closed_form() -> None:
+    """Levels and interval means of the simulated loop equal the exact response with the command
+    shifted by a delay that is no multiple of the grid step."""
+    K, tau, d, y0 = 1.3, 0.25, 0.0437, 0.4
+    t_cmd = np.array([0.5, 0.9, 1.3])
+    u = np.array([2.0, -1.0, 0.5])
+    inp = held_input(t_cmd, u, 0.45)  # the last command times out at 1.75 s: hover (0) after
+    t = np.linspace(0.0, 3.0, 301)
+    exact = _closed_form(np.append(t_cmd, 1.75) + d, np.append(u, 0.0), y0, K, tau, t)
+    lvl = Segment(inp, 0.0, 3.0, y0, t, t, np.zeros_like(t))
+    np.testing.assert_allclose(simulate(lvl, K, tau, d, 0.001), exact, atol=2e-5)
+    # interval means: the mean of the exact response over [t_i, t_i+1] (fine trapezoid of the closed form)
+    tf = np.linspace(0.0, 3.0, 300001)
+    Y = np.concatenate([[0.0], np.cumsum(np.diff(tf) * 0.5 * (_closed_form(np.append(t_cmd, 1.75) + d, np.append(u, 0.0), y0, K, tau, tf)[1:]
+                                                                + _closed_form(np.append(t_cmd, 1.75) + d, np.append(u, 0.0), y0, K, tau, tf)[:-1]))])
+    mean = (np.interp(t[1:], tf, Y) - np.interp(t[:-1], tf, Y)) / np.diff(t)
+    rate = Segment(inp, 0.0, 3.0, y0, t[:-1], t[1:], np.zeros(len(t) - 1))
+    # a cell with a switch is driven by its mean input: its integral is off by at most K |du| dt^2 / 2,
+    # i.e. 2e-4 of the mean over a 10 ms interval for |du| = 3 and dt = 1 ms
+    np.testing.assert_allclose(simulate(rate, K, tau, d, 0.001), mean, atol=K * 3.0 * 0.001**2 / 2 / 0.01)
+
+
+def test_fit_delayed_recovers_gain_time_constant_and_delay() -> None:
     rng = np.random.default_rng(1)
-    dt = 0.001
-    t = np.arange(0, 30, dt)
-    u = np.repeat(rng.uniform(-0.2, 0.2, 30), 1000)
-    y = first_order_response(u, 0.0, 0.9, 0.31, dt)
-    tm = t[::7]
-    fit = fit_first_order(t, u, tm, y[::7] + 1e-4 * rng.standard_normal(len(tm)))
-    np.testing.assert_allclose(fit.values, [0.9, 0.31], rtol=2e-3)
-    assert np.all(fit.ci95 > 0) and np.all(np.abs(fit.values - [0.9, 0.31]) < 3 * fit.ci95)
+    K, tau, d = 0.9, 0.31, 0.0637
+    t_cmd = np.arange(0.0, 12.0, 1 / 15)
+    u = np.repeat(np.where(rng.random(40) < 0.5, -0.2, 0.2), 5)[: len(t_cmd)]
+    inp = held_input(t_cmd, u, 0.2)
+    segs = []
+    for a, b in ((0.0, 5.0), (5.5, 12.2)):  # two windows, each from its own measured start
+        t = np.arange(a, b, 1 / 120)
+        y = _closed_form(np.append(t_cmd, t_cmd[-1] + 0.2) + d, np.append(u, 0.0), 0.0, K, tau, t)
+        segs.append(Segment(inp, a, b, float(y[0]), t, t, y + 1e-4 * rng.standard_normal(len(t))))
+    fit = fit_delayed(segs, 0.001, 0.5)
+    np.testing.assert_allclose(fit.values, [K, tau, d], rtol=3e-3)
+    assert np.all(fit.ci95 > 0) and np.all(np.abs(fit.values - [K, tau, d]) < 4 * fit.ci95 + 1e-4)
 
 
 def _perturbed(seed: int) -> BebopParams:
