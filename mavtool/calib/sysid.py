@@ -332,7 +332,7 @@ def _identify(fit_in: Sequence[LogIn], val_in: Sequence[LogIn], params: SysidPar
     for ch, (K, tau, d) in fitted.items():
         segs = [s for lg, w in val_w[ch] for s in segments(lg, ch, chunk_windows(w, params.validation_horizon_s))]
         if not segs:
-            notes.append(f"validation: no {'--validate' if not held_out else 'held-out'} window excites {ch}: not validated")
+            notes.append(f"validation: no {'validation log' if not held_out else 'held-out window'} excites {ch}: not validated")
             continue
         v = validate_channel(segs, K, tau, d, params.grid_dt_s, params.cutoff_hz)
         validation[ch] = {"r2": v.r2, "rmse": v.rmse}

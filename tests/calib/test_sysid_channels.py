@@ -122,7 +122,7 @@ def test_joint_fit_of_several_logs(flights: Any) -> None:
 def test_validation_logs(flights: Any) -> None:
     r = _fit(flights, ("phi_a", "vz_a"), val=("phi_b",))
     assert set(r.validation) == {"phi"} and r.validation["phi"]["r2"] > 0.95
-    assert any("no --validate window excites vz" in w for w in r.warnings)
+    assert any("no validation log excites vz" in w for w in r.warnings)
     inp = read_sysid_inputs(flights["phi_b"][0])[0]
     t = inp.t - inp.t[0]
     c = inp.t_cmd - inp.t[0]
