@@ -57,6 +57,22 @@ OPTION_OF = {"duration_s": "--duration", "seed": "--seed", "depth_rate_hz": "--d
               help="Depth model: d435i (default; correlated and temporal matcher noise, flying pixels, holes, "
                    "subpixel steps) or ideal (i.i.d. noise); overrides the config's depth_noise.model. "
                    "Recorded in the truth.")
+@click.option("--channel", type=click.Choice(["all", "vz", "phi", "theta", "wz"]), default="all", show_default=True,
+              help="sysid only: all (every channel excited over --duration) or one channel with the structure of real "
+                   "identification flights: +-1 bang-bang on that cmd_vel field at 15 Hz for --excite-s, then the "
+                   "command stream stops and the vehicle hovers --hover-s with active braking.")
+@click.option("--excite-s", type=click.FloatRange(0, 600, min_open=True), default=None,
+              help="sysid, one channel: seconds of bang-bang commands (default 10).")
+@click.option("--hover-s", type=click.FloatRange(0, 600), default=None,
+              help="sysid, one channel: seconds of hover after the command stream stops (default 3).")
+@click.option("--delay-ms", type=click.FloatRange(0, 1000), default=None,
+              help="sysid: command latency of every channel, ms (default 0 with --channel all, 60 with one channel).")
+@click.option("--max-tilt-deg", type=click.FloatRange(0, 35, min_open=True), default=None,
+              help="sysid: bebop_autonomy's max tilt, deg: linear.x/y = 1 means this roll/pitch (default 12).")
+@click.option("--max-vz", type=click.FloatRange(0, 6, min_open=True), default=None,
+              help="sysid: the driver's max vertical speed, m/s: linear.z = 1 means this (default 1).")
+@click.option("--max-yaw-rate-deg", type=click.FloatRange(0, 360, min_open=True), default=None,
+              help="sysid: the driver's max yaw rate, deg/s: angular.z = 1 means this (default 90).")
 @click.option("--json", "json_path", type=click.Path(path_type=Path), default=None, help="Write a JSON summary.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def synth(
@@ -71,6 +87,13 @@ def synth(
     config_path: Path | None,
     emitter: str,
     depth_model: str | None,
+    channel: str,
+    excite_s: float | None,
+    hover_s: float | None,
+    delay_ms: float | None,
+    max_tilt_deg: float | None,
+    max_vz: float | None,
+    max_yaw_rate_deg: float | None,
     json_path: Path | None,
     quiet: bool,
 ) -> None:
@@ -78,9 +101,22 @@ def synth(
 
     Scenarios: vio-lab (60 s room flight), static-obstacles, pedestrians, imu-static (4 h IMU),
     calib-mocap (camera views a landmark board, App. A-3), sysid (excitation commands flown
-    through the Bebop 2 model, App. A-4).
+    through the Bebop 2 model, App. A-4; --channel vz|phi|theta|wz writes one channel's flight as
+    real ones are: bang-bang, the stream stopping, hover with braking, latency, the pose on
+    /bebop/pose at 120 Hz; a train and a test log are two seeds).
     """
     from mavtool.errors import UsageError
+
+    sysid_flags = {"--channel": channel != "all", "--excite-s": excite_s is not None, "--hover-s": hover_s is not None,
+                   "--delay-ms": delay_ms is not None, "--max-tilt-deg": max_tilt_deg is not None,
+                   "--max-vz": max_vz is not None, "--max-yaw-rate-deg": max_yaw_rate_deg is not None}
+    given = [k for k, v in sysid_flags.items() if v]
+    if scenario != "sysid" and given:
+        raise UsageError(f"synth {scenario}: {', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to synth sysid only")
+    if channel == "all" and (excite_s is not None or hover_s is not None):
+        raise UsageError("synth sysid --channel all: --excite-s and --hover-s apply to one channel (the flight lasts --duration)")
+    if channel != "all" and duration is not None:
+        raise UsageError(f"synth sysid --channel {channel}: --duration does not apply (the flight lasts --excite-s + --hover-s)")
 
     special = scenario in SPECIAL_SCENARIOS
     if special and (imu_mode != "separate" or depth_rate is not None or compression is not None or config_path is not None
@@ -91,7 +127,10 @@ def synth(
     opts = _options(fmt, duration, seed, imu_mode, depth_rate, compression, quiet)
     _guard(out, fmt, config_path, json_path)
     if special:
-        _special(scenario, out, opts, json_path)
+        structure: dict[str, Any] = {}
+        if scenario == "sysid":
+            structure = _sysid_structure(channel, excite_s, hover_s, delay_ms, max_tilt_deg, max_vz, max_yaw_rate_deg)
+        _special(scenario, out, opts, json_path, structure)
         return
     from mavtool.sim.generate import synthesize
     from mavtool.sim.log_budget import check_need, scene_need
@@ -182,8 +221,27 @@ def _guard(out: Path, fmt: str, config_path: Path | None, json_path: Path | None
         raise UsageError(f"--out {out}: {exc}") from None
 
 
-def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | None) -> None:
-    """Run one of :data:`SPECIAL_SCENARIOS` and print what it wrote."""
+def _sysid_structure(channel: str, excite_s: float | None, hover_s: float | None, delay_ms: float | None,
+                     max_tilt_deg: float | None, max_vz: float | None, max_yaw_rate_deg: float | None) -> dict[str, Any]:
+    """The keyword arguments of :func:`mavtool.sim.sysid_log.generate_sysid_log` from the sysid flags."""
+    from dataclasses import replace
+
+    from mavtool.vehicle.params import BEBOP_LIMITS, BebopParams
+
+    limits = replace(BEBOP_LIMITS, **{k: v for k, v in (("max_tilt_deg", max_tilt_deg), ("max_vz", max_vz),
+                                                          ("max_yaw_rate_deg", max_yaw_rate_deg)) if v is not None})
+    delay = (0.0 if channel == "all" else 60.0) if delay_ms is None else delay_ms
+    d = delay / 1e3
+    model = BebopParams(delay_vz=d, delay_phi=d, delay_theta=d, delay_wz=d)
+    out: dict[str, Any] = {"channel": channel, "limits": limits, "model": model}
+    if channel != "all":
+        out.update(excite_s=10.0 if excite_s is None else excite_s, hover_s=3.0 if hover_s is None else hover_s)
+    return out
+
+
+def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | None, structure: dict[str, Any]) -> None:
+    """Run one of :data:`SPECIAL_SCENARIOS` (``structure``: the sysid flight's keyword arguments)
+    and print what it wrote."""
     import importlib
     import time
 
@@ -202,10 +260,21 @@ def _special(scenario: str, out: Path, opts: SynthOptions, json_path: Path | Non
         p = mod.CalibLogParams()
         need = calib_need(duration_s, p.image_rate_hz, p.depth_every, MocapParams().rate_hz)
         kwargs["show_progress"] = opts.show_progress
-    else:
+        option = "--duration"
+    elif structure.get("channel", "all") == "all":
         p = mod.SysidLogParams()
         need = sysid_need(duration_s, p.cmd_rate_hz, p.sim_rate_hz, p.mocap_rate_hz)
-    check_need(need, duration_s, out, option="--duration")
+        kwargs.update(structure)
+        option = "--duration"
+    else:
+        from mavtool.sim.sysid_channel import ChannelLogParams
+
+        cp = ChannelLogParams()
+        duration_s = structure["excite_s"] + structure["hover_s"]
+        need = sysid_need(duration_s, cp.cmd_rate_hz, cp.sim_rate_hz, cp.mocap_rate_hz)
+        kwargs.update(structure)
+        option = "--excite-s"
+    check_need(need, duration_s, out, option=option)
     t0 = time.perf_counter()
     if opts.show_progress:
         click.echo(f"writing {scenario} ({duration_s:g} s) to {out} ...", err=True)

@@ -1,6 +1,6 @@
 """Synthetic platform-identification log (``mavtool synth sysid``), App. A-4.
 
-The Bebop 2 model of docs/methods.md §2 (:mod:`mavtool.vehicle.dynamics`, Table A-3 parameters by default)
+``--channel all`` (this module): the model of docs/methods.md §2 (:mod:`mavtool.vehicle.dynamics`, Table A-3 parameters by default)
 is flown with excitation commands (random steps and chirps on each of roll, pitch,
 vertical speed and yaw rate) plus a weak position hold that keeps it inside a mocap
 volume, integrated by the model's RK4 step at ``sim_rate_hz``. Process noise: white
@@ -10,14 +10,20 @@ accelerations on the horizontal and vertical velocity and white rates on roll an
 - ``/bebop/cmd_vel`` geometry_msgs/Twist at ``cmd_rate_hz`` (bebop_autonomy convention,
   normalised: linear.x = theta_d / tilt_max, linear.y = -phi_d / tilt_max,
   linear.z = vz_d / vz_max, angular.z = wz_d / wz_max; :mod:`mavtool.vehicle.cmd_vel`); the
-  command at log time t is applied from t on (zero latency).
+  command at log time t acts from t + the model's ``delay_*`` on (0 by default: no latency).
 - ``/vrpn_client_node/bebop/pose`` geometry_msgs/PoseStamped at 150 Hz: T_W_B with the
   model's attitude ``R_W_B = Rz(psi) Rx(phi) Ry(theta)`` (marker frame = body frame), with
   the mocap noise of :mod:`mavtool.sim.mocap_model`.
 
 Truth (metadata ``mavtool.truth``, sidecar ``<log>.truth.json``): the model parameters
-under ``params`` (Table A-3 names) and ``model`` (BebopParams field names), input limits,
-noise levels, seed.
+under ``params`` (Table A-3 names) and ``model`` (BebopParams field names, with the delays),
+``channel``, ``input_limits`` (what a command of 1 means) and ``u_max``, noise levels, seed.
+
+One channel (``--channel vz|phi|theta|wz``): the structure of real identification flights,
+:mod:`mavtool.sim.sysid_channel` (bang-bang, the stream stopping, hover with braking,
+latency), the pose on ``/bebop/pose`` at 120 Hz; its truth adds ``yaw_rate`` (the synthetic
+yaw-rate loop), ``spans`` (``excite`` and ``hover``, s from the log start), ``last_cmd_s``,
+``cmd_timeout_s`` and ``braking``.
 """
 
 from __future__ import annotations
@@ -41,12 +47,19 @@ from mavtool.io.writer import LogWriter
 from mavtool.params import Params
 from mavtool.sim import mocap_model
 from mavtool.sim.generate import EPOCH_NS, WrittenLog, written_log
+from mavtool.sim.sysid_channel import DEFAULT_CHANNEL_PARAMS, ChannelLogParams, fly_channel
 from mavtool.vehicle.cmd_vel import CMD_CONVENTION, inputs_to_cmd_vel
+from mavtool.vehicle.delay import DelayLine, input_delays
 from mavtool.vehicle.dynamics import attitude_matrix, rk4_scalar
-from mavtool.vehicle.params import BEBOP_LIMITS, BebopParams
+from mavtool.vehicle.params import BEBOP_LIMITS, BebopParams, InputLimits
 
 CMD = "/bebop/cmd_vel"
 BODY = "/vrpn_client_node/bebop/pose"
+#: the body pose topic of the one-channel logs (mocap_optitrack's ``/<body>/pose``)
+BODY_CHANNEL = "/bebop/pose"
+#: the hover braking of the one-channel logs, in one line (written into their truth)
+BRAKING_LAW = ("roll and pitch commands both 0: theta_d = -k_b v_fwd, phi_d = k_b v_left (yaw-aligned frame, "
+               "clipped to the tilt limit, no latency); vz_d = 0, wz_d = 0 after the stream stops")
 @dataclass(frozen=True)
 class SysidLogParams(Params):
     """Excitation, feedback, noise and rates (SI units, angles rad).
@@ -110,7 +123,8 @@ def simulate_flight(
 ) -> dict[str, FloatArray]:
     """Fly the model: returns command times (s) and inputs (n, 4), state times (s) and states (m, 9).
 
-    The integration loop is a recurrence over time steps (each needs the previous state).
+    The integration loop is a recurrence over time steps (each needs the previous state). The
+    model's input delays act on the commands (:mod:`mavtool.vehicle.delay`; none by default).
     """
     model = model or BebopParams()
     rng_exc, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence([seed, 7]).spawn(2))
@@ -125,6 +139,11 @@ def simulate_flight(
     X[0] = x
     lim = np.asarray(u_max)
     noise = (noise_std * rng_noise.standard_normal((len(t_cmd) * sub, 9))).tolist()
+    line = None if not any(input_delays(model)) else DelayLine(input_delays(model))
+
+    def stepper(y: list[float], u_act: FloatArray, dt: float) -> list[float]:
+        return rk4_scalar(y, u_act.tolist(), dt, model)
+
     for k in range(len(t_cmd)):
         c, s = math.cos(x[8]), math.sin(x[8])
         p_fwd, p_left = c * x[0] + s * x[1], -s * x[0] + c * x[1]
@@ -137,9 +156,14 @@ def simulate_flight(
         ])
         U[k] = np.clip(exc[k] + fb, -lim, lim)
         u = U[k].tolist()
+        if line is not None:
+            line.send(float(t_cmd[k]), U[k])
         for j in range(sub):
             w = noise[k * sub + j]
-            x = [a + b for a, b in zip(rk4_scalar(x, u, h, model), w, strict=True)]
+            if line is None:
+                x = [a + b for a, b in zip(rk4_scalar(x, u, h, model), w, strict=True)]
+            else:  # the model's input delays (mavtool.vehicle.delay)
+                x = [a + b for a, b in zip(line.step(x, (k * sub + j) * h, h, stepper), w, strict=True)]
             X[k * sub + j + 1] = x
     t_x = np.arange(len(X), dtype=np.float64) * h
     return {"t_cmd": t_cmd, "u": U, "t_x": t_x, "x": X}
@@ -147,29 +171,56 @@ def simulate_flight(
 
 def write_sysid_log(
     out: Path, fmt: str = "mcap", seed: int = 0, duration: float = 120.0, model: BebopParams | None = None,
-    params: SysidLogParams = SysidLogParams(),
+    params: SysidLogParams = SysidLogParams(), **structure: Any,
 ) -> dict[str, Any]:
-    """Write the identification log ``out`` and ``out.truth.json``; return the truth dict."""
-    return generate_sysid_log(out, fmt, seed, duration, model, params)[0]
+    """Write the identification log ``out`` and ``out.truth.json``; return the truth dict
+    (``structure``: the keyword arguments of :func:`generate_sysid_log` after ``params``)."""
+    return generate_sysid_log(out, fmt, seed, duration, model, params, **structure)[0]
 
 
 def generate_sysid_log(
     out: Path, fmt: str = "mcap", seed: int = 0, duration: float = 120.0, model: BebopParams | None = None,
-    params: SysidLogParams = SysidLogParams(),
+    params: SysidLogParams = SysidLogParams(), channel: str = "all", excite_s: float = 10.0, hover_s: float = 3.0,
+    limits: InputLimits = BEBOP_LIMITS, channel_params: ChannelLogParams = DEFAULT_CHANNEL_PARAMS,
 ) -> tuple[dict[str, Any], WrittenLog]:
-    """:func:`write_sysid_log` that also returns what it wrote (topics, counts, size)."""
+    """:func:`write_sysid_log` that also returns what it wrote (topics, counts, size).
+
+    ``channel`` "all": the excitation flight of ``duration`` s on every channel (``params``);
+    one of "vz", "phi", "theta", "wz": the real-structure flight of
+    :mod:`mavtool.sim.sysid_channel` (``excite_s`` of bang-bang, then ``hover_s`` of hover;
+    ``channel_params``; ``duration`` unused). ``limits``: what a command of 1 means.
+    """
     out = Path(out)
     model = model or BebopParams()
-    u_max = BEBOP_LIMITS.u_max
-    sim = simulate_flight(duration, seed, model, params, u_max)
+    u_max = limits.u_max
     mp = mocap_model.MocapParams()
-    step = round(params.sim_rate_hz / params.mocap_rate_hz)
+    scaling = dataclasses.asdict(limits)
+    if channel == "all":
+        sim = simulate_flight(duration, seed, model, params, u_max)
+        step = round(params.sim_rate_hz / params.mocap_rate_hz)
+        t_cmd, cmd, body, rate = sim["t_cmd"], inputs_to_cmd_vel(sim["u"], u_max), BODY, params.mocap_rate_hz
+        extra: dict[str, Any] = {"channel": "all", "input_limits": scaling}
+        excitation = dataclasses.asdict(params)
+    else:
+        fl = fly_channel(channel, seed, excite_s, hover_s, model, limits, channel_params)
+        sim = {"t_x": np.asarray(fl["t_x"]), "x": np.asarray(fl["x"])}
+        step = round(channel_params.sim_rate_hz / channel_params.mocap_rate_hz)
+        t_cmd, cmd, body, rate = np.asarray(fl["t_cmd"]), np.asarray(fl["cmd"]), BODY_CHANNEL, channel_params.mocap_rate_hz
+        duration = excite_s + hover_s
+        t_stop = float(fl["t_stop"])
+        extra = {
+            "channel": channel, "input_limits": scaling,
+            "yaw_rate": {"K_wz": channel_params.k_wz, "tau_wz": channel_params.tau_wz, "delay_wz": model.delay_wz},
+            "spans": {"excite": [0.0, t_stop], "hover": [t_stop, duration]},
+            "last_cmd_s": float(fl["t_last"]), "cmd_timeout_s": channel_params.cmd_timeout_s,
+            "braking": {"law": BRAKING_LAW, "gain_rad_per_mps": channel_params.brake_gain},
+        }
+        excitation = {**dataclasses.asdict(channel_params), "excite_s": excite_s, "hover_s": hover_s}
     idx = np.arange(0, len(sim["t_x"]), step)
     t_m, X = sim["t_x"][idx], sim["x"][idx]
     T_W_B = se3(attitude_matrix(X[:, 6], X[:, 7], X[:, 8]), X[:, :3])
     rng_m = np.random.default_rng(np.random.SeedSequence([seed, 11]))
     meas = mocap_model.noisy_poses(T_W_B, mp, rng_m)
-    cmd = inputs_to_cmd_vel(sim["u"], u_max)
     truth = {
         "generator": "mavtool synth sysid",
         "seed": seed,
@@ -179,9 +230,10 @@ def generate_sysid_log(
         "model": dataclasses.asdict(model),
         "u_max": list(u_max),
         "cmd_convention": CMD_CONVENTION,
-        "excitation": to_jsonable(dataclasses.asdict(params)),
-        "mocap": {"rate_hz": params.mocap_rate_hz, "position_noise_m": mp.position_noise_m, "rotation_noise_rad": mp.rotation_noise_rad},
-        "topics": {"cmd_vel": CMD, "body": BODY},
+        "excitation": to_jsonable(excitation),
+        "mocap": {"rate_hz": rate, "position_noise_m": mp.position_noise_m, "rotation_noise_rad": mp.rotation_noise_rad},
+        "topics": {"cmd_vel": CMD, "body": body},
+        **extra,
     }
     truth_json = to_jsonable(truth)
 
@@ -191,11 +243,11 @@ def generate_sysid_log(
     Twist, Vector3 = TYPESTORE.types["geometry_msgs/msg/Twist"], TYPESTORE.types["geometry_msgs/msg/Vector3"]
     with LogWriter(out, fmt) as writer:  # type: ignore[arg-type]
         writer.add_topic(CMD, "geometry_msgs/msg/Twist")
-        writer.add_topic(BODY, "geometry_msgs/msg/PoseStamped")
+        writer.add_topic(body, "geometry_msgs/msg/PoseStamped")
         tr.write_metadata(writer, truth_json)
         tn = ns(t_m)
-        writer.write_fixed_batch(BODY, tn, tn, rm.WORLD, rm.pose_values(meas))
-        for t_ns, c in zip(ns(sim["t_cmd"]).tolist(), cmd.tolist(), strict=True):  # one message object each
+        writer.write_fixed_batch(body, tn, tn, rm.WORLD, rm.pose_values(meas))
+        for t_ns, c in zip(ns(t_cmd).tolist(), cmd.tolist(), strict=True):  # one message object each
             msg = Twist(linear=Vector3(x=c[0], y=c[1], z=c[2]), angular=Vector3(x=0.0, y=0.0, z=c[3]))
             writer.write(CMD, int(t_ns), msg)
     log = written_log(writer)
