@@ -2,7 +2,9 @@
 
 Roles: ``infra_left`` / ``infra_right`` (stereo infrared or left/right images), ``depth``,
 ``image`` (other images), ``camera_info``, ``imu`` (united accel + gyro), ``accel``,
-``gyro``, ``mocap_pose`` (vrpn_client_ros / mocap_optitrack bodies), ``pose``,
+``gyro``, ``mocap_pose`` (vrpn_client_ros / mocap_optitrack bodies: a mocap node's name in the
+topic, or mocap_optitrack's ``/<body>/pose`` naming: a geometry_msgs/PoseStamped topic of one
+name level under the root at :data:`MOCAP_MIN_RATE_HZ` or more, see :func:`log_topic_role`), ``pose``,
 ``odometry``, ``cmd_vel``, ``twist``, ``tf``, ``tf_static``. ``None`` when not recognised.
 Name hints follow realsense-ros (``/camera/infra1/image_rect_raw`` left,
 ``/camera/infra2/...`` right, ``/camera/depth/image_rect_raw``, ``/camera/accel/sample``,
@@ -30,6 +32,18 @@ _MOCAP = re.compile(r"(^|/)(vrpn_client_node|vrpn_client_ros|mocap_node|mocap|op
 _LEFT = re.compile(r"(infra1|infra_1|left|cam0|infrared1)(/|_|$)", re.I)
 _RIGHT = re.compile(r"(infra2|infra_2|right|cam1|infrared2)(/|_|$)", re.I)
 _DEPTH = re.compile(r"(^|/|_)depth(/|_|$)", re.I)
+#: mocap_optitrack publishes each rigid body's pose as /<body>/pose
+_BODY_POSE = re.compile(r"^/?[^/]+/pose$")
+#: a /<body>/pose topic is a mocap body from this rate on (Hz): OptiTrack streams at 100-360 Hz,
+#: estimators (VIO, SLAM) publishing poses under that name at camera rates (<= 30 Hz) stay ``pose``
+MOCAP_MIN_RATE_HZ = 60.0
+#: the message types each role's topics have (a topic of these types but another role is a candidate)
+ROLE_TYPES: Mapping[str, frozenset[str]] = {
+    "mocap_pose": POSE_TYPES, "pose": POSE_TYPES, "cmd_vel": TWIST_TYPES, "twist": TWIST_TYPES,
+    "depth": IMAGE_TYPES, "image": IMAGE_TYPES, "infra_left": IMAGE_TYPES, "infra_right": IMAGE_TYPES,
+    "imu": frozenset({"sensor_msgs/msg/Imu"}), "accel": frozenset({"sensor_msgs/msg/Imu"}),
+    "gyro": frozenset({"sensor_msgs/msg/Imu"}),
+}
 
 
 def normalize_msgtype(name: str) -> str:
@@ -40,8 +54,9 @@ def normalize_msgtype(name: str) -> str:
     return name
 
 
-def topic_role(topic: str, msgtype: str) -> str | None:
-    """The role of ``topic`` with (ROS 2 style) type ``msgtype``; None when not recognised."""
+def topic_role(topic: str, msgtype: str, rate_hz: float | None = None) -> str | None:
+    """The role of ``topic`` with (ROS 2 style) type ``msgtype`` and mean rate ``rate_hz`` (Hz,
+    None when unknown: then a ``/<body>/pose`` topic is ``pose``); None when not recognised."""
     t = normalize_msgtype(msgtype)
     name = topic.lower()
     if t in TF_TYPES:
@@ -65,10 +80,37 @@ def topic_role(topic: str, msgtype: str) -> str | None:
     if t == "nav_msgs/msg/Odometry":
         return "odometry"
     if t in POSE_TYPES:
-        return "mocap_pose" if _MOCAP.search(name) else "pose"
+        if _MOCAP.search(name):
+            return "mocap_pose"
+        body = t == "geometry_msgs/msg/PoseStamped" and _BODY_POSE.match(topic) is not None
+        return "mocap_pose" if body and rate_hz is not None and rate_hz >= MOCAP_MIN_RATE_HZ else "pose"
     if t in TWIST_TYPES:
         return "cmd_vel" if "cmd_vel" in name or "cmd" in name.rsplit("/", 1)[-1] else "twist"
     return None
+
+
+def topic_rate_hz(info: Any) -> float | None:
+    """Mean message rate (Hz) of a topic (``count``, ``first_ns``, ``last_ns`` as in
+    :class:`~mavtool.io.log_base.TopicInfo`); None with fewer than two messages or no span."""
+    count, first, last = getattr(info, "count", 0), getattr(info, "first_ns", None), getattr(info, "last_ns", None)
+    if count < 2 or first is None or last is None or last <= first:
+        return None
+    return float((count - 1) / ((last - first) * 1e-9))
+
+
+def log_topic_role(name: str, info: Any) -> str | None:
+    """The role of the log's topic ``name`` from its type and its rate (:func:`topic_rate_hz`): a
+    ``/<body>/pose`` PoseStamped topic at :data:`MOCAP_MIN_RATE_HZ` or more is ``mocap_pose``."""
+    return topic_role(name, normalize_msgtype(getattr(info, "msgtype", "") or ""), topic_rate_hz(info))
+
+
+def role_topics(log: _TopicIndex, role: str) -> list[str]:
+    """The log's topics with ``role`` (sorted): those its index gives (by name and type) and, for
+    ``mocap_pose``, its ``pose`` topics that :func:`log_topic_role` finds to be mocap bodies."""
+    found = set(log.topics_by_role(role))
+    if role == "mocap_pose":
+        found.update(t for t in log.topics_by_role("pose") if log_topic_role(t, log.topics[t]) == "mocap_pose")
+    return sorted(found)
 
 
 class _TopicIndex(Protocol):
@@ -93,23 +135,34 @@ def pick_topic(
     types: Collection[str] | None = None,
     elsewhere: Sequence[str] = (),
 ) -> str:
-    """``given``, checked, or else the log's one topic with one of ``roles``.
+    """``given``, checked, or else the log's one topic with one of ``roles`` (:func:`role_topics`).
 
     ``given`` must be in the log, of one of ``types`` (ROS 2 style names; any type when None)
     and have messages. Without it exactly one topic may have the role. Every failure is a
     :class:`~mavtool.errors.BadInput` naming the log, the topic and what would fit, with the
     hint ``give {param}`` (``param``: the caller's keyword argument, spelt as an option by
     the command line). ``what`` names the kind of topic in the messages ("depth image");
-    ``elsewhere`` are other topics worth listing when none has the role.
+    ``elsewhere`` are other topics worth listing when none has the role (default: the topics of
+    ``types``, or of the roles' types :data:`ROLE_TYPES`, listed with their rates). When the log
+    has no topic of those types at all the message says so, without a hint (no option helps).
     """
     from mavtool.errors import BadInput
 
     wanted = (roles,) if isinstance(roles, str) else tuple(roles)
-    cands = [t for r in wanted for t in log.topics_by_role(r)]
+    cands = [t for r in wanted for t in role_topics(log, r)]
     hint = f"give {{{param}}}"
+    fitting = set(types) if types is not None else {m for r in wanted for m in ROLE_TYPES.get(r, ())}
+    others = list(elsewhere) or [t for t, info in log.topics.items()
+                                 if t not in cands and normalize_msgtype(info.msgtype or "") in fitting]
     listing = f"{what} topics in the log: {', '.join(cands)}" if cands else (
-        f"{what} topics in the log: none" + (f"; other candidates: {', '.join(elsewhere)}" if elsewhere else ""))
+        f"{what} topics in the log: none" + (f"; other candidates: {', '.join(_rated(log, t) for t in others)}"
+                                             if others else ""))
     if given is None:
+        if not cands and not others and fitting:
+            # nothing the option could name: say what the log lacks instead of a hint
+            have = ", ".join(log.topics) or "none"
+            raise BadInput(log.path, f"no {what} topic found: the log has no topic of type {' or '.join(sorted(fitting))} "
+                                     f"(its topics: {have})")
         if not cands:
             raise BadInput(log.path, f"no {what} topic found ({listing})", hint=hint)
         if len(cands) > 1:
@@ -125,3 +178,11 @@ def pick_topic(
     if log.topics[given].count == 0:
         raise BadInput(log.path, f"{what} topic has no messages", given)
     return given
+
+
+def _rated(log: _TopicIndex, topic: str) -> str:
+    """``topic`` with its type's name and rate ("/b/pose (PoseStamped, 120 Hz)") when known."""
+    info = log.topics[topic]
+    rate = topic_rate_hz(info)
+    kind = (normalize_msgtype(getattr(info, "msgtype", "") or "").rsplit("/", 1)[-1]) or "?"
+    return f"{topic} ({kind}" + (f", {rate:.3g} Hz)" if rate is not None else ")")

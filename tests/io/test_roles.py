@@ -42,7 +42,8 @@ def test_none_and_several_name_the_parameter() -> None:
     with pytest.raises(BadInput) as e:
         pick(FakeLog({"/camera/color/image_raw": Info(DEPTH)}))
     assert e.value.render(lambda n: "--" + n.replace("_", "-")).endswith("; give --depth-topic")
-    assert str(e.value) == "fake.mcap: no depth image topic found (depth image topics in the log: none); give depth_topic="
+    assert str(e.value) == ("fake.mcap: no depth image topic found (depth image topics in the log: none; other candidates: "
+                            "/camera/color/image_raw (Image)); give depth_topic=")
     two = FakeLog({"/a/depth/x": Info(DEPTH), "/b/depth/y": Info(DEPTH)})
     with pytest.raises(BadInput, match=r"several depth image topics \(/a/depth/x, /b/depth/y\); choose one with"):
         pick(two)
