@@ -28,12 +28,12 @@ import numpy as np
 
 from mavtool.errors import ParamError
 from mavtool.geometry import FloatArray
+from mavtool.plan.delay import DelayedPlant
 from mavtool.plan.ellipsoid_distance import point_ellipsoid_distance
 from mavtool.plan.params import PlanParams
 from mavtool.plan.perception import Perception, make_perception
 from mavtool.plan.planner import CcMpcPlanner
 from mavtool.plan.worlds import Scenario, make_scenario
-from mavtool.vehicle.dynamics import rk4_step
 
 #: samples the runs of one batch may hold together (about 0.5 kB each in a JSON document)
 MAX_BATCH_SAMPLES = 2_000_000
@@ -151,6 +151,7 @@ def simulate_run(
     frames = perception != "truth"
     frame_dt = 1.0 / sim.depth_rate_hz
     n_frame = 0  # the next depth frame is at n_frame * frame_dt
+    plant = DelayedPlant(params.model, h)  # the model's input delays; none: the plain RK4 loop (mavtool.plan.delay)
     for _ in range(n_steps):
         x_hat = x.copy()
         x_hat[:3] += rng.normal(0.0, sim.est_noise_pos, 3)
@@ -159,14 +160,15 @@ def simulate_run(
         if frames:
             n_frame = _frames_until(sensor, t, n_frame, frame_dt, x, err)
         estimates = sensor.observe(t, x, x_hat)
-        step = planner.step(x_hat, scenario.goal, estimates, box)
+        step = planner.step(plant.plan_state(x_hat, t), scenario.goal, estimates, box)
+        plant.send(t, step.u)
         solve_ms.append(step.result.solve_s * 1e3)
         if keep_plans:
             plans.append(PlanRecord(t, step.result.xs, step.u, step.fallback, step.collision_prob, step.obstacle_ids, solve_ms[-1]))
         if keep_problems:
             problems.append((step.P, step.w0))
         for _ in range(sim.substeps):
-            x = rk4_step(x, step.u, h, params.model)
+            x = plant.step(x, t, h)
             x[3:6] += sim.process_noise_acc * math.sqrt(h) * rng.normal(size=3)
             t += h
             ts.append(t)
