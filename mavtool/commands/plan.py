@@ -140,7 +140,8 @@ def replay(log: str, goal: str | None, solver: str | None, jit: bool | None, par
     ``plan sim --perception depth``); at the control rate (sim.control_rate_hz, 15 Hz) the MPC
     is solved at the MAV state from the camera pose with the two closest tracked obstacles.
     Depth frames, camera intrinsics and camera poses are read as by ``mavtool detect``
-    (--depth-topic, --pose and --camera-in-marker choose them as there).
+    (--depth-topic, --pose and --camera-in-marker choose them as there); LOG must hold depth
+    images (sensor_msgs/Image or CompressedImage): a log without any says so.
     Prints the steps, the runtimes of detection + tracking per frame and of the solves,
     failures and the highest predicted collision probability; --json has every step (state,
     input, cmd_vel, plan, probabilities, solve time), --mcap-out the plans as
