@@ -137,8 +137,8 @@ def test_help_texts_name_options_of_their_command() -> None:
     assert not wrong, f"--help texts name options of other commands: {wrong}"
 
 
-def test_replay_without_depth_names_no_useless_option(tmp_path: Path) -> None:
-    """``plan replay`` on a log without any image topic says what the log lacks, not "give --depth-topic"."""
+def test_replay_without_depth_says_what_the_log_lacks(tmp_path: Path) -> None:
+    """``plan replay`` on a log without any image topic says what the log lacks and names only its own options."""
     from mavtool.io import rosmsg as rm
     from mavtool.io.writer import LogWriter
 
@@ -149,5 +149,6 @@ def test_replay_without_depth_names_no_useless_option(tmp_path: Path) -> None:
         w.write_fixed_batch("/bebop/pose", t_ns, t_ns, "world", rm.pose_values(np.broadcast_to(np.eye(4), (50, 4, 4)).copy()))
     r = CliRunner().invoke(cli, ["plan", "replay", str(log), "--no-jit"])
     assert r.exit_code == 3, r.output
-    assert "give --" not in r.stderr
+    replay = dict(_commands())["plan replay"]
+    assert set(OPTION.findall(r.stderr)) <= _options(replay)
     assert "the log has no topic of type sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image" in r.stderr

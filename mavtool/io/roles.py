@@ -144,7 +144,7 @@ def pick_topic(
     the command line). ``what`` names the kind of topic in the messages ("depth image");
     ``elsewhere`` are other topics worth listing when none has the role (default: the topics of
     ``types``, or of the roles' types :data:`ROLE_TYPES`, listed with their rates). When the log
-    has no topic of those types at all the message says so, without a hint (no option helps).
+    has no topic of those types at all the message says so and lists the log's topics.
     """
     from mavtool.errors import BadInput
 
@@ -158,11 +158,10 @@ def pick_topic(
         f"{what} topics in the log: none" + (f"; other candidates: {', '.join(_rated(log, t) for t in others)}"
                                              if others else ""))
     if given is None:
-        if not cands and not others and fitting:
-            # nothing the option could name: say what the log lacks instead of a hint
+        if not cands and not others and fitting:  # say what the log lacks, and all it has
             have = ", ".join(log.topics) or "none"
             raise BadInput(log.path, f"no {what} topic found: the log has no topic of type {' or '.join(sorted(fitting))} "
-                                     f"(its topics: {have})")
+                                     f"(its topics: {have})", hint=hint)
         if not cands:
             raise BadInput(log.path, f"no {what} topic found ({listing})", hint=hint)
         if len(cands) > 1:

@@ -59,11 +59,11 @@ def test_hint_lists_the_pose_topics_with_their_rates(tmp_path: Path) -> None:
     assert text.endswith("; give --body")
 
 
-def test_no_topic_of_the_type_gives_no_pointless_hint(tmp_path: Path) -> None:
+def test_no_topic_of_the_type_says_what_the_log_lacks(tmp_path: Path) -> None:
     log_path = _log(tmp_path / "e.mcap", {"/bebop/pose": 120.0})
     with open_log(log_path) as log, pytest.raises(BadInput) as e:
         pick_topic(log, "depth", None, param="depth_topic", what="depth image")
     text = e.value.render(lambda n: "--" + n.replace("_", "-"))
-    assert "; give" not in text and e.value.hint is None
+    assert text.endswith("(its topics: /bebop/pose); give --depth-topic")
     assert "the log has no topic of type sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image" in text
     assert "(its topics: /bebop/pose)" in text
