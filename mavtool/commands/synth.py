@@ -61,8 +61,8 @@ OPTION_OF = {"duration_s": "--duration", "seed": "--seed", "depth_rate_hz": "--d
               help="sysid only: all (every channel excited over --duration) or one channel with the structure of real "
                    "identification flights: +-1 bang-bang on that cmd_vel field at 15 Hz for --excite-s, then the "
                    "command stream stops and the vehicle hovers --hover-s with active braking.")
-@click.option("--excite-s", type=click.FloatRange(0, 600, min_open=True), default=None,
-              help="sysid, one channel: seconds of bang-bang commands (default 10).")
+@click.option("--excite-s", type=click.FloatRange(0.1, 600), default=None,
+              help="sysid, one channel: seconds of bang-bang commands, at least 0.1 (default 10).")
 @click.option("--hover-s", type=click.FloatRange(0, 600), default=None,
               help="sysid, one channel: seconds of hover after the command stream stops (default 3).")
 @click.option("--delay-ms", type=click.FloatRange(0, 1000), default=None,

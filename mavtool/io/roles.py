@@ -34,7 +34,7 @@ _RIGHT = re.compile(r"(infra2|infra_2|right|cam1|infrared2)(/|_|$)", re.I)
 _DEPTH = re.compile(r"(^|/|_)depth(/|_|$)", re.I)
 #: mocap_optitrack publishes each rigid body's pose as /<body>/pose
 _BODY_POSE = re.compile(r"^/?[^/]+/pose$")
-#: a /<body>/pose topic is a mocap body from this rate on (Hz): OptiTrack streams at 100-360 Hz,
+#: a /<body>/pose topic is a mocap body from this rate on (Hz): OptiTrack streams at 100 Hz or more,
 #: estimators (VIO, SLAM) publishing poses under that name at camera rates (<= 30 Hz) stay ``pose``
 MOCAP_MIN_RATE_HZ = 60.0
 #: the message types each role's topics have (a topic of these types but another role is a candidate)

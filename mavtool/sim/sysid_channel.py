@@ -10,7 +10,8 @@ model of docs/methods.md §2 (:mod:`mavtool.vehicle.dynamics`):
   the last command ``cmd_timeout_s`` after the last message, then sends zero: the vehicle
   hovers for ``hover_s``.
 - Active braking (the autopilot's hover): whenever the acting roll and pitch commands are both 0
-  (bebop_autonomy then sends the piloting command with its roll/pitch flag off), the attitude
+  (below :data:`RP_FLAG_MIN`: bebop_autonomy then sends the piloting command with its roll/pitch
+  flag off), the attitude
   set-points are a velocity feedback in the yaw-aligned frame, ``theta_d = -k_b v_fwd``,
   ``phi_d = k_b v_left`` (``k_b = brake_gain``, rad per m/s, clipped to the tilt limit), applied
   on board without command latency; ``vz_d = 0``, ``wz_d = 0``.
@@ -80,6 +81,9 @@ class ChannelLogParams(Params):
         self.require(lo <= hi, "hold_s", "must be (min, max) with min <= max")
 
 
+#: bebop_autonomy's Move() sets the roll/pitch flag of the piloting command when |roll| or |pitch| of
+#: the normalised command reaches this (bebop_driver/src/bebop.cpp)
+RP_FLAG_MIN = 1e-3
 #: the default parameters (a module-level instance for argument defaults)
 DEFAULT_CHANNEL_PARAMS = ChannelLogParams()
 
@@ -111,10 +115,11 @@ def channel_commands(channel: str, seed: int, excite_s: float, p: ChannelLogPara
 
 
 def brake_inputs(u: list[float], x: list[float], gain: float, tilt: float) -> list[float]:
-    """The acting input with the autopilot's hover braking when roll and pitch commands are both 0:
+    """The acting input with the autopilot's hover braking when roll and pitch commands are both 0
+    (below :data:`RP_FLAG_MIN` of the tilt limit ``tilt``, rad):
     ``theta_d = -k_b v_fwd``, ``phi_d = k_b v_left`` (rad, clipped to +-``tilt``; velocities in the
     yaw-aligned frame)."""
-    if u[0] != 0.0 or u[1] != 0.0:
+    if abs(u[0]) >= RP_FLAG_MIN * tilt or abs(u[1]) >= RP_FLAG_MIN * tilt:
         return u
     c, s = math.cos(x[8]), math.sin(x[8])
     v_fwd, v_left = c * x[3] + s * x[4], -s * x[3] + c * x[4]
