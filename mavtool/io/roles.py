@@ -89,13 +89,18 @@ def topic_role(topic: str, msgtype: str, rate_hz: float | None = None) -> str | 
     return None
 
 
+def span_rate_hz(count: int, first_ns: int | None, last_ns: int | None) -> float | None:
+    """Mean rate (Hz) of ``count`` messages from ``first_ns`` to ``last_ns`` (int ns); None with
+    fewer than two messages or no span."""
+    if count < 2 or first_ns is None or last_ns is None or last_ns <= first_ns:
+        return None
+    return float((count - 1) / ((last_ns - first_ns) * 1e-9))
+
+
 def topic_rate_hz(info: Any) -> float | None:
     """Mean message rate (Hz) of a topic (``count``, ``first_ns``, ``last_ns`` as in
-    :class:`~mavtool.io.log_base.TopicInfo`); None with fewer than two messages or no span."""
-    count, first, last = getattr(info, "count", 0), getattr(info, "first_ns", None), getattr(info, "last_ns", None)
-    if count < 2 or first is None or last is None or last <= first:
-        return None
-    return float((count - 1) / ((last - first) * 1e-9))
+    :class:`~mavtool.io.log_base.TopicInfo`), :func:`span_rate_hz`."""
+    return span_rate_hz(getattr(info, "count", 0), getattr(info, "first_ns", None), getattr(info, "last_ns", None))
 
 
 def log_topic_role(name: str, info: Any) -> str | None:

@@ -67,3 +67,14 @@ def test_no_topic_of_the_type_says_what_the_log_lacks(tmp_path: Path) -> None:
     assert text.endswith("(its topics: /bebop/pose); give --depth-topic")
     assert "the log has no topic of type sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image" in text
     assert "(its topics: /bebop/pose)" in text
+
+
+def test_topic_role_with_a_rate() -> None:
+    from mavtool.io.roles import span_rate_hz, topic_role
+
+    assert topic_role("/bebop/pose", "geometry_msgs/PoseStamped", 120.0) == "mocap_pose"
+    assert topic_role("/bebop/pose", "geometry_msgs/msg/PoseStamped") == "pose"  # rate unknown
+    assert topic_role("/bebop/pose", "geometry_msgs/msg/PoseWithCovarianceStamped", 120.0) == "pose"  # not mocap_optitrack's type
+    assert topic_role("/vrpn_client_node/bebop/pose", "geometry_msgs/msg/PoseStamped") == "mocap_pose"
+    assert span_rate_hz(121, 0, 1_000_000_000) == 120.0
+    assert span_rate_hz(1, 0, 1_000_000_000) is None and span_rate_hz(5, 10, 10) is None
