@@ -34,7 +34,7 @@ from mavtool.io.mcap_checks import (
     open_bounded,
 )
 from mavtool.io.mcap_records import MAGIC
-from mavtool.io.roles import normalize_msgtype, topic_role
+from mavtool.io.roles import normalize_msgtype, span_rate_hz, topic_role
 
 _OP_MESSAGE_INDEX = 0x07
 
@@ -197,7 +197,7 @@ class McapBackend:
                 agg.add(s.count, s.first, s.last)
             by_topic[ch.topic] = (msgtype, agg)
         return {
-            name: TopicInfo(name, t, s.count, s.first, s.last, topic_role(name, t))
+            name: TopicInfo(name, t, s.count, s.first, s.last, topic_role(name, t, span_rate_hz(s.count, s.first, s.last)))
             for name, (t, s) in sorted(by_topic.items())
         }
 

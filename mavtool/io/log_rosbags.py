@@ -22,7 +22,7 @@ from mavtool.io.log_base import Decoder, Message, TopicInfo
 from mavtool.io.log_decode import connection_typestore, default_typestore, make_decoder
 from mavtool.io.log_mcap import McapBackend, mcap_topic_stats
 from mavtool.io.mcap_checks import MAX_LOG_TIME_NS
-from mavtool.io.roles import normalize_msgtype, topic_role
+from mavtool.io.roles import normalize_msgtype, span_rate_hz, topic_role
 
 Stats = dict[str, tuple[int, int | None, int | None]]
 
@@ -234,7 +234,7 @@ class RosbagsBackend:
                     last = max(ix[-1].time for ix in times)
             elif self._stats is not None and name in self._stats:
                 count, first, last = self._stats[name]
-            out[name] = TopicInfo(name, msgtype, count, first, last, topic_role(name, msgtype))
+            out[name] = TopicInfo(name, msgtype, count, first, last, topic_role(name, msgtype, span_rate_hz(count, first, last)))
         return out
 
     def _decoder(self, topic: str, msgtype: str) -> Decoder:

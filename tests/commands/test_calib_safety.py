@@ -477,9 +477,11 @@ def _sysid_log(path: Path, cmd: Any, z: Any) -> Path:
     return path
 
 
-def test_sysid_without_roll_excitation(tmp_path: Path) -> None:
+def test_sysid_response_against_the_command(tmp_path: Path) -> None:
+    """Climbing while commanded down (z = 1 + 0.3 sin t under vz = sign(sin t)) fits a negative
+    gain, which the model cannot take: bad input, one line."""
     log = _sysid_log(tmp_path / "vz.mcap", lambda t: (0.0, 0.0, np.sign(np.sin(t)), 0.0), lambda t: 1.0 + 0.3 * np.sin(t))
-    one_line(run(tmp_path, "sysid", log, "--json", tmp_path / "s.json"), 3, str(log), "no phi command excitation")
+    one_line(run(tmp_path, "sysid", log, "--json", tmp_path / "s.json"), 3, str(log), "K_vz", "which the model does not take")
 
 
 def test_sysid_with_all_zero_commands(tmp_path: Path) -> None:

@@ -36,6 +36,7 @@ BEBOP_BAD: dict[str, list[Any]] = {
     "k_vz": [0.0, -1.2], "k_phi": [0.0, -1.0], "k_theta": [0.0, -1.0],  # a gain <= 0: no or reversed response
     "tau_vz": [0.0, -0.3], "tau_phi": [0.0, -0.2], "tau_theta": [0.0, -1e-9],  # time constants
     "a_x": [-0.1], "a_y": [-1e-6],  # negative drag feeds energy in
+    "delay_vz": [-0.01, 1.5], "delay_phi": [-0.01, 1.5], "delay_theta": [-1e-9, 1.5], "delay_wz": [-0.01, 2.0],
     "g": [0.0, -9.81],
 }
 MPC_BAD: dict[str, list[Any]] = {

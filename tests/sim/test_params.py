@@ -28,6 +28,7 @@ from mavtool.sim.mocap_model import MocapParams
 from mavtool.sim.render import InfraredParams
 from mavtool.sim.scenarios import get_scenario
 from mavtool.sim.scene import Scene, SensorRig, rig_with_overrides
+from mavtool.sim.sysid_channel import ChannelLogParams
 from mavtool.sim.sysid_log import SysidLogParams
 from mavtool.sim.texture import TextureParams, band_has_frequency
 
@@ -45,6 +46,7 @@ SIM_CLASSES: dict[type[Params], dict[str, Any]] = {
     SensorRig: {},
     SynthOptions: {},
     SysidLogParams: {},
+    ChannelLogParams: {},
 }
 
 
@@ -219,6 +221,19 @@ OUT_OF_RANGE: list[tuple[type[Params], dict[str, Any], str]] = [
     (SynthOptions, {"depth_rate_hz": 0.0}, "depth_rate_hz"),
     (SynthOptions, {"depth_rate_hz": 91.0}, "depth_rate_hz"),
     (SynthOptions, {"fmt": "ros1", "compression": "zstd"}, "compression"),
+    (ChannelLogParams, {"cmd_rate_hz": 0}, "cmd_rate_hz"),
+    (ChannelLogParams, {"sim_rate_hz": 500}, "sim_rate_hz"),
+    (ChannelLogParams, {"sim_rate_hz": 10}, "sim_rate_hz"),
+    (ChannelLogParams, {"mocap_rate_hz": 250}, "sim_rate_hz"),
+    (ChannelLogParams, {"mocap_rate_hz": 0}, "mocap_rate_hz"),
+    (ChannelLogParams, {"hold_s": (0, 0.8)}, "hold_s"),
+    (ChannelLogParams, {"hold_s": (0.8, 0.3)}, "hold_s"),
+    (ChannelLogParams, {"cmd_timeout_s": -0.2}, "cmd_timeout_s"),
+    (ChannelLogParams, {"brake_gain": -0.1}, "brake_gain"),
+    (ChannelLogParams, {"k_wz": 0}, "k_wz"),
+    (ChannelLogParams, {"tau_wz": 0}, "tau_wz"),
+    (ChannelLogParams, {"sigma_acc": -0.01}, "sigma_acc"),
+    (ChannelLogParams, {"sigma_att_rate": -0.01}, "sigma_att_rate"),
 ]
 
 
