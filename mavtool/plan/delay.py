@@ -1,7 +1,7 @@
 """Input delay in the closed loop: the plant applies the model's delays, the MPC plans from the predicted state.
 
 With per-channel input delays ``d_c`` (:class:`~mavtool.vehicle.params.BebopParams`
-``delay_*``, docs/methods.md §2) an input the MPC sends at t first acts on channel c at
+``delay_*``, docs/methods.md §2.6, §6.8) an input the MPC sends at t first acts on channel c at
 ``t + d_c``; until then the inputs already sent act. :class:`DelayedPlant` is both sides of it:
 
 - the plant: :meth:`DelayedPlant.step` integrates the true vehicle over a substep with the

@@ -1,4 +1,4 @@
-"""Input delay of the Bebop 2 model (docs/methods.md §2): the input that acts at t is the command sent at t - delay.
+"""Input delay of the Bebop 2 model (docs/methods.md §2.6): the input that acts at t is the command sent at t - delay.
 
 Each channel of ``u = [phi_d, theta_d, vz_d, wz_d]`` has its own delay
 (:class:`~mavtool.vehicle.params.BebopParams` ``delay_phi``, ``delay_theta``, ``delay_vz``,
