@@ -46,6 +46,7 @@ COMMANDS: dict[str, str] = {
     "plan": "mavtool.commands.plan:plan",
     "calib-mocap": "mavtool.commands.calib_mocap:calib_mocap",
     "sysid": "mavtool.commands.sysid:sysid",
+    "report": "mavtool.commands.report:report",
 }
 
 #: 128 + SIGPIPE: the shell's status of a program whose output pipe closed
