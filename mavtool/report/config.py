@@ -22,8 +22,8 @@
       - "vio-eval.S-MSCKF.V1_02.ate.trans.rmse > 0.3"
 
 vio-eval's ``params`` are the keys of ``mavtool vio-eval --config``. A glob's trials are numbered by
-the integer in each file name when every name has a distinct one (``est_3.txt`` -> 3), else by the
-index in sorted order from 0. An rpg run folder gives its ``stamped_traj_estimate<N>.txt`` (or
+the integer in the file names that tells them apart (``est_3_V1_02.txt`` -> 3: the first place
+where every name has an integer and all differ), else by the index in sorted order from 0. An rpg run folder gives its ``stamped_traj_estimate<N>.txt`` (or
 ``stamped_ba_estimate<N>.txt``) as trials N, its ``stamped_groundtruth.txt`` as ground truth when
 the dataset names none, and its ``eval_cfg.yaml`` align_type / align_num_frames unless ``params``
 sets align / n_align. An estimator ``{vio: {...}}`` runs ``mavtool vio`` on the dataset's log
@@ -241,11 +241,14 @@ def _estimator_tasks(where: _Where, est: str, spec: Any, ds: Dataset, params: Ma
 
 
 def _number_trials(paths: Sequence[str]) -> list[tuple[int, str]]:
-    """(trial, path): the integer in each file name when all are present and distinct, else the sorted index."""
-    nums = [_INT.findall(Path(p).name) for p in paths]
-    ints = [int(n[-1]) if n else None for n in nums]
-    if all(i is not None for i in ints) and len(set(ints)) == len(ints):
-        return sorted((i, p) for i, p in zip(ints, paths, strict=True) if i is not None)
+    """(trial, path): the integer at the first place in the file names where every name has one and
+    they all differ (``run_3_V1_02.txt`` -> 3), else the index in sorted order."""
+    groups = [[int(n) for n in _INT.findall(Path(p).name)] for p in paths]
+    if len({len(g) for g in groups}) == 1:
+        for k in range(len(groups[0])):
+            ints = [g[k] for g in groups]
+            if len(set(ints)) == len(ints):
+                return sorted(zip(ints, paths, strict=True))
     return list(enumerate(sorted(paths)))
 
 
