@@ -55,18 +55,15 @@ def make_tasks(root: Path, trials: int = 4) -> list[Task]:
     return tasks
 
 
-@pytest.fixture(scope="session")
-def dask_cluster() -> Iterator[str]:
-    """A LocalCluster of 2 single-threaded worker processes on loopback; its scheduler address."""
+@pytest.fixture()
+def by_value() -> Iterator[None]:
+    """Dask workers get this module's functions by value (they need not import the tests)."""
     import cloudpickle
-    from dask.distributed import LocalCluster
 
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers need not import the tests
-    cluster = LocalCluster(n_workers=2, processes=True, threads_per_worker=1, host="127.0.0.1", dashboard_address=None)
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
     try:
-        yield str(cluster.scheduler_address)
+        yield
     finally:
-        cluster.close()
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
 
 
@@ -102,12 +99,15 @@ def test_missing_input_fails_that_task(tmp_path: Path) -> None:
     assert bad[0].error is not None and "no such file" in bad[0].error
 
 
-def test_runners_give_byte_identical_summaries(tmp_path: Path, dask_cluster: str) -> None:
+def test_runners_give_byte_identical_summaries(tmp_path: Path, by_value: None) -> None:
+    """In this process, a pool of 2 processes, and a LocalCluster of 2 single-threaded worker
+    processes on loopback (what ``--scheduler local --workers 2`` starts)."""
     tasks = make_tasks(tmp_path)
     (tmp_path / "B_2_3.txt").write_text("bad\n")  # a failed task too
     texts = {}
     for name, spec in (("one", RunnerSpec(workers=1)), ("pool", RunnerSpec(workers=2)),
-                       ("dask", RunnerSpec(scheduler=dask_cluster))):
+                       ("dask", RunnerSpec(scheduler="local", workers=2))):
         texts[name] = dumps(build_summary(run_tasks(tasks, ResultCache(None), spec, registry=REGISTRY)))
     assert texts["one"] == texts["pool"] == texts["dask"]
     assert '"status": "failed"' in texts["one"] and '"status": "ok"' in texts["one"]
+    assert texts["one"].count('"cached": false') == len(tasks)
