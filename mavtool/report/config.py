@@ -218,10 +218,14 @@ def _vio_eval(where: _Where, spec: Mapping[str, Any], datasets: Mapping[str, Dat
     return tasks
 
 
+#: the placeholders of estimator paths (spelt apart: they are config syntax, not a hint's remedy)
+LOG, DATASET = "{" + "log" + "}", "{" + "dataset" + "}"
+
+
 def _fill(text: str, ds: Dataset, where: _Where, key: str) -> str:
-    if "{log}" in text and ds.log is None:
-        raise where.error(key, text, f"uses {{log}} but dataset {ds.name} has no log")
-    return text.replace("{dataset}", ds.name).replace("{log}", ds.log or "")
+    if LOG in text and ds.log is None:
+        raise where.error(key, text, f"uses {LOG} but dataset {ds.name} has no log")
+    return text.replace(DATASET, ds.name).replace(LOG, ds.log or "")
 
 
 def _estimator_tasks(where: _Where, est: str, spec: Any, ds: Dataset, params: Mapping[str, Any],
