@@ -95,3 +95,21 @@ def test_rerun_recomputes_only_the_changed_log(setup: Path) -> None:
     assert flags() == [False, False, False]
     imu_csv(setup / "still1.csv", 0.05, 9)
     assert flags() == [True, False, True]
+
+
+def test_sysid_task_equals_mavtool_sysid(tmp_path: Path) -> None:
+    """A library evaluation besides allan: the report's sysid result is `mavtool sysid --json` on the same log."""
+    from tests.calib.test_sysid_flight import flight_log
+
+    log, _ = flight_log(tmp_path / "flight.mcap", ("phi",), 41, excite_s=6.0)
+    (tmp_path / "r.yaml").write_text("datasets: {F1: flight.mcap}\nevaluations: {sysid: {}}\n"
+                                     "gates: ['sysid.F1.params.K_phi:n < 1']\n")
+    code, _, err = run(str(tmp_path / "r.yaml"), "--out", str(tmp_path / "out"), "--no-cache", "--workers", "1")
+    assert code == 0, err
+    (task,) = json.loads((tmp_path / "out" / "summary.json").read_text())["tasks"]
+    res = CliRunner().invoke(cli, ["sysid", str(log), "--json", str(tmp_path / "s.json")])
+    assert res.exit_code == 0, res.output
+    ref = json.loads((tmp_path / "s.json").read_text())
+    for key in ("params", "ci95", "delay_s", "validation", "samples", "model", "reasons"):
+        assert task["result"][key] == ref[key], key
+    assert task["result"]["logs"] == [{**e, "path": "flight.mcap"} for e in ref["logs"]]  # no folder in the report
