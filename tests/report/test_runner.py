@@ -100,14 +100,23 @@ def test_missing_input_fails_that_task(tmp_path: Path) -> None:
 
 
 def test_runners_give_byte_identical_summaries(tmp_path: Path, by_value: None) -> None:
-    """In this process, a pool of 2 processes, and a LocalCluster of 2 single-threaded worker
-    processes on loopback (what ``--scheduler local --workers 2`` starts)."""
+    """In this process, a pool of 2 processes, a LocalCluster of 2 single-threaded worker processes on
+    loopback started here (reached by its tcp:// address, as a lab's cluster is), and the one
+    ``--scheduler local --workers 2`` starts."""
+    from dask.distributed import LocalCluster
+
     tasks = make_tasks(tmp_path)
     (tmp_path / "B_2_3.txt").write_text("bad\n")  # a failed task too
     texts = {}
-    for name, spec in (("one", RunnerSpec(workers=1)), ("pool", RunnerSpec(workers=2)),
-                       ("dask", RunnerSpec(scheduler="local", workers=2))):
-        texts[name] = dumps(build_summary(run_tasks(tasks, ResultCache(None), spec, registry=REGISTRY)))
-    assert texts["one"] == texts["pool"] == texts["dask"]
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        address = str(cluster.scheduler_address)
+        assert address.startswith("tcp://127.0.0.1:")
+        for name, spec in (("one", RunnerSpec(workers=1)), ("pool", RunnerSpec(workers=2)),
+                           ("address", RunnerSpec(scheduler=address))):
+            texts[name] = dumps(build_summary(run_tasks(tasks, ResultCache(None), spec, registry=REGISTRY)))
+    texts["local"] = dumps(build_summary(run_tasks(tasks, ResultCache(None), RunnerSpec(scheduler="local", workers=2),
+                                                   registry=REGISTRY)))
+    assert texts["one"] == texts["pool"] == texts["address"] == texts["local"]
     assert '"status": "failed"' in texts["one"] and '"status": "ok"' in texts["one"]
     assert texts["one"].count('"cached": false') == len(tasks)
