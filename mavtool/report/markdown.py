@@ -19,6 +19,12 @@ from typing import Any
 from mavtool.report.tables import Table, build_tables, display_rows, number
 
 HASH_DIGITS = 12
+#: protocol keys shown first, in words (vio-eval's: docs/methods.md §21)
+PHRASES: tuple[tuple[str, str], ...] = (
+    ("align", "alignment {}"), ("n_align", "over N = {} frames"), ("aligned_frames", "aligned frames {}"),
+    ("rpe_delta", "RPE delta {}"), ("rpe_unit", "RPE unit {}"), ("max_diff_s", "association max_diff {} s"),
+    ("t_offset_s", "t_offset {} s"),
+)
 _SPECIAL = re.compile(r"([\\`*_\[\]<>|#!~&{}])")
 
 
@@ -51,18 +57,22 @@ def protocol_lines(summary: Mapping[str, Any]) -> list[str]:
         for k, v in (extra or {}).items():
             per_eval.setdefault(str(ev), {}).setdefault(str(k), []).append(v)
     for ev in sorted(per_eval):
-        parts = []
-        for k, values in sorted(per_eval[ev].items()):
-            distinct = sorted({_value(v) for v in values})
-            nums = [x for v in values if (x := number(v)) is not None]
-            if len(distinct) == 1:
-                parts.append(f"{k} {distinct[0]}")
-            elif len(nums) == len(values):
-                parts.append(f"{k} {_value(min(nums))} to {_value(max(nums))}")
-            else:
-                parts.append(f"{k} one of {' / '.join(distinct)}")
+        summarised = {k: _over_tasks(v) for k, v in per_eval[ev].items()}
+        parts = [template.format(summarised.pop(k)) for k, template in PHRASES if k in summarised]
+        parts += [f"{k} {v}" for k, v in sorted(summarised.items())]
         lines.append(f"- {md_escape(ev)}: {md_escape('; '.join(parts))}")
     return lines
+
+
+def _over_tasks(values: Sequence[Any]) -> str:
+    """One value, or the range (numbers) or the distinct values over the tasks."""
+    distinct = sorted({_value(v) for v in values})
+    nums = [x for v in values if (x := number(v)) is not None]
+    if len(distinct) == 1:
+        return distinct[0]
+    if len(nums) == len(values):
+        return f"{_value(min(nums))} to {_value(max(nums))}"
+    return f"one of {' / '.join(distinct)}"
 
 
 def gate_lines(gates: Sequence[Mapping[str, Any]]) -> list[str]:

@@ -73,13 +73,22 @@ CLI_AGGREGATES = {
 
 
 def test_rpg_aggregate_is_numpy_over_the_trials(shared_data: Path) -> None:
-    """numpy over the 10 task results of one run folder equals the numbers of the separate CLI runs."""
+    """The report's aggregate over the 10 task results of one run folder equals numpy on them and the
+    numbers of the separate CLI runs."""
+    from mavtool.report.aggregate import aggregate
+    from mavtool.report.runner import TaskRecord
+
     key = ("vislam_ba", "V1_02")
     tasks = [t for t in tasks_from_rpg(shared_data / RPG_SET) if (t.estimator, t.dataset) == key]
     assert [t.trial for t in tasks] == list(range(10))
-    x = np.array([run_vio_eval(t).result["ate"]["trans"]["rmse"] for t in tasks])
-    got = (np.mean(x), np.std(x, ddof=1), np.median(x), np.min(x), np.max(x))
-    np.testing.assert_allclose(got, CLI_AGGREGATES[key], rtol=0, atol=1e-12)
+    outcomes = [run_vio_eval(t) for t in tasks]
+    x = np.array([o.result["ate"]["trans"]["rmse"] for o in outcomes])
+    numpy_stats = (np.mean(x), np.std(x, ddof=1), np.median(x), np.min(x), np.max(x))
+    np.testing.assert_allclose(numpy_stats, CLI_AGGREGATES[key], rtol=0, atol=1e-12)
+    rows = aggregate([TaskRecord(t, "ok", None, False, o, ()) for t, o in zip(tasks, outcomes, strict=True)])
+    (row,) = [r for r in rows if r["metric"] == "ate.trans.rmse"]
+    assert (row["evaluation"], row["estimator"], row["dataset"], row["n"]) == ("vio-eval", *key, 10)
+    np.testing.assert_allclose([row[s] for s in ("mean", "std", "median", "min", "max")], numpy_stats, rtol=0, atol=1e-12)
 
 
 @pytest.fixture

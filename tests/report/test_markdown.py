@@ -93,7 +93,8 @@ def test_protocol_failed_tasks_and_hashes() -> None:
     text = render_markdown(summary())
     assert "- mavtool version: 0.1.0" in text
     proto = next(ln for ln in text.splitlines() if ln.startswith("- vio-eval: "))
-    assert "align posyaw" in proto and "aligned\\_frames 180 to 182" in proto and "rpe\\_unit s" in proto
+    assert proto == ("- vio-eval: alignment posyaw; over N = all frames; aligned frames 180 to 182; RPE delta 0.5;"
+                     " RPE unit s; association max\\_diff 0.01 s")
     assert "- vio-eval / vins / MH\\_05 / single run: laptop/vins/laptop\\_vins\\_MH\\_05: rpg run folder" in text
     assert "gt `abababababab`" in text and "ab" * 7 not in text
     assert "Gates **FAILED** (1 of 2 passed)" in text
