@@ -300,8 +300,8 @@ def write_tables(summary: Mapping[str, Any], out_dir: Path) -> list[Path]:
     paths: list[Path] = []
     for name, text in files:
         path = folder / name
-        with atomic_write(path) as fh:
-            fh.write(text)
+        with atomic_write(path, "wb") as fh:  # UTF-8 whatever the locale
+            fh.write(text.encode("utf-8"))
         paths.append(path)
     return paths
 
