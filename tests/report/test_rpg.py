@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
+from mavtool.cli import cli
 from mavtool.errors import BadInput
 from mavtool.io.trajfile import write_trajectory
 from mavtool.report.eval_vio import run_vio_eval
 from mavtool.report.rpg import dataset_of, tasks_from_rpg, trials_in_run_folder
 from mavtool.trajectory import Trajectory
 from tests.metrics.test_metrics import wavy
+from tests.report.test_eval_vio import as_config_keys
 
 
 def run_folder(path: Path, files: list[str], cfg: str | None = "align_type: posyaw\nalign_num_frames: -1\n",
@@ -76,10 +80,16 @@ def test_two_platforms_keep_their_estimators_apart(tmp_path: Path) -> None:
     ("align_type: none\nalign_num_frames: -1\n", "none", "all"),
     (None, "sim3", "all"),  # rpg's defaults without eval_cfg.yaml
 ])
-def test_eval_cfg_is_honoured(tmp_path: Path, cfg: str | None, align: str, n_align: int | str) -> None:
+def test_eval_cfg_is_honoured(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, cfg: str | None, align: str,
+                              n_align: int | str) -> None:
     run_folder(tmp_path / "alg" / "pc_alg_V1_01", ["stamped_traj_estimate0.txt"], cfg)
     (task,) = tasks_from_rpg(tmp_path)
     out = run_vio_eval(task)
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(cli, ["vio-eval", "alg/pc_alg_V1_01/stamped_groundtruth.txt", "alg/pc_alg_V1_01/stamped_traj_estimate0.txt",
+                                   "--align", align, "--n-align", str(n_align), "--json", "e.json"])
+    assert res.exit_code == 0, res.output
+    assert out.result == as_config_keys(json.loads((tmp_path / "e.json").read_text())["estimates"][0])
     assert out.protocol["align"] == align and out.protocol["n_align"] == n_align
     assert out.result["alignment"]["method"] == align
     assert out.result["alignment"]["n"] == out.protocol["aligned_frames"] == (0 if align == "none" else 300 if n_align == "all" else n_align)
