@@ -112,7 +112,9 @@ def _figure(dataset: str, evaluation: str, panels: list[tuple[str, dict[str, lis
             ntxt = f"{n[0]}" if len(n) == 1 else f"{n[0]}-{n[-1]}"
             ax.set_title(f"{ylabel.split(' [')[0]} (n = {ntxt} trials)", fontsize=9)
         fig.suptitle(f"{evaluation} · {dataset}", fontsize=10)
-        fig.tight_layout()
+        # fixed margins [inch] (tight_layout measures every text: slower, and no better here)
+        w, h = fig.get_size_inches()
+        fig.subplots_adjust(left=0.75 / w, right=1 - 0.15 / w, bottom=0.75 / h, top=1 - 0.6 / h, wspace=0.38)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
     return buf.getvalue()
