@@ -24,7 +24,7 @@ def _result(ate: float) -> dict[str, Any]:
 
 def small_summary() -> dict[str, Any]:
     """A summary as the report writes it: 2 estimators x 2 datasets x 2-3 trials, one failure, gates."""
-    ate = {("okvis", "MH_04"): [0.31, 0.35, 0.33], ("okvis", "V1_02"): [0.11, 0.13, 0.12],
+    ate = {("okvis", "MH_04"): [0.31, 0.38, 0.33], ("okvis", "V1_02"): [0.11, 0.16, 0.12],
            (NASTY, "MH_04"): [0.41, 0.47], (NASTY, "V1_02"): [0.21, 0.25]}
     tasks: list[dict[str, Any]] = []
     for (est, ds), values in sorted(ate.items()):
@@ -150,7 +150,7 @@ def test_aggregate_tables_show_mean_std_n_per_estimator_and_dataset():
     page = Page(render_html(s, {}))
     rows = page.table("(ate.trans.rmse)")
     assert rows[0] == ["estimator", "MH_04", "V1_02"]
-    ate = {"okvis": {"MH_04": [0.31, 0.35, 0.33], "V1_02": [0.11, 0.13, 0.12]},
+    ate = {"okvis": {"MH_04": [0.31, 0.38, 0.33], "V1_02": [0.11, 0.16, 0.12]},
            NASTY: {"MH_04": [0.41, 0.47], "V1_02": [0.21, 0.25]}}
     body = {r[0]: r[1:] for r in rows[1:]}
     assert set(body) == set(ate)
@@ -158,7 +158,7 @@ def test_aggregate_tables_show_mean_std_n_per_estimator_and_dataset():
         want = [f"{np.mean(v):.4g} ± {np.std(v, ddof=1):.4g} ({len(v)})" for v in per_ds.values()]
         assert body[est] == want
     rot = {r[0]: r[1:] for r in page.table("(ate.rot_deg.rmse)")[1:]}
-    assert rot["okvis"][0] == f"{np.mean([3.1, 3.5, 3.3]):.4g} ± {np.std([3.1, 3.5, 3.3], ddof=1):.4g} (3)"
+    assert rot["okvis"][0] == f"{np.mean([3.1, 3.8, 3.3]):.4g} ± {np.std([3.1, 3.8, 3.3], ddof=1):.4g} (3)"
     # an evaluation without listed headline metrics shows all of its metrics; no std with one trial
     assert page.table("(gyro.arw)")[1] == ["-", "0.004 (1)"]
 

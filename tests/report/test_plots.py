@@ -49,7 +49,7 @@ def test_one_png_per_vio_eval_dataset_with_its_trials(base):
         assert img[..., :3].std() > 0.05  # not blank
     # the values plotted: the ok trials of each estimator, as written in the summary
     vals = trial_values(s["tasks"], "vio-eval", "V1_02", "ate.trans.rmse")
-    assert vals == {"S<b>&x": [0.21, 0.25], "okvis": [0.11, 0.13, 0.12]}
+    assert vals == {"S<b>&x": [0.21, 0.25], "okvis": [0.11, 0.16, 0.12]}
 
 
 def test_same_bytes_for_the_same_summary_whatever_the_user_style(base):
