@@ -2,8 +2,8 @@
 
 One file, readable offline and without scripts: inline CSS, the plots as ``data:image/png``
 URIs, links only to fragments of the page itself. Sections: the verdict of the gates, the
-protocol (what a reader needs to reproduce each number), the gates, the plots, the aggregate
-tables per evaluation (estimator x dataset, ``mean ± std (n)``), every trial, and the failed
+protocol (what a reader needs to reproduce each number), the gates, the aggregate tables per
+evaluation (estimator x dataset, ``mean ± std (n)``), the plots, every trial, and the failed
 tasks with their one-line errors. All text from the summary is HTML-escaped. A pure function
 of its arguments: the same summary and plots give the same bytes.
 """
@@ -208,7 +208,8 @@ def _aggregates_section(summary: Mapping[str, Any]) -> str:
             rows = [[_td(est), *(_mean_std(index[(est, ds, metric)]) if (est, ds, metric) in index
                                  else '<td class="muted">-</td>' for ds in datasets)]
                     for est in estimators]
-            parts.append(_table(["estimator", *datasets], rows, caption=f"{label} ({metric})", cls="agg"))
+            parts.append(_table(["estimator", *datasets], rows, caption=label if label == metric else f"{label} ({metric})",
+                                cls="agg"))
         full = [[_td(a.get("estimator")), _td(a.get("dataset")), f"<td><code>{_e(a.get('metric'))}</code></td>",
                  _num(a.get("mean")), _num(a.get("std")), _num(a.get("median")), _num(a.get("min")),
                  _num(a.get("max")), _num(a.get("n"))] for a in mine]
@@ -273,14 +274,14 @@ def render_html(summary: Mapping[str, Any], plots: Mapping[str, bytes]) -> str:
     gates: list[Mapping[str, Any]] = list(summary.get("gates", []))
     version = (summary.get("protocol") or {}).get("mavtool_version", "")
     nav = " ".join(f'<a href="#{s}">{s}</a>' for s in
-                   ("protocol", "gates", *(["plots"] if plots else []), "aggregates", "trials", "failed"))
+                   ("protocol", "gates", "aggregates", *(["plots"] if plots else []), "trials", "failed"))
     body = [
         f"<header><h1>mavtool report</h1><p class=\"muted\">mavtool {_e(version)}</p>{_verdict(gates)}"
         f"<nav>{nav}</nav></header>",
         _protocol_section(summary, tasks),
         _gates_section(gates),
-        _plots_section(plots),
         _aggregates_section(summary),
+        _plots_section(plots),
         _trials_section(summary, tasks),
         _failed_section(tasks),
     ]

@@ -160,7 +160,7 @@ def test_aggregate_tables_show_mean_std_n_per_estimator_and_dataset():
     rot = {r[0]: r[1:] for r in page.table("(ate.rot_deg.rmse)")[1:]}
     assert rot["okvis"][0] == f"{np.mean([3.1, 3.8, 3.3]):.4g} ± {np.std([3.1, 3.8, 3.3], ddof=1):.4g} (3)"
     # an evaluation without listed headline metrics shows all of its metrics; no std with one trial
-    assert page.table("(gyro.arw)")[1] == ["-", "0.004 (1)"]
+    assert page.table("gyro.arw")[1] == ["-", "0.004 (1)"]
 
 
 def test_gates_trials_and_failures():
