@@ -136,8 +136,10 @@ def test_screenshot_renders_the_tables(browser, page, tmp_path):
         y0, y1, x0, x1 = int(top), int(np.ceil(bottom)) + 1, int(np.ceil(left)), int(right)
         cell = lum[y0:y1, x0:x1]
         assert diff[y0:y1, x0:x1].mean() > 0.02  # the table is drawn
-        assert (cell < 0.35).sum() > 40 * n_rows  # dark text in it
         # a horizontal rule under every row: pixel rows dark across (nearly) the whole table width
-        rules = np.flatnonzero((cell < 0.6).mean(axis=1) > 0.9)
+        is_rule = (cell < 0.6).mean(axis=1) > 0.9
+        rules = np.flatnonzero(is_rule)
         n_rules = 1 + int(np.count_nonzero(np.diff(rules) > 1)) if rules.size else 0
         assert n_rules >= n_rows, (top, n_rows, n_rules)
+        # dark text between the rules (at least ~4 glyphs per row)
+        assert (cell[~is_rule] < 0.3).sum() > 40 * n_rows, top
