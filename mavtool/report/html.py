@@ -149,13 +149,15 @@ def _protocol_section(summary: Mapping[str, Any], tasks: Sequence[Mapping[str, A
     evals = proto.get("evaluations", {}) or {}
     for name in sorted(set(evals) | set(_evaluations(summary))):
         parts.append(f"<h3>{_e(name)}</h3>")
-        rows = [(f"parameters.{k}", v) for k, v in _flat(evals.get(name, {}))]
-        # per-task protocol entries that are the same in every task of this evaluation
+        # the evaluation's parameters, then what its tasks record beyond them: entries with one
+        # value in every task once, entries that vary per task in the trial table
+        params = dict(_flat(evals.get(name, {})))
         common, varying = _protocol_split([dict(_flat(t.get("protocol") or {})) for t in tasks
                                            if t.get("evaluation") == name])
-        rows += sorted(common.items())
+        rows = sorted(params.items())
+        rows += sorted((k if k not in params else f"{k} (tasks)", v) for k, v in common.items()
+                       if k not in params or json.dumps(v, sort_keys=True) != json.dumps(params[k], sort_keys=True))
         rows += [(k, "varies: see the trial table") for k in varying]
-        rows.sort(key=lambda kv: kv[0])
         if rows:
             parts.append(_table(["key", "value"], ([_td(k), f"<td><code>{_e(_value_text(v))}</code></td>"]
                                                    for k, v in rows)))

@@ -189,3 +189,12 @@ def test_gates_trials_and_failures():
 def test_same_summary_same_page():
     plots = {"a.png": tiny_png()}
     assert render_html(small_summary(), plots) == render_html(small_summary(), plots)
+
+
+def test_protocol_once_per_evaluation_and_what_varies_per_trial():
+    page = Page(render_html(small_summary(), {}))
+    vio = next(t["rows"] for t in page.tables if ["align", "posyaw"] in t["rows"])
+    # the evaluation's parameter once (not again from the tasks), the tasks' common entries, then what varies
+    assert vio[1:] == [["align", "posyaw"], ["n_align", "null"], ["rpe_delta", "0.5"], ["rpe_unit", "s"],
+                       ["matched", "varies: see the trial table"]]
+    assert ["mavtool_version", "0.0-test"] in page.tables[0]["rows"]
