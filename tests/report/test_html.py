@@ -1,13 +1,16 @@
-"""report.html: one self-contained page; read back with html.parser."""
+"""report.html: one self-contained page, read back with html.parser; the CI workflow that publishes it."""
 
 from __future__ import annotations
 
 import base64
 import re
+import shlex
 from html.parser import HTMLParser
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from mavtool.report.html import render_html
 
@@ -198,3 +201,72 @@ def test_protocol_once_per_evaluation_and_what_varies_per_trial():
     assert vio[1:] == [["align", "posyaw"], ["n_align", "null"], ["rpe_delta", "0.5"], ["rpe_unit", "s"],
                        ["matched", "varies: see the trial table"]]
     assert ["mavtool_version", "0.0-test"] in page.tables[0]["rows"]
+
+
+# --- the CI workflow example that publishes the page (docs/report-ci.md) ---
+
+REPO = Path(__file__).resolve().parents[2]
+WORKFLOW = REPO / "docs" / "examples" / "report-workflow.yml"
+CI_DOC = REPO / "docs" / "report-ci.md"
+
+
+def _commands(script: str, program: str) -> list[list[str]]:
+    """The argument lists of every ``program ...`` line of a shell text (continuations joined)."""
+    joined = re.sub(r"\\\n\s*", " ", script)
+    out = []
+    for line in joined.splitlines():
+        line = re.sub(r"^\s*(\w+=\S+\s+)*", "", line)  # leading VAR=value assignments
+        if line.startswith(program + " "):
+            out.append(shlex.split(line, comments=True)[len(program.split()):])
+    return out
+
+
+def _options(args: list[str]) -> set[str]:
+    return {a.split("=", 1)[0] for a in args if a.startswith("--")}
+
+
+def test_workflow_example_runs_the_report_and_publishes_it_whatever_the_gates():
+    doc = yaml.safe_load(WORKFLOW.read_text(encoding="utf-8"))
+    assert {"push", "pull_request"} <= set(doc.get("on", doc.get(True)))  # YAML 1.1 reads `on` as True
+    steps = doc["jobs"]["report"]["steps"]
+    run = [i for i, s in enumerate(steps) if _commands(s.get("run", ""), "mavtool report")]
+    assert len(run) == 1
+    report_step = steps[run[0]]
+    assert "if" not in report_step and not report_step.get("continue-on-error")  # its exit 1 fails the job
+    (args,) = _commands(report_step["run"], "mavtool report")
+    assert args[0] == "report.yaml" and args[args.index("--out") + 1] == "report" and "--fail-if" in args
+    after = steps[run[0] + 1:]
+    assert all(s.get("if") == "always()" for s in after)
+    summary = next(s for s in after if "GITHUB_STEP_SUMMARY" in s.get("run", ""))
+    assert re.search(r'cat report/report\.md >> "\$GITHUB_STEP_SUMMARY"', summary["run"])
+    upload = next(s for s in after if s.get("uses", "").startswith("actions/upload-artifact@"))
+    assert upload["with"]["path"].rstrip("/") == "report"
+    junit = next(s for s in after if "report_paths" in s.get("with", {}))
+    assert junit["with"]["report_paths"] == "report/junit.xml"
+    assert doc["permissions"]["checks"] == "write"
+
+
+def test_ci_docs_name_only_options_that_exist():
+    from distributed.cli.dask_scheduler import main as dask_scheduler
+    from distributed.cli.dask_worker import main as dask_worker
+
+    from mavtool.commands.report import report
+
+    known = {
+        "mavtool report": {o for p in report.params for o in p.opts},
+        "dask scheduler": {o for p in dask_scheduler.params for o in p.opts} | {"--help"},
+        "dask worker": {o for p in dask_worker.params for o in p.opts} | {"--help"},
+    }
+    workflow = "\n".join(s.get("run", "") for s in yaml.safe_load(WORKFLOW.read_text())["jobs"]["report"]["steps"])
+    blocks = "\n".join(re.findall(r"```sh\n(.*?)```", CI_DOC.read_text(encoding="utf-8"), re.S))
+    inline = "\n".join(re.findall(r"`(mavtool report [^`]*)`", CI_DOC.read_text(encoding="utf-8")))
+    seen = {k: 0 for k in known}
+    for text in (workflow, blocks, inline):
+        for program, options in known.items():
+            for args in _commands(text, program):
+                seen[program] += 1
+                assert _options(args) <= options, (program, _options(args) - options)
+    assert seen["mavtool report"] >= 3 and seen["dask scheduler"] >= 1 and seen["dask worker"] >= 1
+    # every option the page writes in backquotes is an option of mavtool report or of dask
+    named = set(re.findall(r"`(--[a-z][a-z-]*)", CI_DOC.read_text(encoding="utf-8")))
+    assert named and named <= set().union(*known.values()), named - set().union(*known.values())
