@@ -100,7 +100,7 @@ def main() -> int:
         tasks, source = load_tasks(args, Path(tmp))
         print(f"tasks: {len(tasks)} from {source}; cores usable: {len(os.sched_getaffinity(0))}")
         cluster = LocalCluster(n_workers=2, processes=True, threads_per_worker=1, host="127.0.0.1",
-                               dashboard_address=None)
+                               dashboard_address=":0")
         try:
             runners: dict[str, RunnerSpec] = {
                 "1 worker": RunnerSpec(workers=1),
@@ -110,12 +110,15 @@ def main() -> int:
             }
             times: dict[str, list[float]] = {k: [] for k in runners}
             docs: dict[str, str] = {}
+            share: list[float] = []
             names = list(runners)
             for r in range(args.repeat):
                 for name in names[r % len(names):] + names[:r % len(names)]:
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     records = run_tasks(tasks, ResultCache(None), runners[name])
                     times[name].append(time.perf_counter() - t0)
+                    if name == "1 worker":  # all in this process: the share of a core it got
+                        share.append((time.process_time() - c0) / times[name][-1])
                     docs.setdefault(name, dumps(build_summary(records)))
                     print(f"  round {r + 1} {name:22s} {times[name][-1]:7.2f} s", flush=True)
         finally:
@@ -134,6 +137,8 @@ def main() -> int:
     print(f"Dask --scheduler local vs pool (2 each):  {overhead:.2f}x   (goal <= 1.2x; includes the cluster start)")
     print(f"Dask on a running cluster vs pool:        {overhead_tcp:.2f}x")
     print(f"summary.json identical across runners: {same}; failed tasks: {failed}")
+    print(f"CPU time / wall time of the 1-worker runs: {', '.join(f'{x:.2f}' for x in share)} "
+          "(1.0: it had a core to itself; less: the machine was busy)")
     print(f"load average (1, 5, 15 min) before: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}; "
           f"after: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     return 0 if same and failed == 0 else 1

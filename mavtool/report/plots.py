@@ -1,6 +1,6 @@
 """The plots of a batch report: per-trial spread per estimator (docs/methods.md §21).
 
-For every dataset of the ``vio-eval`` evaluation one figure: a box plot per metric group
+For every dataset of the ``vio-eval`` (and ``vio``) evaluation one figure: a box plot per metric group
 (ATE translation RMSE [m], ATE rotation RMSE [deg], RPE translation RMSE [m]) with one box per
 estimator over its ok trials and each trial drawn as a dot (the multi-trial comparison of
 rpg_trajectory_evaluation). The figures are drawn on a private Agg canvas (no pyplot state,
@@ -22,13 +22,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 # (metric path in a task's result, axis label); the first is the headline metric of the evaluation
-KEY_METRICS: dict[str, tuple[tuple[str, str], ...]] = {
-    "vio-eval": (
-        ("ate.trans.rmse", "ATE trans RMSE [m]"),
-        ("ate.rot_deg.rmse", "ATE rot RMSE [deg]"),
-        ("rpe.trans.rmse", "RPE trans RMSE [m]"),
-    ),
-}
+_TRAJECTORY_METRICS = (
+    ("ate.trans.rmse", "ATE trans RMSE [m]"),
+    ("ate.rot_deg.rmse", "ATE rot RMSE [deg]"),
+    ("rpe.trans.rmse", "RPE trans RMSE [m]"),
+)
+#: "vio" (mavtool vio, then evaluated as vio-eval does) has the same result layout
+KEY_METRICS: dict[str, tuple[tuple[str, str], ...]] = {"vio-eval": _TRAJECTORY_METRICS, "vio": _TRAJECTORY_METRICS}
 
 DPI = 100
 PANEL_SIZE_IN = (4.2, 3.6)  # width, height of one metric panel [inch]

@@ -91,3 +91,11 @@ def test_names_are_text_not_mathtext():
         if t["estimator"] == "okvis":
             t["estimator"] = "$\\notacommand$ a_$b$^c"  # a mathtext parse error if parsed
     assert list(report_plots(s)) == ["vio-eval_V1_02.png"]
+
+
+def test_the_vio_evaluation_is_plotted_like_vio_eval():
+    s = small_summary()
+    for t in s["tasks"]:
+        if t["evaluation"] == "vio-eval" and t["dataset"] == "MH_04":
+            t["evaluation"] = "vio"
+    assert list(report_plots(s)) == ["vio-eval_V1_02.png", "vio_MH_04.png"]
