@@ -42,7 +42,8 @@ jobs:
         run: |
           sched=()
           if [ -n "$DASK_SCHEDULER" ]; then sched=(--scheduler "$DASK_SCHEDULER"); fi
-          mavtool report report.yaml --out report --cache .mavtool-cache --quiet "${sched[@]}" \
+          # the config by its absolute path: Dask workers resolve relative paths in their own folder
+          mavtool report "$PWD/report.yaml" --out report --cache .mavtool-cache --quiet "${sched[@]}" \
             --fail-if 'vio-eval.S-MSCKF.V1_02.ate.trans.rmse > 0.3' \
             --fail-if 'vio-eval.S-MSCKF.V1_02.rpe.trans.mean > 0.05'
 

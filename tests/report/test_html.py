@@ -234,7 +234,7 @@ def test_workflow_example_runs_the_report_and_publishes_it_whatever_the_gates():
     report_step = steps[run[0]]
     assert "if" not in report_step and not report_step.get("continue-on-error")  # its exit 1 fails the job
     (args,) = _commands(report_step["run"], "mavtool report")
-    assert args[0] == "report.yaml" and args[args.index("--out") + 1] == "report" and "--fail-if" in args
+    assert args[0] == "$PWD/report.yaml" and args[args.index("--out") + 1] == "report" and "--fail-if" in args
     after = steps[run[0] + 1:]
     assert all(s.get("if") == "always()" for s in after)
     summary = next(s for s in after if "GITHUB_STEP_SUMMARY" in s.get("run", ""))
