@@ -196,7 +196,8 @@ def _plots_section(plots: Mapping[str, bytes]) -> str:
 def _aggregates_section(summary: Mapping[str, Any]) -> str:
     aggs: list[Mapping[str, Any]] = list(summary.get("aggregates", []))
     parts = ['<section id="aggregates"><h2>Aggregates over trials</h2>',
-             '<p class="muted">mean ± std (n ok trials) per estimator and dataset.</p>']
+             '<p class="muted">mean ± std (n ok trials) per estimator and dataset; std as in summary.json '
+             '(sample, ddof 1).</p>']
     for ev in _evaluations(summary):
         mine = [a for a in aggs if a.get("evaluation") == ev]
         if not mine:
@@ -279,6 +280,7 @@ def render_html(summary: Mapping[str, Any], plots: Mapping[str, bytes]) -> str:
                    ("protocol", "gates", "aggregates", *(["plots"] if plots else []), "trials", "failed"))
     body = [
         f"<header><h1>mavtool report</h1><p class=\"muted\">mavtool {_e(version)}</p>{_verdict(gates)}"
+        f"{_section_counts(tasks)}"
         f"<nav>{nav}</nav></header>",
         _protocol_section(summary, tasks),
         _gates_section(gates),
