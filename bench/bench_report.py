@@ -13,7 +13,8 @@ Every run computes every task (no cache). Runners, all in this one process and o
                                                                   as a lab's cluster would be)
 
 Each runner runs ``--repeat`` times, interleaved (the order rotates per round) so that a change
-of load hits all of them; the median wall time is compared. Goals: 1 worker / pool 2 >= 1.7,
+of load hits all of them; the median wall time is compared (and the fastest run of each,
+the least disturbed). Goals: 1 worker / pool 2 >= 1.7,
 dask local / pool <= 1.2. The load average before and after is printed: the machine may be
 shared. The summaries of all runners must be byte-identical (checked).
 
@@ -136,6 +137,10 @@ def main() -> int:
     print(f"speed-up 2 workers vs 1 (pool):          {speedup:.2f}x   (goal >= 1.7x)")
     print(f"Dask --scheduler local vs pool (2 each):  {overhead:.2f}x   (goal <= 1.2x; includes the cluster start)")
     print(f"Dask on a running cluster vs pool:        {overhead_tcp:.2f}x")
+    best = {k: min(v) for k, v in times.items()}  # the least disturbed run of each
+    print(f"same from the fastest run of each: speed-up {best['1 worker'] / best['pool, 2 workers']:.2f}x, "
+          f"Dask local / pool {best['dask local, 2 workers'] / best['pool, 2 workers']:.2f}x, "
+          f"Dask running cluster / pool {best['dask tcp, 2 workers'] / best['pool, 2 workers']:.2f}x")
     print(f"summary.json identical across runners: {same}; failed tasks: {failed}")
     print(f"CPU time / wall time of the 1-worker runs: {', '.join(f'{x:.2f}' for x in share)} "
           "(1.0: it had a core to itself; less: the machine was busy)")
