@@ -17,6 +17,7 @@ import click
 
 from mavtool.commands.messages import say, write_document
 from mavtool.errors import BadInput, ParamError, UsageError
+from mavtool.metrics.eval_inputs import bad_input
 
 if TYPE_CHECKING:
     from mavtool.metrics.checks import Side
@@ -60,60 +61,18 @@ def _input_file(option: str, path: str | None) -> None:
 
 def resolve_params(config: str | None, flags: Mapping[str, Any]) -> tuple[EvalParams, frozenset[str]]:
     """The parameters of ``--config`` (checked alone, errors name the file) with the flags over them,
-    and the names the user set in either. ``rpe_unit`` f without a delta anywhere takes 1 frame."""
-    from mavtool.metrics.trajectory_eval import EvalParams
+    and the names the user set in either (:func:`mavtool.metrics.eval_inputs.resolve_params`)."""
+    from mavtool.metrics.eval_inputs import resolve_params as resolve
     from mavtool.params import load_yaml
 
-    doc = load_yaml(config) if config else None
-    base = EvalParams.from_document(doc, config) if config else EvalParams()
-    given = {str(k) for k in doc} if isinstance(doc, Mapping) else set()
-    overrides = {k: v for k, v in flags.items() if v is not None}
-    given |= set(overrides)
-    if "rpe_delta" not in given:
-        unit = overrides.get("rpe_unit", base.rpe_unit)
-        overrides["rpe_delta"] = 1.0 if unit == "f" else EvalParams.rpe_delta
-    return dataclasses.replace(base, **overrides), frozenset(given)
-
-
-def frames_for_unstamped(params: EvalParams, given: frozenset[str], gt: str) -> tuple[EvalParams, str | None]:
-    """A ground truth without stamps (KITTI without times): RPE by frames unless the user chose a
-    unit; the parameters and the note that says so."""
-    if "rpe_unit" in given:
-        if params.rpe_unit == "s":
-            raise UsageError(f"{gt} has no stamps (KITTI without times), so RPE cannot go by seconds:"
-                             " give --gt-times, or --rpe-unit f (frames) or m (metres)")
-        return params, None
-    delta = params.rpe_delta if "rpe_delta" in given else 1.0
-    if delta != int(delta):
-        raise UsageError(f"{gt} has no stamps (KITTI without times), so RPE goes by frames, and --rpe-delta {delta:g}"
-                         " is not a whole number of frames: give a whole --rpe-delta, or --gt-times for seconds")
-    note = (f"{gt} has no stamps (KITTI without times): RPE over {delta:g} frame{'s' if delta != 1 else ''}"
-            " (--rpe-unit f); give --gt-times for RPE in seconds")
-    return dataclasses.replace(params, rpe_unit="f", rpe_delta=delta), note
-
-
-def bad_input(spec: str, problem: str, hint: str | None = None) -> BadInput:
-    """BadInput on the trajectory ``spec``: its file, or its log and topic."""
-    from mavtool.io.trajsource import source_path
-
-    path = source_path(spec)
-    if path == Path(spec):
-        return BadInput(spec, problem, hint=hint)
-    return BadInput(path, problem, spec[len(str(path)) + 1:], hint=hint)
+    return resolve(load_yaml(config) if config else None, config or None, flags)
 
 
 def load_checked(spec: str, fmt: str | None, times: str | None, side: Side, said: list[tuple[str, str]]) -> Trajectory:
     """The trajectory of ``spec``, checked (BadInput naming its file); numerical warnings go to ``said``."""
-    from mavtool.diagnostics import numeric_warnings
-    from mavtool.io.trajsource import load_trajectory
-    from mavtool.metrics.checks import EvalInputError, check_poses
+    from mavtool.metrics.eval_inputs import load_checked as load
 
-    with numeric_warnings() as numeric:
-        traj = load_trajectory(spec, fmt, times)  # type: ignore[arg-type]
-    try:
-        check_poses(traj, side)
-    except EvalInputError as exc:
-        raise bad_input(spec, exc.problem, exc.hint) from exc
+    traj, numeric = load(spec, fmt, times, side)
     said += [("warning", f"{spec}: {w}") for w in numeric]
     return traj
 
@@ -156,8 +115,7 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     """
     from mavtool.io.output import Output, guard_outputs
     from mavtool.io.trajsource import is_log_spec, source_path
-    from mavtool.metrics.checks import EvalInputError
-    from mavtool.metrics.trajectory_eval import evaluate
+    from mavtool.metrics.eval_inputs import evaluate_checked, frames_for_unstamped, option_spelling
     from mavtool.metrics.trajectory_gates import check_gates, check_thresholds
     from mavtool.metrics.trajectory_plots import PLOT_NAMES
     from mavtool.metrics.trajectory_report import render_report, report_dict
@@ -197,18 +155,14 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     if T_gt is not None:
         gt_traj = gt_traj.right_multiplied(T_gt)
     if not gt_traj.stamped:
-        params, note = frames_for_unstamped(params, given, gt)
+        params, note = frames_for_unstamped(params, given, gt, option_spelling)
         said += [("note", note)] if note else []
     ests = []
     for spec in estimates:  # every input read before any work: a bad file fails fast, alone
         est = load_checked(spec, file_fmt, None, "est", said)
         ests.append(est.right_multiplied(T_est) if T_est is not None else est)
-    results = []
-    for k, (spec, est) in enumerate(zip(estimates, ests, strict=True)):
-        try:
-            results.append(evaluate(gt_traj, est, params, labels[k] if labels else None, source=spec))
-        except EvalInputError as exc:
-            raise bad_input(gt if exc.side == "ref" else spec, exc.problem, exc.hint) from exc
+    results = [evaluate_checked(gt, gt_traj, spec, est, params, labels[k] if labels else None)
+               for k, (spec, est) in enumerate(zip(estimates, ests, strict=True))]
     said += [("warning", f"{r.label}: {w}") for r in results for w in r.warnings]
     for kind, text in said:  # after every estimate is evaluated: an error above stays the only line
         say(kind, text)
@@ -225,4 +179,4 @@ def vio_eval(gt: str, estimates: tuple[str, ...], fmt: str, gt_times: str | None
     check_gates(results, fail_ate, fail_rpe)
 
 
-__all__ = ["Path", "vio_eval"]
+__all__ = ["Path", "bad_input", "load_checked", "resolve_params", "vio_eval"]

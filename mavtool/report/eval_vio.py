@@ -17,18 +17,15 @@ file's name and the spec), and the ``rpg_*`` keys of :mod:`mavtool.report.rpg`.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from mavtool.errors import BadInput, UsageError, spell_names
+from mavtool.errors import BadInput, spell_names
 from mavtool.report.model import Outcome, Task
 
 if TYPE_CHECKING:
-    from mavtool.metrics.checks import Side
     from mavtool.metrics.trajectory_eval import EvalParams
-    from mavtool.trajectory import Trajectory
 
 #: task params that are not EvalParams fields
 TASK_KEYS: frozenset[str] = frozenset({"format", "label", "source"})
@@ -36,47 +33,13 @@ RPG_PREFIX = "rpg_"
 
 
 def eval_params(options: Mapping[str, Any], source: str = "vio-eval params") -> tuple[EvalParams, frozenset[str]]:
-    """EvalParams of the options (as vio-eval resolves its ``--config``: ``n_align: all`` or None is all
-    poses, ``rpe_unit: f`` without ``rpe_delta`` is 1 frame) and the names given; ParamError naming ``source``."""
-    from mavtool.metrics.trajectory_eval import EvalParams
+    """EvalParams of the task's options (the keys of vio-eval's ``--config``, resolved as the command
+    resolves it: :func:`mavtool.metrics.eval_inputs.resolve_params`) and the names given;
+    ParamError naming ``source``."""
+    from mavtool.metrics.eval_inputs import resolve_params
 
-    doc = {k: v for k, v in options.items() if k not in TASK_KEYS and not k.startswith(RPG_PREFIX)}
-    return EvalParams.from_document(doc, source), frozenset(doc)
-
-
-def frames_for_unstamped(params: EvalParams, given: frozenset[str], gt: str) -> EvalParams:
-    """A ground truth without stamps (KITTI without times): RPE by frames unless a unit was given."""
-    if "rpe_unit" in given:
-        if params.rpe_unit == "s":
-            raise UsageError(f"{gt} has no stamps (KITTI without times), so RPE cannot go by seconds:"
-                             " give gt_times, or rpe_unit f (frames) or m (metres)")
-        return params
-    delta = params.rpe_delta if "rpe_delta" in given else 1.0
-    if delta != int(delta):
-        raise UsageError(f"{gt} has no stamps (KITTI without times), so RPE goes by frames, and rpe_delta {delta:g}"
-                         " is not a whole number of frames")
-    return dataclasses.replace(params, rpe_unit="f", rpe_delta=delta)
-
-
-def _bad_input(spec: str, problem: str, hint: str | None = None) -> BadInput:
-    from mavtool.io.trajsource import source_path
-
-    path = source_path(spec)
-    if path == Path(spec):
-        return BadInput(spec, problem, hint=hint)
-    return BadInput(path, problem, spec[len(str(path)) + 1:], hint=hint)
-
-
-def _load(spec: str, fmt: str | None, times: str | None, side: Side) -> Trajectory:
-    from mavtool.io.trajsource import load_trajectory
-    from mavtool.metrics.checks import EvalInputError, check_poses
-
-    traj = load_trajectory(spec, fmt, times)  # type: ignore[arg-type]
-    try:
-        check_poses(traj, side)
-    except EvalInputError as exc:
-        raise _bad_input(spec, exc.problem, exc.hint) from exc
-    return traj
+    return resolve_params({k: v for k, v in options.items() if k not in TASK_KEYS and not k.startswith(RPG_PREFIX)},
+                          source)
 
 
 def _spelt(doc: Any) -> Any:
@@ -121,8 +84,7 @@ def run_vio_eval(task: Task) -> Outcome:
     """
     from mavtool.io.extrinsics import read_transform
     from mavtool.io.output import to_jsonable
-    from mavtool.metrics.checks import EvalInputError
-    from mavtool.metrics.trajectory_eval import evaluate
+    from mavtool.metrics.eval_inputs import evaluate_checked, frames_for_unstamped, key_spelling, load_checked
     from mavtool.metrics.trajectory_report import report_dict
 
     options = task.params_dict()
@@ -138,18 +100,15 @@ def run_vio_eval(task: Task) -> Outcome:
     params, given = eval_params(options)
     fmt = options.get("format")
     gt_spec, est_spec = inputs["gt"], inputs["estimate"]
-    gt = _load(gt_spec, fmt, inputs.get("gt_times"), "ref")
+    gt, _ = load_checked(gt_spec, fmt, inputs.get("gt_times"), "ref")
     if "gt_extrinsic" in inputs:
         gt = gt.right_multiplied(read_transform(inputs["gt_extrinsic"]))
     if not gt.stamped:
-        params = frames_for_unstamped(params, given, gt_spec)
-    est = _load(est_spec, fmt, None, "est")
+        params, _note = frames_for_unstamped(params, given, gt_spec, key_spelling)
+    est, _ = load_checked(est_spec, fmt, None, "est")
     if "est_extrinsic" in inputs:
         est = est.right_multiplied(read_transform(inputs["est_extrinsic"]))
-    try:
-        r = evaluate(gt, est, params, options.get("label"), source=str(options.get("source", est_spec)))
-    except EvalInputError as exc:
-        raise _bad_input(gt_spec if exc.side == "ref" else est_spec, exc.problem, exc.hint) from exc
+    r = evaluate_checked(gt_spec, gt, est_spec, est, params, options.get("label"), str(options.get("source", est_spec)))
     result = _spelt(to_jsonable(report_dict(gt_spec, gt, [r], params)["estimates"][0]))
     return Outcome(result=result, protocol=protocol_of(params, result, options, len(gt)))
 
