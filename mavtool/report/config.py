@@ -39,8 +39,8 @@ file or an rpg folder without trials is bad input (exit 3).
 
 from __future__ import annotations
 
-import dataclasses
 import glob
+import os
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -83,9 +83,12 @@ class ReportConfig:
 
 @dataclass(frozen=True)
 class Dataset:
+    """A dataset's files: ``gt`` and ``log`` as paths to read, ``log_spec`` the log as the config writes it."""
+
     name: str
     gt: str | None
     log: str | None
+    log_spec: str | None = None
 
 
 class _Where:
@@ -167,14 +170,14 @@ def _datasets(where: _Where, value: Any) -> dict[str, Dataset]:
     for name, spec in m.items():
         key = f"datasets.{_name(where, name, 'datasets')}"
         if isinstance(spec, str):
-            out[name] = Dataset(name, None, where.file(spec, key))
+            out[name] = Dataset(name, None, where.file(spec, key), spec)
             continue
         d = where.mapping(spec, key)
         where.known(d, ("gt", "log"), key)
         if not d:
             raise where.error(key, spec, "needs gt or log")
         out[name] = Dataset(name, where.file(d["gt"], f"{key}.gt") if "gt" in d else None,
-                            where.file(d["log"], f"{key}.log") if "log" in d else None)
+                            where.file(d["log"], f"{key}.log") if "log" in d else None, d.get("log"))
     return out
 
 
@@ -192,20 +195,21 @@ def _chosen(where: _Where, spec: Mapping[str, Any], datasets: Mapping[str, Datas
 
 
 def _eval_params(where: _Where, value: Any, key: str) -> dict[str, Any]:
-    from mavtool.metrics.trajectory_eval import EvalParams
+    """vio-eval's ``params`` as written, checked the way vio-eval checks its ``--config`` (errors name
+    the key): the tasks carry what the user set, and resolve it as the command does."""
+    from mavtool.metrics.eval_inputs import resolve_params
 
     doc = dict(where.mapping(value, key))
     try:
-        params = EvalParams.from_document(doc, where.source)
+        resolve_params(doc, where.source)
     except ParamError as exc:
         raise exc.within(key, where.source) from exc
-    return dataclasses.asdict(params)
+    return doc
 
 
 def _vio_eval(where: _Where, spec: Mapping[str, Any], datasets: Mapping[str, Dataset], key: str) -> list[Task]:
     where.known(spec, ("params", "datasets", "estimators"), key)
-    user = dict(where.mapping(spec.get("params"), f"{key}.params"))
-    params = _eval_params(where, user, f"{key}.params")
+    params = _eval_params(where, spec.get("params"), f"{key}.params")
     ests = where.mapping(spec.get("estimators"), f"{key}.estimators")
     if not ests:
         raise where.error(f"{key}.estimators", spec.get("estimators"), "names no estimator")
@@ -214,7 +218,7 @@ def _vio_eval(where: _Where, spec: Mapping[str, Any], datasets: Mapping[str, Dat
         ekey = f"{key}.estimators.{_name(where, est, f'{key}.estimators')}"
         own_gt = isinstance(est_spec, Mapping) and "rpg" in est_spec  # an rpg folder has its ground truth
         for ds in _chosen(where, spec, datasets, key, (lambda d: True) if own_gt else (lambda d: d.gt is not None)):
-            tasks += _estimator_tasks(where, est, est_spec, ds, params, user, ekey)
+            tasks += _estimator_tasks(where, est, est_spec, ds, params, ekey)
     return tasks
 
 
@@ -222,14 +226,20 @@ def _vio_eval(where: _Where, spec: Mapping[str, Any], datasets: Mapping[str, Dat
 LOG, DATASET = "{" + "log" + "}", "{" + "dataset" + "}"
 
 
-def _fill(text: str, ds: Dataset, where: _Where, key: str) -> str:
+def _fill(text: str, ds: Dataset, where: _Where, key: str) -> tuple[str, str]:
+    """``text`` with the dataset's name and log filled in: the path to read and the spec as written
+    (the log as the config names it), which names the estimate in the results."""
     if LOG in text and ds.log is None:
         raise where.error(key, text, f"uses {LOG} but dataset {ds.name} has no log")
-    return text.replace(DATASET, ds.name).replace(LOG, ds.log or "")
+    named = text.replace(DATASET, ds.name)
+    if named.startswith(LOG):  # the dataset's log is already a path to read
+        full = (ds.log or "") + named[len(LOG):]
+    else:
+        full = where.file(named.replace(LOG, ds.log or ""), key)
+    return full, named.replace(LOG, ds.log_spec or "")
 
 
-def _estimator_tasks(where: _Where, est: str, spec: Any, ds: Dataset, params: Mapping[str, Any],
-                     user: Mapping[str, Any], key: str) -> list[Task]:
+def _estimator_tasks(where: _Where, est: str, spec: Any, ds: Dataset, params: Mapping[str, Any], key: str) -> list[Task]:
     if isinstance(spec, str):
         return _glob_tasks(where, est, _fill(spec, ds, where, key), ds, params, key)
     m = where.mapping(spec, key)
@@ -239,8 +249,8 @@ def _estimator_tasks(where: _Where, est: str, spec: Any, ds: Dataset, params: Ma
     if kind == "estimate":
         return _glob_tasks(where, est, _fill(where.string(value, f"{key}.estimate"), ds, where, key), ds, params, key)
     if kind == "rpg":
-        folder = where.file(_fill(where.string(value, f"{key}.rpg"), ds, where, f"{key}.rpg"), f"{key}.rpg")
-        return _rpg_tasks(where, est, Path(folder), ds, params, user, f"{key}.rpg")
+        folder = _fill(where.string(value, f"{key}.rpg"), ds, where, f"{key}.rpg")
+        return _rpg_tasks(where, est, folder, ds, params, f"{key}.rpg")
     return [_vio_task(where, est, where.mapping(value, f"{key}.vio"), ds, params, f"{key}.vio")]
 
 
@@ -256,65 +266,42 @@ def _number_trials(paths: Sequence[str]) -> list[tuple[int, str]]:
     return list(enumerate(sorted(paths)))
 
 
-def _glob_tasks(where: _Where, est: str, pattern: str, ds: Dataset, params: Mapping[str, Any], key: str) -> list[Task]:
-    base = dict(make_params(params))
+def _glob_tasks(where: _Where, est: str, pattern: tuple[str, str], ds: Dataset, params: Mapping[str, Any],
+                key: str) -> list[Task]:
+    """The trials of a file or glob ``pattern`` (path to read, as written); each result's ``source``
+    is the file as the config would name it (relative to its folder when the config's is)."""
+    full, written = pattern
     gt = ds.gt
     if gt is None:
         raise where.error(key, est, f"dataset {ds.name} has no gt")
-    if not glob.has_magic(pattern):
-        spec = where.file(pattern, key)
-        return [Task("vio-eval", ds.name, est, None, (("gt", gt), ("estimate", spec)), tuple(sorted(base.items())))]
-    full = where.file(pattern, key)
+
+    def task(trial: int | None, path: str, source: str) -> Task:
+        return Task("vio-eval", ds.name, est, trial, (("gt", gt), ("estimate", path)),
+                    make_params({**params, "source": source}))
+
+    if not glob.has_magic(full):
+        return [task(None, full, written)]
     found = sorted(glob.glob(full))
     if not found:
-        raise BadInput(where.path, f"{key}: {pattern!r} matches no file for dataset {ds.name}")
-    return [Task("vio-eval", ds.name, est, n, (("gt", gt), ("estimate", p)), tuple(sorted(base.items())))
+        raise BadInput(where.path, f"{key}: {written!r} matches no file for dataset {ds.name}")
+    absolute = Path(written).expanduser().is_absolute()
+    return [task(n, p, p if absolute else Path(os.path.relpath(p, where.path.parent)).as_posix())
             for n, p in _number_trials(found)]
 
 
-def rpg_alignment(folder: Path) -> dict[str, Any]:
-    """align / n_align from an rpg run folder's eval_cfg.yaml (align_num_frames -1: all frames)."""
-    from mavtool.io.yamlfile import load_yaml
+def _rpg_tasks(where: _Where, est: str, folder: tuple[str, str], ds: Dataset, params: Mapping[str, Any],
+               key: str) -> list[Task]:
+    """The trials of an rpg run folder (path to read, as written), as ``mavtool report --rpg`` makes
+    them (:func:`mavtool.report.rpg.run_folder_tasks`); the dataset's gt, when it names one,
+    replaces the folder's."""
+    from mavtool.report.rpg import run_folder_tasks, trials_in_run_folder
 
-    cfg = folder / "eval_cfg.yaml"
-    if not cfg.is_file():
-        return {}
-    doc = load_yaml(cfg, "rpg eval_cfg.yaml") or {}
-    out: dict[str, Any] = {}
-    if isinstance(doc, Mapping) and "align_type" in doc:
-        out["align"] = str(doc["align_type"]).lower()
-    if isinstance(doc, Mapping) and "align_num_frames" in doc:
-        n = int(doc["align_num_frames"])
-        out["n_align"] = None if n < 0 else n
-    return out
-
-
-def _run_folder_trials(folder: Path) -> list[tuple[int | None, Path]]:
-    try:
-        from mavtool.report.rpg import trials_in_run_folder
-    except ModuleNotFoundError:
-        found = []
-        for kind in ("traj", "ba"):
-            for p in folder.glob(f"stamped_{kind}_estimate*.txt"):
-                m = re.fullmatch(rf"stamped_{kind}_estimate(\d*)\.txt", p.name)
-                if m:
-                    found.append((int(m[1]) if m[1] else None, p))
-            if found:
-                break
-        return sorted(found, key=lambda tp: -1 if tp[0] is None else tp[0])
-    return trials_in_run_folder(folder)
-
-
-def _rpg_tasks(where: _Where, est: str, folder: Path, ds: Dataset, params: Mapping[str, Any],
-               user: Mapping[str, Any], key: str) -> list[Task]:
-    if not folder.is_dir():
-        raise BadInput(folder, f"{where.source}: {key}: no such rpg run folder")
-    trials = _run_folder_trials(folder)
-    if not trials:
-        raise BadInput(folder, f"{where.source}: {key}: no stamped_traj_estimate<N>.txt in this rpg run folder")
-    gt = ds.gt or str(folder / "stamped_groundtruth.txt")
-    frozen = make_params(_eval_params(where, {**rpg_alignment(folder), **user}, key))
-    return [Task("vio-eval", ds.name, est, n, (("gt", gt), ("estimate", str(path))), frozen) for n, path in trials]
+    path, written = Path(folder[0]), folder[1]
+    if not path.is_dir():
+        raise BadInput(path, f"{where.source}: {key}: no such rpg run folder")
+    if not trials_in_run_folder(path):
+        raise BadInput(path, f"{where.source}: {key}: no stamped_traj_estimate<N>.txt in this rpg run folder")
+    return run_folder_tasks(path, est, ds.name, written.rstrip("/"), params, ds.gt)
 
 
 def _vio_task(where: _Where, est: str, spec: Mapping[str, Any], ds: Dataset, params: Mapping[str, Any], key: str) -> Task:

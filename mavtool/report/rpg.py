@@ -113,6 +113,32 @@ def run_folders(root: Path) -> list[tuple[str | None, str, Path]]:
     return out
 
 
+def run_folder_tasks(folder: Path, estimator: str, dataset: str, name: str, params: Mapping[str, Any] | None = None,
+                     gt: str | None = None) -> list[Task]:
+    """One vio-eval task per trial of the run folder ``folder``, as :func:`tasks_from_rpg` makes them.
+
+    ``name`` is how the reader names the folder (relative to the rpg root, or as a report config
+    spells it): each result's ``source`` is ``name/<estimate file>``, and a folder without ground
+    truth is named by it. ``params`` (vio-eval options) go over the folder's eval_cfg.yaml; ``gt``
+    (a file or ``LOG:TOPIC``) replaces the folder's ``stamped_groundtruth.txt``.
+
+    Raises:
+        BadInput: a bad eval_cfg.yaml (naming it).
+    """
+    folder = Path(folder)
+    cfg = read_eval_cfg(folder)
+    options = {**eval_options(cfg), **dict(params or {})}
+    options.update({"rpg_align_type": cfg["align_type"], "rpg_align_num_frames": cfg["align_num_frames"]})
+    if gt is None and (folder / GT_FILE).is_file():
+        gt = str(folder / GT_FILE)
+    if gt is None:
+        options["rpg_missing_gt"] = name
+    inputs = (("gt", gt),) if gt is not None else ()
+    return [Task(evaluation="vio-eval", dataset=dataset, estimator=estimator, trial=trial,
+                 inputs=(*inputs, ("estimate", str(est))), params=make_params({**options, "source": f"{name}/{est.name}"}))
+            for trial, est in trials_in_run_folder(folder)]
+
+
 def tasks_from_rpg(root: Path, params: Mapping[str, Any] | None = None) -> list[Task]:
     """One vio-eval task per trial of every run folder under ``root`` (see the module docstring).
 
@@ -134,22 +160,10 @@ def tasks_from_rpg(root: Path, params: Mapping[str, Any] | None = None) -> list[
     tasks: list[Task] = []
     for platform, alg, folder in folders:
         estimator = f"{platform}/{alg}" if len(platforms) > 1 else alg
-        cfg = read_eval_cfg(folder)
-        options = {**eval_options(cfg), **dict(params or {})}
-        options.update({"rpg_align_type": cfg["align_type"], "rpg_align_num_frames": cfg["align_num_frames"]})
-        gt = folder / GT_FILE
-        rel = folder.relative_to(root).as_posix()
-        if not gt.is_file():
-            options["rpg_missing_gt"] = rel
-        for trial, est in trials_in_run_folder(folder):
-            inputs = (("gt", str(gt)),) if gt.is_file() else ()
-            tasks.append(Task(
-                evaluation="vio-eval", dataset=dataset_of(folder.name, alg, platform), estimator=estimator,
-                trial=trial, inputs=(*inputs, ("estimate", str(est))),
-                params=make_params({**options, "source": f"{rel}/{est.name}"}),
-            ))
+        tasks += run_folder_tasks(folder, estimator, dataset_of(folder.name, alg, platform),
+                                  folder.relative_to(root).as_posix(), params)
     return sorted(tasks, key=Task.sort_key)
 
 
-__all__ = ["ALIGN_TYPES", "RPG_DEFAULT_CFG", "dataset_of", "eval_options", "read_eval_cfg", "run_folders",
-           "tasks_from_rpg", "trials_in_run_folder"]
+__all__ = ["ALIGN_TYPES", "RPG_DEFAULT_CFG", "dataset_of", "eval_options", "read_eval_cfg", "run_folder_tasks",
+           "run_folders", "tasks_from_rpg", "trials_in_run_folder"]

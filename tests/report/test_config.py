@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mavtool.errors import BadInput, ParamError
 from mavtool.report.config import load_config
+from mavtool.report.eval_vio import eval_params
 
 
 def write(tmp: Path, text: str) -> Path:
@@ -64,8 +67,10 @@ gates: ["vio-eval.S-MSCKF.V1_02.ate.trans.rmse > 0.3"]
     assert Path(by["other", 2].inputs_dict()["estimate"]).name == "other_c.txt"
     onboard = by["onboard", None].inputs_dict()["estimate"]
     assert onboard == f"{tmp_path / 'logs' / 'V1_02.bag'}:/vio/odometry"
-    p = by["S-MSCKF", 2].params_dict()
-    assert (p["align"], p["n_align"], p["rpe_delta"]) == ("posyaw", None, 0.5)
+    resolved, _ = eval_params(by["S-MSCKF", 2].params_dict())
+    assert (resolved.align, resolved.n_align, resolved.rpe_delta) == ("posyaw", None, 0.5)
+    assert by["S-MSCKF", 7].params_dict()["source"] == "runs/est_7_V1_02.txt"  # as the config names it
+    assert by["onboard", None].params_dict()["source"] == "logs/V1_02.bag:/vio/odometry"
     assert cfg_doc.gates == ("vio-eval.S-MSCKF.V1_02.ate.trans.rmse > 0.3",)
 
 
@@ -110,3 +115,71 @@ evaluations:
     assert allan.params_dict() == {"gyro_topic": "/imu/gyro", "taus_per_decade": 8}
     assert det.params_dict() == {"set": ("detect.t_h=0.4",)}
     assert [r for r, _ in det.inputs] == ["log", "obstacle_sizes"]
+
+
+def _rpg_folder(root: Path, seeds: tuple[int, ...] = (0, 1)) -> Path:
+    """An rpg run folder without eval_cfg.yaml (rpg's defaults: sim3 over all frames) whose estimates
+    carry a scale error, so that se3 or a window of 100 frames gives other numbers."""
+    from mavtool.io.trajfile import write_trajectory
+    from mavtool.trajectory import Trajectory
+    from tests.metrics.test_metrics import wavy
+
+    run = root / "laptop" / "vis" / "laptop_vis_MH_01"
+    run.mkdir(parents=True)
+    gt = wavy(n=400, rate=20.0)
+    write_trajectory(run / "stamped_groundtruth.txt", gt, "tum")
+    for n in seeds:
+        rng = np.random.default_rng(n)
+        drift = np.linspace(0, 1, len(gt))[:, None] * [0.3, -0.2, 0.1]
+        est = Trajectory(gt.t, 1.1 * gt.p_W + drift + 0.01 * rng.standard_normal(gt.p_W.shape), gt.q_W_X, "est")
+        write_trajectory(run / f"stamped_traj_estimate{n}.txt", est, "tum")
+    return run
+
+
+def _report(*args: str) -> dict:
+    from click.testing import CliRunner
+
+    from mavtool.cli import cli
+
+    res = CliRunner().invoke(cli, ["report", *args, "--no-cache", "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    return json.loads((Path(args[args.index("--out") + 1]) / "summary.json").read_text())
+
+
+def _strings(doc: object) -> list[str]:
+    if isinstance(doc, dict):
+        return [s for k, v in doc.items() for s in (str(k), *_strings(v))]
+    if isinstance(doc, list):
+        return [s for v in doc for s in _strings(v)]
+    return [doc] if isinstance(doc, str) else []
+
+
+def test_a_config_listed_rpg_folder_gives_what_rpg_gives_and_no_absolute_path(tmp_path: Path) -> None:
+    _rpg_folder(tmp_path / "rpg")
+    cfg = write(tmp_path, """
+datasets: {MH_01: {gt: rpg/laptop/vis/laptop_vis_MH_01/stamped_groundtruth.txt}}
+evaluations:
+  vio-eval:
+    estimators:
+      vis: {rpg: "rpg/laptop/vis/laptop_vis_{dataset}"}
+      glob: "rpg/laptop/vis/laptop_vis_{dataset}/stamped_traj_estimate*.txt"
+""")
+    assert cfg.is_absolute()
+    by_config = _report(str(cfg), "--out", str(tmp_path / "a"))
+    by_rpg = _report("--rpg", str(tmp_path / "rpg" / "laptop"), "--out", str(tmp_path / "b"))
+    config_rows = {t["trial"]: t for t in by_config["tasks"] if t["estimator"] == "vis"}
+    rpg_rows = {t["trial"]: t for t in by_rpg["tasks"]}
+    assert sorted(config_rows) == sorted(rpg_rows) == [0, 1]
+    for n, row in rpg_rows.items():
+        got = config_rows[n]
+        assert got["status"] == row["status"] == "ok"
+        assert got["result"]["source"] == f"rpg/laptop/vis/laptop_vis_MH_01/stamped_traj_estimate{n}.txt"
+        assert {**got["result"], "source": None} == {**row["result"], "source": None}
+        assert got["protocol"] == row["protocol"]
+        assert got["protocol"]["rpg_eval_cfg"] == {"align_type": "sim3", "align_num_frames": -1}
+        assert (got["protocol"]["align"], got["protocol"]["n_align"]) == ("sim3", "all")
+    globbed = {t["trial"]: t["result"]["source"] for t in by_config["tasks"] if t["estimator"] == "glob"}
+    assert globbed == {n: f"rpg/laptop/vis/laptop_vis_MH_01/stamped_traj_estimate{n}.txt" for n in (0, 1)}
+    text = (tmp_path / "a" / "summary.json").read_text()
+    assert str(tmp_path) not in text
+    assert not [s for s in _strings(by_config) if Path(s).is_absolute() or s.startswith("/")]
