@@ -183,3 +183,23 @@ evaluations:
     text = (tmp_path / "a" / "summary.json").read_text()
     assert str(tmp_path) not in text
     assert not [s for s in _strings(by_config) if Path(s).is_absolute() or s.startswith("/")]
+
+
+def test_a_config_task_on_kitti_without_times_resolves_as_the_command(tmp_path: Path) -> None:
+    """No params in the config: RPE by frames, as ``mavtool vio-eval`` with no options does."""
+    from mavtool.io.trajfile import write_trajectory
+    from mavtool.report.eval_vio import run_vio_eval
+    from mavtool.trajectory import Trajectory
+    from tests.metrics.test_metrics import wavy
+    from tests.report.test_eval_vio import as_config_keys, cli_estimate
+
+    gt = wavy(n=200, rate=20.0)
+    rng = np.random.default_rng(5)
+    write_trajectory(tmp_path / "gt.txt", gt, "kitti")
+    write_trajectory(tmp_path / "est.txt", Trajectory(gt.t, gt.p_W + 0.02 * rng.standard_normal(gt.p_W.shape),
+                                                      gt.q_W_X, "est"), "kitti")
+    cfg = write(tmp_path, "datasets: {K: {gt: gt.txt}}\nevaluations: {vio-eval: {estimators: {E: est.txt}}}\n")
+    (task,) = load_config(cfg).tasks
+    got = run_vio_eval(task).result
+    want = as_config_keys(cli_estimate(str(tmp_path / "gt.txt"), str(tmp_path / "est.txt"), [], tmp_path / "o.json"))
+    assert got["rpe"]["unit"] == "f" and got == {**want, "source": "est.txt"}
