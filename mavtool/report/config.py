@@ -26,7 +26,12 @@ the integer in the file names that tells them apart (``est_3_V1_02.txt`` -> 3: t
 where every name has an integer and all differ), else by the index in sorted order from 0. An rpg run folder gives its ``stamped_traj_estimate<N>.txt`` (or
 ``stamped_ba_estimate<N>.txt``) as trials N, its ``stamped_groundtruth.txt`` as ground truth when
 the dataset names none, and its ``eval_cfg.yaml`` align_type / align_num_frames unless ``params``
-sets align / n_align. An estimator ``{vio: {...}}`` runs ``mavtool vio`` on the dataset's log
+sets align / n_align (without the file rpg's defaults, sim3 over all frames): the tasks are those
+``mavtool report --rpg`` makes of the folder (:func:`mavtool.report.rpg.run_folder_tasks`). Each
+vio-eval result names its estimate (``source``) as the config writes it, with ``{dataset}`` and
+``{log}`` filled in (a glob's file relative to the config's folder), never by the absolute path the
+config's own location gives; the tasks carry ``params`` as written, resolved by vio-eval's rules
+(:func:`mavtool.metrics.eval_inputs.resolve_params`). An estimator ``{vio: {...}}`` runs ``mavtool vio`` on the dataset's log
 (evaluation "vio"; options config, set, init, calib, imu_calib, left_topic, right_topic, imu_topic)
 and evaluates its estimate as vio-eval does. The other evaluations run once per dataset with a log;
 their options are the command's options and their library parameters go under ``params`` (allan,
