@@ -136,8 +136,8 @@ def run_vio(task: Task) -> Outcome:
     vio-eval does (parameters: the EvalParams fields among the task's): the result is the
     ``estimates[0]`` object of that evaluation (metrics named as vio-eval's, ``ate.trans.rmse``)
     with the run's summary under ``vio`` (frames, resets, features, init; no runtimes)."""
-    from mavtool.io.trajsource import load_trajectory
-    from mavtool.metrics.trajectory_eval import EvalParams, evaluate
+    from mavtool.metrics.eval_inputs import evaluate_checked, load_checked, resolve_params
+    from mavtool.metrics.trajectory_eval import EvalParams
     from mavtool.odometry.run import run_vio_log
     from mavtool.odometry.sources import open_vio_input
     from mavtool.params import load_yaml, params_from_document, with_overrides
@@ -145,7 +145,7 @@ def run_vio(task: Task) -> Outcome:
 
     fields, opts = _split(task.params_dict(), EvalParams)
     ins = task.inputs_dict()
-    eval_params = EvalParams.from_document(fields, "vio-eval parameters")
+    eval_params = resolve_params(fields, "vio-eval parameters")[0]  # as vio-eval resolves its --config
     inp = open_vio_input(_need(task, "log"), calib=ins.get("calib", opts.get("calib")), imu_calib=ins.get("imu_calib"),
                          left_topic=opts.get("left_topic"), right_topic=opts.get("right_topic"),
                          imu_topic=opts.get("imu_topic"))
@@ -157,7 +157,8 @@ def run_vio(task: Task) -> Outcome:
     params = with_overrides(params, opts.get("set", ()), source="set")
     result = run_vio_log(inp, params, init=opts.get("init", "auto"))
     gt = _need(task, "gt")
-    ev = evaluate(load_trajectory(gt), result.trajectory("vio"), eval_params, task.estimator or "vio", source="mavtool vio")
+    gt_traj = load_checked(gt, None, None, "ref")[0]
+    ev = evaluate_checked(gt, gt_traj, "mavtool vio", result.trajectory("vio"), eval_params, task.estimator or "vio")
     run = result.to_dict()
     out = {**ev.to_dict(), "vio": {k: run[k] for k in ("frames", "resets", "features", "zupt_frames", "init", "warnings")}}
     protocol = {**dataclasses.asdict(eval_params), "vio_params": dataclasses.asdict(params),

@@ -17,6 +17,8 @@ queued, stops the pool's processes (or closes the client and cluster) and re-rai
 
 from __future__ import annotations
 
+import dataclasses
+
 import multiprocessing
 import os
 import signal
@@ -118,6 +120,18 @@ def _pool(jobs: Sequence[tuple[int, Entry, Task]], n: int) -> Iterator[tuple[int
     ex.shutdown(wait=True)
 
 
+def absolute_inputs(task: Task) -> Task:
+    """``task`` with its input files as absolute paths (a ``LOG:TOPIC`` spec keeps its topic): a
+    cluster's workers run in folders of their own, where relative paths name nothing."""
+    from mavtool.io.poses import parse_log_spec
+
+    def absolute(spec: str) -> str:
+        log = parse_log_spec(spec) if ":" in spec and not Path(spec).exists() else None
+        return f"{log[0].resolve()}:{log[1]}" if log else str(Path(spec).resolve())
+
+    return dataclasses.replace(task, inputs=tuple((role, absolute(spec)) for role, spec in task.inputs))
+
+
 def _dask(jobs: Sequence[tuple[int, Entry, Task]], spec: RunnerSpec) -> Iterator[tuple[int, Payload]]:
     from dask.distributed import Client, LocalCluster, as_completed
 
@@ -129,7 +143,7 @@ def _dask(jobs: Sequence[tuple[int, Entry, Task]], spec: RunnerSpec) -> Iterator
     else:
         client = Client(spec.scheduler)
     try:
-        futures = [client.submit(execute, entry, task, pure=False) for _, entry, task in jobs]
+        futures = [client.submit(execute, entry, absolute_inputs(task), pure=False) for _, entry, task in jobs]
         index = {f.key: (i, task) for f, (i, _, task) in zip(futures, jobs, strict=True)}
         for f in as_completed(futures):
             i, task = index[f.key]

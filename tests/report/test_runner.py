@@ -120,3 +120,17 @@ def test_runners_give_byte_identical_summaries(tmp_path: Path, by_value: None) -
     assert texts["one"] == texts["pool"] == texts["address"] == texts["local"]
     assert '"status": "failed"' in texts["one"] and '"status": "ok"' in texts["one"]
     assert texts["one"].count('"cached": false') == len(tasks)
+
+
+def test_dask_tasks_get_absolute_inputs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A cluster's workers run in their own folders: the runner sends absolute input paths,
+    a LOG:TOPIC spec keeping its topic."""
+    from mavtool.report.runner import absolute_inputs
+
+    log = tmp_path / "run.mcap"
+    log.write_bytes(b"")
+    (tmp_path / "gt.txt").write_text("0 0 0 0 0 0 0 1\n")
+    monkeypatch.chdir(tmp_path)
+    task = Task("vio-eval", "d", inputs=(("gt", "gt.txt"), ("estimate", "run.mcap:/vio/odom"), ("x", "missing.txt")))
+    got = absolute_inputs(task).inputs
+    assert got == (("gt", str(tmp_path / "gt.txt")), ("estimate", f"{log}:/vio/odom"), ("x", str(tmp_path / "missing.txt")))
