@@ -44,7 +44,9 @@ class MpcParams(Params):
 
     Thesis values: ``n_steps`` 25, ``dt`` 60 ms (1.5 s horizon), ``r_mav`` 0.4 m, two closest
     obstacles, ``delta`` 0.03, FOV from the D435i intrinsics (Table A-2) with the 5 m range. Input limits
-    by default the vehicle's (:data:`mavtool.vehicle.params.BEBOP_LIMITS`); slack weight 1e4.
+    by default the vehicle's (:data:`mavtool.vehicle.params.BEBOP_LIMITS`); slack weight 1e4, on the
+    collision and on the field-of-view / workspace constraints alike (docs/methods.md §6.2: an unseen
+    region is not free space).
     The cost weights (``q_*``) and sigmoid shapes are tuning values chosen here (the thesis
     does not print them).
 
@@ -106,7 +108,7 @@ class MpcParams(Params):
     lambda_vel: float = 0.08
     q_yaw: float = 4.0
     w_slack_obs: float = 1.0e4
-    w_slack_fov: float = 1.0e2
+    w_slack_fov: float = 1.0e4
     fov_constraint: bool = True
     fov_range: float = 5.0
     fov_margin: float = 0.3
