@@ -18,7 +18,6 @@ queued, stops the pool's processes (or closes the client and cluster) and re-rai
 from __future__ import annotations
 
 import dataclasses
-
 import multiprocessing
 import os
 import signal

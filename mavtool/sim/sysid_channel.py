@@ -38,7 +38,7 @@ from mavtool.geometry import FloatArray
 from mavtool.params import Params
 from mavtool.vehicle.cmd_vel import cmd_vel_to_inputs
 from mavtool.vehicle.delay import DelayLine, input_delays
-from mavtool.vehicle.dynamics import rhs_components
+from mavtool.vehicle.dynamics import rhs_components, rk4_list
 from mavtool.vehicle.params import BebopParams, InputLimits
 
 CHANNELS = ("vz", "phi", "theta", "wz")
@@ -133,11 +133,7 @@ def _rk4_yaw(x: list[float], u: list[float], h: float, model: BebopParams, k_wz:
         d.append((k_wz * u[3] - y[9]) / tau_wz)
         return d
 
-    k1 = f(x)
-    k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
-    k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
-    k4 = f([a + h * b for a, b in zip(x, k3, strict=True)])
-    return [a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+    return rk4_list(f, x, h)
 
 
 def fly_channel(

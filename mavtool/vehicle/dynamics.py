@@ -87,6 +87,15 @@ def rk4_step(x: FloatArray, u: FloatArray, dt: float, p: BebopParams = DEFAULT_P
     return np.asarray(x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
 
 
+def rk4_list(f: Callable[[list[float]], list[float]], x: list[float], h: float) -> list[float]:
+    """One classical RK4 step of ``h`` seconds of ``dx/dt = f(x)`` on a list of Python floats."""
+    k1 = f(x)
+    k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
+    k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
+    k4 = f([a + h * b for a, b in zip(x, k3, strict=True)])
+    return [a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+
+
 def rk4_scalar(x: list[float], u: list[float], h: float, p: BebopParams = DEFAULT_PARAMS) -> list[float]:
     """One RK4 step of ``h`` seconds of one state on Python floats (the right-hand side of
     :func:`rk4_step`, about 20x faster than numpy for a single state)."""
@@ -94,11 +103,7 @@ def rk4_scalar(x: list[float], u: list[float], h: float, p: BebopParams = DEFAUL
         out: list[float] = rhs_components(y, u, p, math.sin, math.cos, math.tan)
         return out
 
-    k1 = f(x)
-    k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
-    k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
-    k4 = f([a + h * b for a, b in zip(x, k3, strict=True)])
-    return [a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+    return rk4_list(f, x, h)
 
 
 def rollout(x0: FloatArray, u_seq: FloatArray, dt: float, p: BebopParams = DEFAULT_PARAMS, substeps: int = 1) -> FloatArray:
