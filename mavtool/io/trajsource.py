@@ -14,15 +14,21 @@ from mavtool.io.trajfile import TrajFormat, read_trajectory
 from mavtool.trajectory import Trajectory
 
 
-def source_path(spec: str) -> Path:
-    """The file (or ROS 2 bag folder) that ``spec`` reads: the log of ``LOG:TOPIC``, else ``spec`` itself."""
+def split_spec(spec: str) -> tuple[Path, str | None]:
+    """The file (or ROS 2 bag folder) that ``spec`` reads and its topic: (log, topic) of
+    ``LOG:TOPIC``, else (``spec``, None)."""
     if ":" in spec and not Path(spec).is_file():
         from mavtool.io.poses import parse_log_spec
 
         parsed = parse_log_spec(spec)
         if parsed is not None:
-            return parsed[0]
-    return Path(spec)
+            return parsed
+    return Path(spec), None
+
+
+def source_path(spec: str) -> Path:
+    """The file (or ROS 2 bag folder) that ``spec`` reads: the log of ``LOG:TOPIC``, else ``spec`` itself."""
+    return split_spec(spec)[0]
 
 
 def is_log_spec(spec: str) -> bool:

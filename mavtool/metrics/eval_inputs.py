@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mavtool.errors import BadInput, UsageError, spell_names
@@ -78,12 +77,12 @@ def frames_for_unstamped(params: EvalParams, given: frozenset[str], gt: str, spe
 
 def bad_input(spec: str, problem: str, hint: str | None = None) -> BadInput:
     """BadInput on the trajectory ``spec``: its file, or its log and topic."""
-    from mavtool.io.trajsource import source_path
+    from mavtool.io.trajsource import split_spec
 
-    path = source_path(spec)
-    if path == Path(spec):
+    path, topic = split_spec(spec)
+    if topic is None:
         return BadInput(spec, problem, hint=hint)
-    return BadInput(path, problem, spec[len(str(path)) + 1:], hint=hint)
+    return BadInput(path, problem, topic, hint=hint)
 
 
 def load_checked(spec: str, fmt: str | None, times: str | None, side: Side) -> tuple[Trajectory, list[str]]:

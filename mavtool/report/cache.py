@@ -56,9 +56,9 @@ class InputHasher:
     def spec_sha256(self, spec: str) -> str:
         """sha256 hex of what ``spec`` reads (a file, a folder, or a ``LOG:TOPIC``); BadInput when it
         does not exist or cannot be read."""
-        from mavtool.io.trajsource import source_path
+        from mavtool.io.trajsource import split_spec
 
-        path = source_path(spec)
+        path, topic = split_spec(spec)
         key = str(path)
         if key not in self.memo:
             if not path.exists():
@@ -67,10 +67,9 @@ class InputHasher:
                 self.memo[key] = file_sha256(path)
             except OSError as exc:
                 raise BadInput(path, f"cannot be read ({exc.strerror or exc})") from exc
-        rest = spec[len(str(path)):]
-        if not rest:
+        if topic is None:
             return self.memo[key]
-        return hashlib.sha256((self.memo[key] + "\0" + rest).encode()).hexdigest()
+        return hashlib.sha256((self.memo[key] + "\0:" + topic).encode()).hexdigest()
 
     def task_inputs(self, task: Task) -> tuple[tuple[str, str], ...]:
         """(role, content sha256) of the task's inputs in role order."""

@@ -24,12 +24,12 @@ def normalised(doc: Any) -> Any:
 def scrubbed(doc: Any, inputs: Iterable[tuple[str, str]], drop: frozenset[str] = VOLATILE_KEYS) -> Any:
     """``doc`` without the ``drop`` keys (at any depth), every string naming an input (its path,
     or ``LOG:TOPIC`` spec) replaced by its file name: no absolute paths in a report."""
-    from mavtool.io.trajsource import source_path
+    from mavtool.io.trajsource import split_spec
 
     names = {}
     for _, spec in inputs:
-        path = source_path(spec)
-        short = path.name + spec[len(str(path)):]  # a LOG:TOPIC keeps its topic
+        path, topic = split_spec(spec)
+        short = path.name if topic is None else f"{path.name}:{topic}"  # a LOG:TOPIC keeps its topic
         names[spec] = short
         names[str(path.resolve())] = path.name
         names[str(path)] = path.name

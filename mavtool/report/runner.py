@@ -122,11 +122,11 @@ def _pool(jobs: Sequence[tuple[int, Entry, Task]], n: int) -> Iterator[tuple[int
 def absolute_inputs(task: Task) -> Task:
     """``task`` with its input files as absolute paths (a ``LOG:TOPIC`` spec keeps its topic): a
     cluster's workers run in folders of their own, where relative paths name nothing."""
-    from mavtool.io.poses import parse_log_spec
+    from mavtool.io.trajsource import split_spec
 
     def absolute(spec: str) -> str:
-        log = parse_log_spec(spec) if ":" in spec and not Path(spec).exists() else None
-        return f"{log[0].resolve()}:{log[1]}" if log else str(Path(spec).resolve())
+        path, topic = split_spec(spec)
+        return str(path.resolve()) if topic is None else f"{path.resolve()}:{topic}"
 
     return dataclasses.replace(task, inputs=tuple((role, absolute(spec)) for role, spec in task.inputs))
 
